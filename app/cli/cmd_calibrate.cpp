@@ -1,0 +1,13 @@
+#include "cli/commands.h"
+
+#include <ostream>
+
+namespace palpation::cli {
+
+// Not built yet: says so instead of pretending to work.
+int run_calibrate(const CommandArgs&, std::ostream&, std::ostream& err) {
+  err << "palpation calibrate: not implemented yet\n";
+  return 1;
+}
+
+}  // namespace palpation::cli

@@ -1,0 +1,13 @@
+#include "cli/commands.h"
+
+#include <ostream>
+
+namespace palpation::cli {
+
+// Not built yet: says so instead of pretending to work.
+int run_track(const CommandArgs&, std::ostream&, std::ostream& err) {
+  err << "palpation track: not implemented yet\n";
+  return 1;
+}
+
+}  // namespace palpation::cli

@@ -1,0 +1,23 @@
+# Warnings on for our own targets; call palpation_warnings(target).
+function(palpation_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow=local -Wnon-virtual-dtor
+                                           -Wno-deprecated-enum-enum-conversion)
+  if(PALPATION_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+endfunction()
+
+# palpation_test(NAME SOURCES... [LIBS libs...] [LABELS labels...])
+function(palpation_test name)
+  cmake_parse_arguments(PT "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${PT_SOURCES})
+  palpation_warnings(${name})
+  target_link_libraries(${name} PRIVATE ${PT_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    PALPATION_SHARED_DATA_DIR="${PALPATION_SHARED_DATA_DIR}"
+    PALPATION_SOURCE_DIR="${PALPATION_SOURCE_DIR}")
+  if(NOT PT_LABELS)
+    set(PT_LABELS unit)
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS "${PT_LABELS}" DISCOVERY_TIMEOUT 60)
+endfunction()

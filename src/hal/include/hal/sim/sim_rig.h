@@ -1,0 +1,121 @@
+#pragma once
+// The simulated da Vinci rig: a seeded, deterministic scene rendered through the stereo
+// model at any time t, with the force an FBG-sensorized tool would measure and the ground
+// truth of everything. Pure function of (options, t): rendering frame k twice gives the
+// same pixels, whatever was rendered in between.
+//
+// Scenarios (thesis ch. 2-3):
+//  - Phantom: a textured silicone plane (tilted; its normal is NOT the camera axis) with
+//    stiffer inclusions of a configurable shape; a tool with a metallic jaw performs scripted
+//    palpation presses along the plane normal at sampled points up to the target force
+//    (+/- operator error); indentation follows Hunt-Crossley F = K x^n + lambda x^n xdot
+//    with K from the local stiffness map.
+//  - Lung: a surface with landmark texture moving and stretching quasi-periodically
+//    (respiratory 0.17-0.35 Hz and cardiac ~1.6 Hz components); a stiffer patch stretches less.
+//  - Stage: a textured target on a linear stage moving in depth in a 16 mm triangular
+//    wave (thesis fig. 2.16-2.18).
+
+#include <core/result.h>
+#include <hal/sim/stereo_model.h>
+#include <hal/types.h>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace palpation::hal::sim {
+
+enum class Scenario { Phantom, Lung, Stage };
+enum class TumorShape { Oval, Arbitrary, Multi, None };
+
+Result<Scenario> parse_scenario(const std::string& name);     // "phantom" | "lung" | "stage"
+Result<TumorShape> parse_tumor(const std::string& name);      // "oval" | "arbitrary" | "multi" | "none"
+const char* to_string(Scenario s);
+const char* to_string(TumorShape t);
+
+struct SimRigOptions {
+  Scenario scenario = Scenario::Phantom;
+  TumorShape tumor = TumorShape::Oval;  // phantom only
+  std::uint64_t seed = 1;
+  double seconds = 30.0;                // length of the scripted run
+  double fps = 30.0;                    // camera frame rate
+  double force_rate_hz = 1000.0;        // interrogator sample rate (thesis: 1 kHz)
+  double target_force_n = 8.0;          // operator aims for this peak force (thesis 2.6)
+  double operator_error_n = 1.0;        // peak force error, uniform +/- this (thesis: +/-1 N)
+  int presses = 0;                      // palpation points; 0 = as many as fit in `seconds`
+  double image_noise_sigma = 2.0;       // Gaussian pixel noise, grey levels
+  double force_noise_n = 0.02;          // force-equivalent wavelength noise
+  double soft_k = 0.25;                 // HC K of healthy tissue, N / mm^n
+  double stiff_k = 0.72;                // HC K inside an inclusion, N / mm^n
+  double hc_n = 1.5;                    // HC exponent
+  double hc_lambda_ratio = 0.05;        // lambda = ratio * K (s/mm)
+  double tool_rotation_deg = 30.0;      // max in-plane tool rotation during the run
+  bool occlusion = false;               // an occluder crosses the tool for a while (tracking tests)
+};
+
+// Ground truth of the tool at time t (camera frame = rectified left camera, mm).
+struct ToolTruth {
+  cv::Point3d tip_mm;          // tracked point on the jaw
+  cv::Point2d left_px;         // projection in the rectified left image
+  cv::Point2d right_px;        // projection in the rectified right image
+  double disparity_px = 0.0;
+  double scale = 1.0;          // apparent size relative to the first frame
+  double rotation_deg = 0.0;   // in-image rotation relative to the first frame
+  bool visible = true;         // false while occluded or out of view
+  bool in_contact = false;
+  int press_index = -1;        // which scripted press, -1 between presses
+  double indentation_mm = 0.0; // along the plane normal, 0 when not in contact
+  double force_n = 0.0;        // true contact force magnitude
+};
+
+// One scripted press (phantom scenario).
+struct PressTruth {
+  int index = 0;
+  cv::Point3d contact_mm;      // where the tip meets the undeformed surface
+  cv::Point2d contact_left_px; // its projection in the left image
+  double t_contact_s = 0.0;
+  double t_peak_s = 0.0;
+  double t_release_s = 0.0;
+  double peak_force_n = 0.0;   // actually reached (target +/- operator error)
+  double d_max_mm = 0.0;       // indentation at the peak
+  double hc_k = 0.0;           // local K
+  double hc_n = 0.0;
+  double hc_lambda = 0.0;
+  bool stiff = false;          // inside an inclusion
+};
+
+struct LandmarkTruth {         // lung scenario
+  int id = 0;
+  cv::Point2d left_px;
+  cv::Point2d right_px;
+  cv::Point3d p_mm;
+  bool in_stiff_patch = false;
+};
+
+class SimRig {
+ public:
+  static Result<std::shared_ptr<const SimRig>> create(const SimRigOptions& options);
+  virtual ~SimRig() = default;
+
+  virtual const SimRigOptions& options() const = 0;
+  virtual const StereoModel& model() const = 0;
+  std::int64_t frame_count() const;  // frames in `seconds` at `fps`
+
+  // Renders the rectified left and right BGR images at frame index k (t = k / fps).
+  virtual void render(std::int64_t frame, cv::Mat& left_bgr, cv::Mat& right_bgr) const = 0;
+  // All interrogator samples with time in [t0_s, t1_s), serials counting from 0 at t = 0.
+  virtual std::vector<ForceSample> force_samples(double t0_s, double t1_s) const = 0;
+
+  virtual ToolTruth tool_truth(double t_s) const = 0;                    // phantom, stage
+  virtual std::vector<PressTruth> presses() const = 0;                   // phantom
+  virtual std::vector<LandmarkTruth> landmarks(double t_s) const = 0;    // lung
+  // Stiffness map over the left image (CV_32F, HC K per pixel where the phantom is seen) and
+  // the inclusion mask (CV_8U, 255 inside); empty for other scenarios.
+  virtual cv::Mat stiffness_map_left() const = 0;
+  virtual cv::Mat inclusion_mask_left() const = 0;
+  // Stage scenario: true displacement of the target along the depth axis (mm, 0..16).
+  virtual double stage_displacement_mm(double t_s) const = 0;
+};
+
+}  // namespace palpation::hal::sim

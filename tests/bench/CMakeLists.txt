@@ -1,0 +1,15 @@
+# Benchmarks print their figures; they are built with the tests but not run by ctest.
+# Each bench_*.cpp is one executable; run them with scripts/bench.sh.
+find_package(benchmark QUIET)
+file(GLOB benches CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
+foreach(b ${benches})
+  get_filename_component(n ${b} NAME_WE)
+  add_executable(${n} ${b})
+  palpation_warnings(${n})
+  target_link_libraries(${n} PRIVATE palpation::hal palpation::tracking palpation::stiffness palpation::surface)
+  if(benchmark_FOUND)
+    target_link_libraries(${n} PRIVATE benchmark::benchmark)
+  endif()
+  target_compile_definitions(${n} PRIVATE PALPATION_SHARED_DATA_DIR="${PALPATION_SHARED_DATA_DIR}"
+                                          PALPATION_SOURCE_DIR="${PALPATION_SOURCE_DIR}")
+endforeach()
