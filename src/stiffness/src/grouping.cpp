@@ -1,0 +1,258 @@
+#include "stiffness/grouping.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <random>
+#include <sstream>
+
+namespace palpation::stiffness {
+
+const char* to_string(Feature f) {
+  switch (f) {
+    case Feature::DepthAtTarget: return "depth";
+    case Feature::DMax: return "dmax";
+    case Feature::HcK: return "hc_k";
+  }
+  return "?";
+}
+
+bool parse_feature(const std::string& name, Feature& out) {
+  if (name == "depth") out = Feature::DepthAtTarget;
+  else if (name == "dmax") out = Feature::DMax;
+  else if (name == "hc_k") out = Feature::HcK;
+  else return false;
+  return true;
+}
+
+const char* to_string(GroupingStatus s) {
+  switch (s) {
+    case GroupingStatus::Contrast: return "contrast";
+    case GroupingStatus::NoContrast: return "no_contrast";
+    case GroupingStatus::TooFewPoints: return "too_few_points";
+    case GroupingStatus::AllIdentical: return "all_identical";
+  }
+  return "?";
+}
+
+const char* to_string(StiffnessClass c) {
+  switch (c) {
+    case StiffnessClass::None: return "none";
+    case StiffnessClass::Stiff: return "stiff";
+    case StiffnessClass::Soft: return "soft";
+  }
+  return "?";
+}
+
+namespace {
+
+struct Run {
+  std::vector<int> labels;
+  std::vector<double> centers;
+  double within = std::numeric_limits<double>::infinity();
+};
+
+Run lloyd(const std::vector<double>& x, std::vector<double> c, int max_it) {
+  const std::size_t n = x.size();
+  const std::size_t k = c.size();
+  Run r;
+  r.labels.assign(n, 0);
+  for (int it = 0; it < max_it; ++it) {
+    bool changed = it == 0;
+    for (std::size_t i = 0; i < n; ++i) {  // assign to the nearest centre
+      int best = 0;
+      for (std::size_t j = 1; j < k; ++j)
+        if (std::abs(x[i] - c[j]) < std::abs(x[i] - c[static_cast<std::size_t>(best)])) best = static_cast<int>(j);
+      if (best != r.labels[i]) { r.labels[i] = best; changed = true; }
+    }
+    std::vector<double> sum(k, 0.0);
+    std::vector<int> cnt(k, 0);
+    for (std::size_t i = 0; i < n; ++i) { sum[static_cast<std::size_t>(r.labels[i])] += x[i]; ++cnt[static_cast<std::size_t>(r.labels[i])]; }
+    for (std::size_t j = 0; j < k; ++j)
+      if (cnt[j]) c[j] = sum[j] / cnt[j];  // an emptied cluster keeps its centre
+    if (!changed) break;
+  }
+  r.within = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double d = x[i] - c[static_cast<std::size_t>(r.labels[i])];
+    r.within += d * d;
+  }
+  r.centers = std::move(c);
+  return r;
+}
+
+// k-means++: the first centre uniformly, each next one with probability proportional to D^2.
+std::vector<double> plus_plus(const std::vector<double>& x, std::size_t k, std::mt19937_64& rng) {
+  std::vector<double> c;
+  std::uniform_int_distribution<std::size_t> pick(0, x.size() - 1);
+  c.push_back(x[pick(rng)]);
+  std::vector<double> d2(x.size());
+  while (c.size() < k) {
+    double total = 0;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      double m = std::numeric_limits<double>::infinity();
+      for (double cj : c) m = std::min(m, (x[i] - cj) * (x[i] - cj));
+      d2[i] = m;
+      total += m;
+    }
+    if (!(total > 0)) break;
+    std::uniform_real_distribution<double> u(0.0, total);
+    double r = u(rng), acc = 0;
+    std::size_t chosen = x.size() - 1;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      acc += d2[i];
+      if (acc >= r) { chosen = i; break; }
+    }
+    c.push_back(x[chosen]);
+  }
+  return c;
+}
+
+}  // namespace
+
+KMeansResult kmeans_1d(const std::vector<double>& values, const KMeansOptions& o) {
+  KMeansResult out;
+  const std::size_t n = values.size();
+  if (n == 0) return out;
+  std::vector<double> distinct = values;
+  std::sort(distinct.begin(), distinct.end());
+  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+  const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(std::max(o.k, 1)), distinct.size());
+  std::mt19937_64 rng(o.seed);
+  Run best;
+  for (int r = 0; r < std::max(o.restarts, 1); ++r) {
+    Run run = lloyd(values, plus_plus(values, k, rng), o.max_iterations);
+    if (run.within < best.within) best = std::move(run);
+  }
+  // Number clusters by ascending centre.
+  std::vector<std::size_t> order(best.centers.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return best.centers[a] < best.centers[b]; });
+  std::vector<int> rank(order.size());
+  for (std::size_t i = 0; i < order.size(); ++i) rank[order[i]] = static_cast<int>(i);
+  out.centers.resize(order.size());
+  out.sizes.assign(order.size(), 0);
+  for (std::size_t i = 0; i < order.size(); ++i) out.centers[i] = best.centers[order[i]];
+  out.labels.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    out.labels[i] = rank[static_cast<std::size_t>(best.labels[i])];
+    ++out.sizes[static_cast<std::size_t>(out.labels[i])];
+  }
+  out.within_ss = best.within;
+  const double mean = std::accumulate(values.begin(), values.end(), 0.0) / static_cast<double>(n);
+  for (double v : values) out.total_ss += (v - mean) * (v - mean);
+  return out;
+}
+
+double bimodality_p_value(double explained, int n, const KMeansOptions& km, const ContrastOptions& o) {
+  if (n < 3 || o.null_samples <= 0) return 1.0;
+  std::mt19937_64 rng(o.seed);
+  std::normal_distribution<double> g(0.0, 1.0);
+  KMeansOptions null_km = km;
+  null_km.restarts = std::min(km.restarts, 3);  // 1-D: few restarts already find the optimum
+  int at_least = 0;
+  std::vector<double> x(static_cast<std::size_t>(n));
+  for (int s = 0; s < o.null_samples; ++s) {
+    for (double& v : x) v = g(rng);
+    null_km.seed = rng();
+    if (kmeans_1d(x, null_km).explained() >= explained) ++at_least;
+  }
+  return (1.0 + at_least) / (1.0 + o.null_samples);
+}
+
+namespace {
+// Softest cluster mean vs the next stiffer one, >= 1 (clusters ascending by centre).
+double group_ratio(const std::vector<double>& centers, bool larger_is_stiffer_feature) {
+  const std::size_t k = centers.size();
+  if (k < 2) return 1.0;
+  const double a = larger_is_stiffer_feature ? centers[0] : centers[k - 1];
+  const double b = larger_is_stiffer_feature ? centers[1] : centers[k - 2];
+  return std::max(a, b) / std::min(a, b);
+}
+}  // namespace
+
+double homogeneous_ratio_p_value(double ratio, int n, bool larger_stiffer, const KMeansOptions& km,
+                                 const ContrastOptions& o) {
+  if (n < 3 || o.null_samples <= 0) return 1.0;
+  std::mt19937_64 rng(o.seed);
+  std::normal_distribution<double> g(1.0, o.homogeneous_cv);
+  KMeansOptions null_km = km;
+  null_km.restarts = std::min(km.restarts, 3);
+  int at_least = 0;
+  std::vector<double> x(static_cast<std::size_t>(n));
+  for (int s = 0; s < o.null_samples; ++s) {
+    for (double& v : x) v = std::max(g(rng), 1e-6);
+    null_km.seed = rng();
+    if (group_ratio(kmeans_1d(x, null_km).centers, larger_stiffer) >= ratio) ++at_least;
+  }
+  return (1.0 + at_least) / (1.0 + o.null_samples);
+}
+
+Grouping group_points(const std::vector<double>& values, Feature feature, const KMeansOptions& km,
+                      const ContrastOptions& co) {
+  Grouping g;
+  g.cluster_of.assign(values.size(), -1);
+  g.cls.assign(values.size(), StiffnessClass::None);
+  std::vector<double> x;
+  std::vector<std::size_t> where;
+  for (std::size_t i = 0; i < values.size(); ++i)
+    if (std::isfinite(values[i]) && values[i] > 0) { x.push_back(values[i]); where.push_back(i); }
+  const int n = static_cast<int>(x.size());
+  if (n < co.min_points || n < 2) {
+    g.status = GroupingStatus::TooFewPoints;
+    g.message = std::to_string(n) + (n == 1 ? " point" : " points") + ": no grouping (need at least " +
+                std::to_string(std::max(co.min_points, 2)) + ")";
+    return g;
+  }
+  if (*std::max_element(x.begin(), x.end()) - *std::min_element(x.begin(), x.end()) <=
+      1e-12 * std::abs(x[0])) {
+    g.status = GroupingStatus::AllIdentical;
+    g.message = "all " + std::to_string(n) + " points have the same " + std::string(to_string(feature)) + ": no contrast";
+    return g;
+  }
+  g.clusters = kmeans_1d(x, km);
+  for (std::size_t j = 0; j < where.size(); ++j) g.cluster_of[where[j]] = g.clusters.labels[j];
+  g.explained = g.clusters.explained();
+  const int k = static_cast<int>(g.clusters.centers.size());
+
+  // Clusters from stiffest to softest.
+  std::vector<int> order(static_cast<std::size_t>(k));
+  std::iota(order.begin(), order.end(), 0);
+  if (larger_is_stiffer(feature)) std::reverse(order.begin(), order.end());
+  for (int c : order) {
+    GroupStats s;
+    s.cluster = c;
+    s.size = g.clusters.sizes[static_cast<std::size_t>(c)];
+    s.mean = g.clusters.centers[static_cast<std::size_t>(c)];
+    double ss = 0;
+    for (std::size_t j = 0; j < x.size(); ++j)
+      if (g.clusters.labels[j] == c) ss += (x[j] - s.mean) * (x[j] - s.mean);
+    s.sd = s.size > 1 ? std::sqrt(ss / (s.size - 1)) : 0.0;
+    g.groups.push_back(s);
+  }
+  g.ratio = group_ratio(g.clusters.centers, larger_is_stiffer(feature));
+  g.p_value = homogeneous_ratio_p_value(g.ratio, n, larger_is_stiffer(feature), km, co);
+  g.bimodality_p = bimodality_p_value(g.explained, n, km, co);
+  std::ostringstream msg;
+  msg.precision(3);
+  msg << n << " points, " << k << " groups: ratio " << g.ratio << ", p " << g.p_value << " (H0: one tissue, CV "
+      << co.homogeneous_cv << ")";
+  const bool contrast = k >= 2 && g.p_value < co.alpha && g.ratio >= co.min_ratio;
+  if (!contrast) {
+    g.status = GroupingStatus::NoContrast;
+    msg << ": no contrast (" << (g.p_value >= co.alpha ? "groups differ no more than one tissue's scatter" : "group-mean ratio below the minimum") << ")";
+    g.message = msg.str();
+    return g;
+  }
+  g.status = GroupingStatus::Contrast;
+  msg << ": contrast";
+  g.message = msg.str();
+  const int softest = g.groups.back().cluster;
+  for (auto& s : g.groups) s.cls = s.cluster == softest ? StiffnessClass::Soft : StiffnessClass::Stiff;
+  for (std::size_t i = 0; i < values.size(); ++i)
+    if (g.cluster_of[i] >= 0) g.cls[i] = g.cluster_of[i] == softest ? StiffnessClass::Soft : StiffnessClass::Stiff;
+  return g;
+}
+
+}  // namespace palpation::stiffness

@@ -1,0 +1,229 @@
+#include "stiffness/press_segmentation.h"
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+
+namespace palpation::stiffness {
+
+std::string press_flags_to_string(unsigned flags) {
+  if (flags == kPressOk) return "ok";
+  std::string s;
+  auto add = [&](unsigned f, const char* name) {
+    if (flags & f) s += (s.empty() ? "" : "|") + std::string(name);
+  };
+  add(kPressWeak, "weak");
+  add(kPressTruncated, "truncated");
+  add(kPressDouble, "double_press");
+  add(kPressTooHard, "too_hard");
+  add(kPressTooSoft, "too_soft");
+  return s;
+}
+
+double force_baseline(const std::vector<double>& force_n, double sigma_n) {
+  if (force_n.empty()) return std::nan("");
+  std::vector<double> s = force_n;
+  const std::size_t q = s.size() / 10;
+  std::nth_element(s.begin(), s.begin() + static_cast<long>(q), s.end());
+  double b = s[q];
+  const double band = std::max(3.0 * sigma_n, 1e-6);
+  for (int it = 0; it < 5; ++it) {
+    std::vector<double> quiet;
+    for (double f : force_n)
+      if (std::abs(f - b) <= band) quiet.push_back(f);
+    if (quiet.empty()) break;
+    const double nb = median(quiet);
+    if (std::abs(nb - b) < 1e-9) break;
+    b = nb;
+  }
+  return b;
+}
+
+cv::Vec3d principal_direction(const std::vector<cv::Point3d>& points, double* spread) {
+  if (points.size() < 2) {
+    if (spread) *spread = std::nan("");
+    return cv::Vec3d(0, 0, 1);
+  }
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : points) mean += Eigen::Vector3d(p.x, p.y, p.z);
+  mean /= static_cast<double>(points.size());
+  Eigen::Matrix3d c = Eigen::Matrix3d::Zero();
+  for (const auto& p : points) {
+    Eigen::Vector3d d = Eigen::Vector3d(p.x, p.y, p.z) - mean;
+    c += d * d.transpose();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(c);
+  const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);  // ascending
+  const Eigen::Vector3d v = es.eigenvectors().col(2);
+  if (spread) *spread = ev(2) > 0 ? std::sqrt(ev(0) + ev(1)) / std::sqrt(ev(2)) : std::nan("");
+  return cv::Vec3d(v(0), v(1), v(2));
+}
+
+namespace {
+
+struct Contact {
+  std::size_t begin, end;  // [begin, end): force above the release level
+  bool merged = false;
+};
+
+// Hysteresis threshold: contact starts above `on`, ends below `off`.
+std::vector<Contact> find_contacts(const std::vector<double>& f, double on, double off) {
+  std::vector<Contact> out;
+  bool in = false;
+  std::size_t start = 0;
+  for (std::size_t i = 0; i < f.size(); ++i) {
+    if (!in && f[i] > on) {
+      in = true;
+      // the press began where the force left the release level
+      start = i;
+      while (start > 0 && f[start - 1] > off) --start;
+    } else if (in && f[i] < off) {
+      in = false;
+      out.push_back({start, i});
+    }
+  }
+  if (in) out.push_back({start, f.size()});
+  return out;
+}
+
+std::vector<Contact> merge_close(const std::vector<Contact>& c, const std::vector<double>& t, double gap_s) {
+  std::vector<Contact> out;
+  for (const auto& x : c) {
+    if (!out.empty() && t[x.begin] - t[out.back().end - 1] < gap_s) {
+      out.back().end = x.end;
+      out.back().merged = true;
+    } else {
+      out.push_back(x);
+    }
+  }
+  return out;
+}
+
+// Number of force peaks with a prominence above `p` (a press that relaxes and presses again).
+int count_prominent_peaks(const std::vector<double>& f, std::size_t a, std::size_t b, double p) {
+  if (a >= b) return 0;
+  int count = 1;
+  bool rising = true;
+  double hi = f[a], lo = f[a];
+  for (std::size_t i = a; i < b; ++i) {
+    if (rising) {
+      if (f[i] > hi) hi = f[i];
+      else if (f[i] < hi - p) { rising = false; lo = f[i]; }
+    } else {
+      if (f[i] < lo) lo = f[i];
+      else if (f[i] > lo + p) { ++count; rising = true; hi = f[i]; }
+    }
+  }
+  return count;
+}
+
+}  // namespace
+
+Result<Segmentation> segment_presses(const PalpationLog& log, const SegmentationOptions& o) {
+  const std::size_t n = log.size();
+  if (log.force_n.size() != n || log.tool_mm.size() != n || log.image_px.size() != n)
+    return Result<Segmentation>::failure("log columns have different lengths");
+  for (std::size_t i = 1; i < n; ++i)
+    if (!(log.time_s[i] > log.time_s[i - 1]))
+      return Result<Segmentation>::failure("time_s not strictly increasing at sample " + std::to_string(i) +
+                                           " (prepare_log sorts and de-duplicates)");
+  for (std::size_t i = 0; i < n; ++i)
+    if (!std::isfinite(log.force_n[i]) || !std::isfinite(log.tool_mm[i].x) || !std::isfinite(log.tool_mm[i].y) ||
+        !std::isfinite(log.tool_mm[i].z))
+      return Result<Segmentation>::failure("non-finite value at sample " + std::to_string(i) + " (prepare_log removes them)");
+
+  Segmentation seg;
+  if (n < 3) {
+    seg.warnings.push_back("no presses found: log too short");
+    return seg;
+  }
+  seg.noise_sigma_n = robust_noise_sigma(log.force_n);
+  seg.baseline_n = force_baseline(log.force_n, seg.noise_sigma_n);
+  seg.contact_threshold_n = std::max(o.min_contact_n, o.contact_sigma * seg.noise_sigma_n);
+  const double on = seg.contact_threshold_n;
+  const double off = o.release_hysteresis * on;
+  const double onset_level = std::max(o.onset_sigma * seg.noise_sigma_n, 0.02 * on);
+
+  std::vector<double> tared(n);
+  for (std::size_t i = 0; i < n; ++i) tared[i] = log.force_n[i] - seg.baseline_n;
+  auto contacts = merge_close(find_contacts(tared, on, off), log.time_s, o.merge_gap_s);
+  if (contacts.empty()) {
+    seg.warnings.push_back("no presses found: force never rose " + std::to_string(on) + " N above the tare");
+    return seg;
+  }
+
+  std::size_t prev_end = 0;  // events never reach into the previous one
+  for (std::size_t ci = 0; ci < contacts.size(); ++ci) {
+    const Contact& c = contacts[ci];
+    const std::size_t next_begin = ci + 1 < contacts.size() ? contacts[ci + 1].begin : n;
+    PressEvent ev;
+    ev.index = static_cast<int>(ci) + 1;
+    if (c.merged) ev.flags |= kPressDouble;
+    if (c.begin == 0 || c.end >= n) ev.flags |= kPressTruncated;
+
+    // Local tare from the quiet window before the press (FBG baselines drift with temperature).
+    std::vector<double> quiet;
+    for (std::size_t i = c.begin; i-- > prev_end;) {
+      if (log.time_s[c.begin] - log.time_s[i] > o.tare_window_s) break;
+      if (tared[i] < off) quiet.push_back(log.force_n[i]);
+    }
+    ev.tare_n = quiet.size() >= 5 ? median(quiet) : seg.baseline_n;
+
+    // Onset: back from where the force left the release level to where it is within the noise.
+    std::size_t i0 = c.begin;
+    while (i0 > prev_end && log.force_n[i0 - 1] - ev.tare_n > onset_level) --i0;
+    std::size_t ir = c.end;
+    while (ir + 1 < next_begin && log.force_n[ir] - ev.tare_n > onset_level) ++ir;
+    ir = std::min(ir, n - 1);
+
+    // Stored window.
+    std::size_t a = i0;
+    while (a > prev_end && log.time_s[i0] - log.time_s[a - 1] <= o.pre_contact_s) --a;
+    std::size_t b = ir;
+    while (b + 1 < next_begin && log.time_s[b + 1] - log.time_s[ir] <= o.post_release_s) ++b;
+    prev_end = b + 1;
+
+    for (std::size_t i = a; i <= b; ++i) {
+      ev.time_s.push_back(log.time_s[i]);
+      ev.force_n.push_back(log.force_n[i] - ev.tare_n);
+    }
+    ev.force_smooth_n = smooth_local_polynomial(ev.time_s, ev.force_n, o.force_smoothing).value;
+    ev.onset = i0 - a;
+    ev.release = ir - a;
+    ev.peak = ev.onset;
+    for (std::size_t k = ev.onset; k <= ev.release; ++k)
+      if (ev.force_smooth_n[k] > ev.force_smooth_n[ev.peak]) ev.peak = k;
+    ev.peak_force_n = ev.force_smooth_n[ev.peak];
+    ev.t_contact_s = ev.time_s[ev.onset];
+    ev.t_peak_s = ev.time_s[ev.peak];
+    ev.t_release_s = ev.time_s[ev.release];
+    ev.contact_px = log.image_px[i0];
+    ev.contact_mm = log.tool_mm[i0];
+
+    if (count_prominent_peaks(ev.force_smooth_n, ev.onset, ev.release + 1,
+                              std::max(o.double_press_prominence * ev.peak_force_n, 10.0 * seg.noise_sigma_n)) >= 2)
+      ev.flags |= kPressDouble;
+
+    // Pressing direction: principal axis of the motion while loaded, pointing into the tissue.
+    std::vector<cv::Point3d> loaded(log.tool_mm.begin() + static_cast<long>(i0), log.tool_mm.begin() + static_cast<long>(ir) + 1);
+    ev.direction = principal_direction(loaded, &ev.direction_spread);
+    const cv::Point3d d = log.tool_mm[a + ev.peak] - log.tool_mm[i0];
+    if (ev.direction.dot(cv::Vec3d(d.x, d.y, d.z)) < 0) ev.direction = -ev.direction;
+    for (std::size_t i = a; i <= b; ++i) {
+      const cv::Point3d r = log.tool_mm[i] - log.tool_mm[i0];
+      ev.depth_mm.push_back(ev.direction.dot(cv::Vec3d(r.x, r.y, r.z)));
+    }
+    auto sm = smooth_local_polynomial(ev.time_s, ev.depth_mm, o.depth_smoothing);
+    ev.depth_smooth_mm = std::move(sm.value);
+    ev.velocity_mm_s = std::move(sm.derivative);
+
+    if (ev.peak_force_n < o.min_peak_fraction * o.target_force_n) ev.flags |= kPressWeak;
+    else if (ev.peak_force_n > o.target_force_n + o.target_tolerance_n) ev.flags |= kPressTooHard;
+    else if (ev.peak_force_n < o.target_force_n - o.target_tolerance_n) ev.flags |= kPressTooSoft;
+    seg.presses.push_back(std::move(ev));
+  }
+  return seg;
+}
+
+}  // namespace palpation::stiffness

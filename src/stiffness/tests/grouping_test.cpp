@@ -1,0 +1,127 @@
+#include <stiffness/grouping.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+using namespace palpation::stiffness;
+
+namespace {
+// Thesis Table 2.1: d_max of the eight sampled points; points 1-3 lie in Region A (stiffer).
+const std::vector<double> kTable21DMax = {4.0506, 3.7203, 4.6906, 8.3410, 7.5510, 10.614, 9.8145, 7.7777};
+}  // namespace
+
+TEST(KMeans, SplitsTwoObviousClustersWithAscendingCentres) {
+  const std::vector<double> x = {10.1, 1.0, 10.0, 1.2, 9.9, 0.8};
+  const auto r = kmeans_1d(x, {});
+  ASSERT_EQ(r.centers.size(), 2u);
+  EXPECT_NEAR(r.centers[0], 1.0, 1e-9);
+  EXPECT_NEAR(r.centers[1], 10.0, 1e-9);
+  EXPECT_EQ(r.labels, (std::vector<int>{1, 0, 1, 0, 1, 0}));
+  EXPECT_GT(r.explained(), 0.99);
+}
+
+TEST(KMeans, IsDeterministicForAFixedSeed) {
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> g(5.0, 1.0);
+  std::vector<double> x(40);
+  for (double& v : x) v = g(rng);
+  KMeansOptions o;
+  o.k = 3;
+  const auto a = kmeans_1d(x, o), b = kmeans_1d(x, o);
+  EXPECT_EQ(a.labels, b.labels);
+  EXPECT_EQ(a.centers, b.centers);
+}
+
+TEST(KMeans, ReducesKToDistinctValues) {
+  const auto r = kmeans_1d({2.0, 2.0, 5.0}, {});
+  EXPECT_EQ(r.centers.size(), 2u);
+  const auto one = kmeans_1d({2.0, 2.0, 2.0}, {});
+  EXPECT_EQ(one.centers.size(), 1u);
+}
+
+TEST(Grouping, ThesisTable21SplitsPoints1To3StiffAnd4To8Soft) {
+  const auto g = group_points(kTable21DMax, Feature::DMax);
+  ASSERT_EQ(g.cls.size(), 8u);
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(g.cluster_of[static_cast<std::size_t>(i)], g.groups.front().cluster) << i;
+  for (int i = 3; i < 8; ++i) EXPECT_EQ(g.cluster_of[static_cast<std::size_t>(i)], g.groups.back().cluster) << i;
+  EXPECT_NEAR(g.groups.front().mean, (4.0506 + 3.7203 + 4.6906) / 3.0, 1e-9);
+  EXPECT_NEAR(g.groups.back().mean, (8.3410 + 7.5510 + 10.614 + 9.8145 + 7.7777) / 5.0, 1e-9);
+  RecordProperty("p_value", std::to_string(g.p_value));
+  std::printf("Table 2.1: R^2 %.3f p %.4f ratio %.2f status %s\n", g.explained, g.p_value, g.ratio, to_string(g.status));
+  EXPECT_TRUE(g.contrast()) << g.message;
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(g.cls[static_cast<std::size_t>(i)], StiffnessClass::Stiff);
+  for (int i = 3; i < 8; ++i) EXPECT_EQ(g.cls[static_cast<std::size_t>(i)], StiffnessClass::Soft);
+}
+
+TEST(Grouping, HomogeneousScatterGivesNoContrastInAtLeast95PercentOfSeeds) {
+  int no_contrast = 0;
+  const int trials = 100;
+  for (int s = 0; s < trials; ++s) {
+    std::mt19937_64 rng(static_cast<std::uint64_t>(s) + 100);
+    std::normal_distribution<double> g(9.0, 9.0 * 0.05);  // depth 9 mm, 5% scatter
+    std::vector<double> x(20);
+    for (double& v : x) v = g(rng);
+    ContrastOptions co;
+    co.null_samples = 200;
+    if (!group_points(x, Feature::DepthAtTarget, {}, co).contrast()) ++no_contrast;
+  }
+  EXPECT_GE(no_contrast, 95);
+}
+
+TEST(Grouping, DetectsADepthRatioOfTwoStiffnessRatioAndLabelsTheShallowGroupStiff) {
+  // K ratio 2 with n = 1.5: depth ratio at equal force 2^(1/1.5) = 1.59.
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> noise(0.0, 0.04);
+  std::vector<double> x;
+  for (int i = 0; i < 14; ++i) x.push_back(9.0 * (1 + noise(rng)));
+  for (int i = 0; i < 6; ++i) x.push_back(9.0 / 1.587 * (1 + noise(rng)));
+  const auto g = group_points(x, Feature::DepthAtTarget);
+  ASSERT_TRUE(g.contrast()) << g.message;
+  for (int i = 0; i < 14; ++i) EXPECT_EQ(g.cls[static_cast<std::size_t>(i)], StiffnessClass::Soft);
+  for (int i = 14; i < 20; ++i) EXPECT_EQ(g.cls[static_cast<std::size_t>(i)], StiffnessClass::Stiff);
+}
+
+TEST(Grouping, HcKFeatureCallsTheLargerKStiff) {
+  const std::vector<double> k = {0.25, 0.26, 0.24, 0.72, 0.70, 0.25, 0.74};
+  const auto g = group_points(k, Feature::HcK);
+  ASSERT_TRUE(g.contrast()) << g.message;
+  EXPECT_EQ(g.cls[3], StiffnessClass::Stiff);
+  EXPECT_EQ(g.cls[0], StiffnessClass::Soft);
+  EXPECT_NEAR(g.groups.front().mean, 0.72, 1e-9);
+}
+
+TEST(Grouping, OnePointGivesNoGrouping) {
+  const auto g = group_points({5.0}, Feature::DepthAtTarget);
+  EXPECT_EQ(g.status, GroupingStatus::TooFewPoints);
+  EXPECT_EQ(g.message.rfind("1 point: no grouping", 0), 0u) << g.message;
+  EXPECT_EQ(g.cls[0], StiffnessClass::None);
+}
+
+TEST(Grouping, AllIdenticalGivesNoContrast) {
+  const auto g = group_points(std::vector<double>(10, 6.5), Feature::DMax);
+  EXPECT_EQ(g.status, GroupingStatus::AllIdentical);
+  for (auto c : g.cls) EXPECT_EQ(c, StiffnessClass::None);
+}
+
+TEST(Grouping, NaNValuesAreLeftOutNotGrouped) {
+  std::vector<double> x = {4.0, 4.1, std::nan(""), 9.0, 9.2, 3.9, 9.1};
+  const auto g = group_points(x, Feature::DepthAtTarget);
+  ASSERT_TRUE(g.contrast()) << g.message;
+  EXPECT_EQ(g.cluster_of[2], -1);
+  EXPECT_EQ(g.cls[2], StiffnessClass::None);
+}
+
+TEST(Grouping, PriorKOfThreeKeepsTwoStiffLevels) {
+  const std::vector<double> x = {3.0, 3.1, 2.9, 6.0, 6.1, 5.9, 10.0, 10.2, 9.8, 10.1};
+  KMeansOptions km;
+  km.k = 3;
+  const auto g = group_points(x, Feature::DepthAtTarget, km);
+  ASSERT_TRUE(g.contrast()) << g.message;
+  ASSERT_EQ(g.groups.size(), 3u);
+  EXPECT_EQ(g.cls[0], StiffnessClass::Stiff);
+  EXPECT_EQ(g.cls[3], StiffnessClass::Stiff);
+  EXPECT_EQ(g.cls[6], StiffnessClass::Soft);
+  EXPECT_NE(g.cluster_of[0], g.cluster_of[3]);
+}
