@@ -1,13 +1,262 @@
+// palpation calibrate: stereo chessboard calibration of the endoscope from image pairs
+// (or import of an OpenCV stereo_calib / ROS camera_info calibration), written as a
+// calibration file and summarised as JSON on stdout. See docs/calibration.md.
+#include "cli/args.h"
 #include "cli/commands.h"
 
+#include <tracking/calibration.h>
+#include <tracking/calibration_images.h>
+#include <tracking/calibration_io.h>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include <cmath>
+#include <iomanip>
 #include <ostream>
+#include <sstream>
 
 namespace palpation::cli {
+namespace {
 
-// Not built yet: says so instead of pretending to work.
-int run_calibrate(const CommandArgs&, std::ostream&, std::ostream& err) {
-  err << "palpation calibrate: not implemented yet\n";
-  return 1;
+using namespace palpation::tracking;
+
+const std::vector<OptionSpec> kSpecs = {
+    {"left", "GLOB", "left images, e.g. 'DIR/left*.jpg' (quote it: expanded here, natural order)", false},
+    {"right", "GLOB", "right images, paired with the left ones by order", false},
+    {"board", "COLSxROWS", "inner corners of the chessboard (default 7x5)", false},
+    {"square", "SIZE", "edge length of one square; T and the baseline come out in this unit", false},
+    {"unit", "NAME", "length unit of --square (default mm)", false},
+    {"focus", "N", "endoscope focus setting this calibration belongs to (0-99); merged into --out", false},
+    {"out", "FILE.yaml", "calibration file to write", true},
+    {"min-pairs", "N", "fewest usable pairs accepted (default 5)", false},
+    {"subpix-window", "PX", "cornerSubPix window, full width in pixels (default 11)", false},
+    {"max-blur", "PX", "reject boards whose mean edge rise is wider than PX (default 4)", false},
+    {"alpha", "A", "rectification scaling: 0 only valid pixels (default), 1 all pixels", false},
+    {"refine-intrinsics", "", "let stereoCalibrate refine the intrinsics (default: fixed)", false},
+    {"fix-aspect", "", "force fx = fy (off by default: endoscope pixels are often not square)", false},
+    {"zero-tangent", "", "no tangential distortion (p1 = p2 = 0)", false},
+    {"fix-k3", "", "k3 = 0", false},
+    {"coverage", "PREFIX", "write PREFIX_left.png and PREFIX_right.png coverage pictures", false},
+    {"opencv-intrinsics", "FILE", "import OpenCV stereo_calib intrinsics.yml (M1 D1 M2 D2) instead", false},
+    {"opencv-extrinsics", "FILE", "... with its extrinsics.yml (R T [R1 R2 P1 P2 Q]); default: same file", false},
+    {"image-size", "WxH", "image size for --opencv-intrinsics (those files do not hold it)", false},
+    {"ros-left", "FILE", "import a ROS camera_info YAML pair instead: left camera", false},
+    {"ros-right", "FILE", "... and the right camera", false},
+};
+
+std::string num(double v) {
+  if (!std::isfinite(v)) return "null";
+  std::ostringstream s;
+  s << std::setprecision(10) << v;
+  return s.str();
+}
+
+std::string str(const std::string& v) {
+  std::string o = "\"";
+  for (char ch : v) {
+    if (ch == '"' || ch == '\\') o += '\\';
+    if (static_cast<unsigned char>(ch) < 0x20) {
+      o += ' ';
+      continue;
+    }
+    o += ch;
+  }
+  return o + "\"";
+}
+
+Result<cv::Size> parse_size(const std::string& text) {
+  const auto x = text.find_first_of("xX");
+  if (x == std::string::npos) return Result<cv::Size>::failure("--image-size '" + text + "' is not WxH");
+  try {
+    std::size_t used1 = 0, used2 = 0;
+    const int w = std::stoi(text.substr(0, x), &used1);
+    const int h = std::stoi(text.substr(x + 1), &used2);
+    if (used1 != x || used2 != text.size() - x - 1 || w <= 0 || h <= 0) throw std::invalid_argument("size");
+    return cv::Size(w, h);
+  } catch (const std::exception&) {
+    return Result<cv::Size>::failure("--image-size '" + text + "' is not WxH");
+  }
+}
+
+void print_summary(std::ostream& out, const StereoCalibration& c, const CalibrationReport* rep, const std::string& path) {
+  out << "{\n";
+  if (rep) {
+    out << "  \"pairs_found\": " << rep->pairs_found << ",\n  \"pairs_used\": " << rep->pairs_used << ",\n";
+  } else {
+    out << "  \"pairs_found\": null,\n  \"pairs_used\": null,\n";
+  }
+  out << "  \"rms_left\": " << num(c.rms_left_px) << ",\n  \"rms_right\": " << num(c.rms_right_px)
+      << ",\n  \"rms_stereo\": " << num(c.rms_stereo_px) << ",\n";
+  out << "  \"epipolar_mean_px\": " << num(rep ? rep->epipolar.mean_px : kNaN)
+      << ",\n  \"epipolar_rms_px\": " << num(rep ? rep->epipolar.rms_px : kNaN)
+      << ",\n  \"epipolar_max_px\": " << num(rep ? rep->epipolar.max_px : kNaN) << ",\n";
+  out << "  \"baseline\": " << num(c.baseline()) << ",\n  \"unit\": " << str(c.unit) << ",\n";
+  out << "  \"T\": [" << num(c.T.at<double>(0)) << ", " << num(c.T.at<double>(1)) << ", " << num(c.T.at<double>(2))
+      << "],\n";
+  out << "  \"fx\": " << num(c.K1.at<double>(0, 0)) << ",\n  \"fy\": " << num(c.K1.at<double>(1, 1))
+      << ",\n  \"fx_right\": " << num(c.K2.at<double>(0, 0)) << ",\n  \"fy_right\": " << num(c.K2.at<double>(1, 1))
+      << ",\n  \"f_rectified_px\": " << num(c.rectified_focal_px()) << ",\n";
+  out << "  \"image_size\": [" << c.image_size.width << ", " << c.image_size.height << "],\n";
+  out << "  \"focus\": " << (c.focus ? std::to_string(*c.focus) : "null") << ",\n";
+  if (rep) {
+    out << "  \"coverage_left\": " << num(rep->coverage_left_fraction) << ",\n  \"coverage_right\": "
+        << num(rep->coverage_right_fraction) << ",\n";
+    out << "  \"views\": [";
+    bool first = true;
+    for (const auto& p : rep->pairs) {
+      out << (first ? "\n" : ",\n") << "    {\"pair\": " << str(p.name) << ", \"status\": " << str(to_string(p.verdict))
+          << ", \"rms_left\": " << num(p.rms_left_px) << ", \"rms_right\": " << num(p.rms_right_px)
+          << ", \"rms_stereo\": " << num(p.rms_stereo_px) << ", \"edge_width_left_px\": " << num(p.edge_width_left_px)
+          << ", \"edge_width_right_px\": " << num(p.edge_width_right_px) << "}";
+      first = false;
+    }
+    out << "\n  ],\n";
+  }
+  out << "  \"out\": " << str(path) << "\n}\n";
+}
+
+}  // namespace
+
+int run_calibrate(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
+  const std::string synopsis = "--left 'DIR/left*.jpg' --right 'DIR/right*.jpg' --square SIZE [--board 7x5] [--focus N] --out FILE.yaml";
+  auto parsed = Args::parse(argv, kSpecs);
+  if (!parsed) {
+    err << "palpation calibrate: " << parsed.error() << "\n";
+    return 2;
+  }
+  const Args& args = *parsed;
+  if (args.help_requested()) {
+    out << usage("calibrate", synopsis,
+                 "Stereo-calibrates the endoscope from chessboard image pairs (each camera, then the pair, then\n"
+                 "rectification) and writes an OpenCV YAML calibration file; prints a JSON summary. With\n"
+                 "--opencv-intrinsics or --ros-left/--ros-right it imports an existing calibration instead.",
+                 kSpecs);
+    return 0;
+  }
+  if (!args.positional().empty()) {
+    err << "palpation calibrate: unexpected argument '" << args.positional().front()
+        << "' (quote the globs so the shell does not expand them)\n";
+    return 2;
+  }
+  const std::string out_path = *args.get("out");
+  auto focus = args.get_int("focus", -1, 0, 99);
+  if (!focus) {
+    err << "palpation calibrate: " << focus.error() << "\n";
+    return 2;
+  }
+  const std::optional<int> focus_setting = args.has("focus") ? std::optional<int>(static_cast<int>(*focus)) : std::nullopt;
+
+  auto write = [&](StereoCalibration calib, const CalibrationReport* rep) {
+    calib.focus = focus_setting;
+    if (auto st = store_calibration(out_path, calib); !st) {
+      err << "palpation calibrate: " << st.error() << "\n";
+      return 1;
+    }
+    print_summary(out, calib, rep, out_path);
+    return 0;
+  };
+
+  // Imports.
+  if (args.has("opencv-intrinsics")) {
+    if (!args.has("image-size")) {
+      err << "palpation calibrate: --opencv-intrinsics needs --image-size WxH\n";
+      return 2;
+    }
+    auto size = parse_size(*args.get("image-size"));
+    if (!size) {
+      err << "palpation calibrate: " << size.error() << "\n";
+      return 2;
+    }
+    const std::string intr = *args.get("opencv-intrinsics");
+    auto calib = import_opencv_stereo(intr, args.get_or("opencv-extrinsics", intr), *size);
+    if (!calib) {
+      err << "palpation calibrate: " << calib.error() << "\n";
+      return 2;
+    }
+    return write(*calib, nullptr);
+  }
+  if (args.has("ros-left") || args.has("ros-right")) {
+    if (!args.has("ros-left") || !args.has("ros-right")) {
+      err << "palpation calibrate: --ros-left and --ros-right go together\n";
+      return 2;
+    }
+    auto calib = import_ros_camera_info(*args.get("ros-left"), *args.get("ros-right"));
+    if (!calib) {
+      err << "palpation calibrate: " << calib.error() << "\n";
+      return 2;
+    }
+    return write(*calib, nullptr);
+  }
+
+  // Calibration from images.
+  for (const char* req : {"left", "right", "square"}) {
+    if (!args.has(req)) {
+      err << "palpation calibrate: missing required option --" << req << "\n";
+      return 2;
+    }
+  }
+  CalibrationOptions opt;
+  auto board = parse_board_size(args.get_or("board", "7x5"));
+  if (!board) {
+    err << "palpation calibrate: --board: " << board.error() << "\n";
+    return 2;
+  }
+  opt.board = *board;
+  auto square = args.get_double("square", 1.0, 1e-9, 1e9);
+  auto min_pairs = args.get_int("min-pairs", 5, 1, 10000);
+  auto max_blur = args.get_double("max-blur", 4.0, 0.1, 1000.0);
+  auto alpha = args.get_double("alpha", 0.0, -1.0, 1.0);
+  auto window = args.get_int("subpix-window", 11, 3, 101);
+  for (const std::string* e : {square ? nullptr : &square.error(), min_pairs ? nullptr : &min_pairs.error(),
+                               max_blur ? nullptr : &max_blur.error(), alpha ? nullptr : &alpha.error(),
+                               window ? nullptr : &window.error()}) {
+    if (e) {
+      err << "palpation calibrate: " << *e << "\n";
+      return 2;
+    }
+  }
+  opt.board.square_size = *square;
+  opt.board.unit = args.get_or("unit", "mm");
+  opt.min_pairs = static_cast<int>(*min_pairs);
+  opt.detection.max_edge_width_px = *max_blur;
+  opt.rectify_alpha = *alpha;
+  opt.detection.subpixel_window_px = static_cast<int>(*window);
+  opt.refine_intrinsics_in_stereo = args.flag("refine-intrinsics");
+  opt.fix_aspect_ratio = args.flag("fix-aspect");
+  opt.zero_tangential = args.flag("zero-tangent");
+  opt.fix_k3 = args.flag("fix-k3");
+
+  auto paths = pair_image_globs(*args.get("left"), *args.get("right"));
+  if (!paths) {
+    err << "palpation calibrate: " << paths.error() << "\n";
+    return 2;
+  }
+  auto pairs = load_image_pairs(*paths);
+  if (!pairs) {
+    err << "palpation calibrate: " << pairs.error() << "\n";
+    return 2;
+  }
+  auto outcome = calibrate_stereo(*pairs, opt);
+  if (!outcome) {
+    err << "palpation calibrate: " << outcome.error() << "\n";
+    return 1;
+  }
+  if (auto prefix = args.get("coverage")) {
+    for (const auto& [side, img] : {std::pair<const char*, const cv::Mat*>{"left", &outcome->report.coverage_left},
+                                    {"right", &outcome->report.coverage_right}}) {
+      const std::string file = *prefix + "_" + side + ".png";
+      bool ok = false;
+      try {
+        ok = cv::imwrite(file, *img);
+      } catch (const cv::Exception&) {
+      }
+      if (!ok) {
+        err << "palpation calibrate: " << file << ": cannot write the coverage picture\n";
+        return 1;
+      }
+    }
+  }
+  return write(outcome->calibration, &outcome->report);
 }
 
 }  // namespace palpation::cli
