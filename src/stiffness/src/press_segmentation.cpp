@@ -187,6 +187,7 @@ Result<Segmentation> segment_presses(const PalpationLog& log, const Segmentation
     for (std::size_t i = a; i <= b; ++i) {
       ev.time_s.push_back(log.time_s[i]);
       ev.force_n.push_back(log.force_n[i] - ev.tare_n);
+      ev.image_px.push_back(log.image_px[i]);
     }
     ev.force_smooth_n = smooth_local_polynomial(ev.time_s, ev.force_n, o.force_smoothing).value;
     ev.onset = i0 - a;

@@ -63,6 +63,7 @@ struct PressEvent {
   std::vector<double> depth_mm;      // displacement along `direction` since the onset sample (raw)
   std::vector<double> depth_smooth_mm;
   std::vector<double> velocity_mm_s; // derivative of the smoothed depth
+  std::vector<cv::Point2d> image_px; // tool tip in the image
 };
 
 struct Segmentation {

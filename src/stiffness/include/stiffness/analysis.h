@@ -1,0 +1,78 @@
+#pragma once
+// The whole stiffness analysis of one palpation log (thesis 2.5-2.6): presses -> per-point
+// depth, d_max, depth at the target force, Hunt-Crossley and Kelvin-Voigt fits -> k-means
+// grouping with a contrast decision -> stiff regions on the image and the thesis rectangle.
+
+#include <core/result.h>
+#include <stiffness/contact_model.h>
+#include <stiffness/grouping.h>
+#include <stiffness/palpation_log.h>
+#include <stiffness/press_segmentation.h>
+#include <stiffness/region.h>
+
+#include <opencv2/core.hpp>
+
+#include <cmath>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace palpation::stiffness {
+
+struct AnalysisOptions {
+  SegmentationOptions segmentation;  // target force lives here (segmentation.target_force_n)
+  HuntCrossleyOptions hunt_crossley;
+  Feature feature = Feature::DepthAtTarget;  // what the points are grouped on
+  KMeansOptions kmeans;
+  ContrastOptions contrast;          // homogeneous_cv < 0: per-feature default (depth/dmax 0.08, hc_k 0.15)
+  RegionOptions region;
+  double max_extrapolation_n = 1.5;  // depth at target is extrapolated (power law) from peaks at most this far below it
+  bool place_contact_by_fit = true;  // depth zero = the HC fit's contact position (else the force onset)
+};
+
+enum class AnalysisStatus { Contrast, NoContrast, TooFewPoints, NoPresses };
+const char* to_string(AnalysisStatus s);
+
+struct PointAnalysis {
+  PressEvent press;
+  double d_max_mm = std::nan("");            // maximum indentation during the press
+  double depth_at_target_mm = std::nan("");  // on the loading curve at the target force
+  bool depth_extrapolated = false;           // peak fell short of the target; power-law extrapolation
+  double contact_offset_mm = 0.0;            // depth zero relative to the force-onset sample
+  std::vector<double> indentation_mm;        // smoothed, relative to the contact, same index as press arrays
+  HuntCrossleyFit hc;
+  KelvinVoigtFit kv;
+  double feature = std::nan("");             // the grouped value (NaN: not grouped)
+  StiffnessClass cls = StiffnessClass::None;
+  int cluster = -1;
+  bool used() const { return std::isfinite(feature); }
+};
+
+struct PalpationAnalysis {
+  AnalysisStatus status = AnalysisStatus::NoPresses;
+  std::string message;                 // one line summary of the decision
+  std::vector<std::string> warnings;   // log repairs, rejected presses
+  Segmentation segmentation;
+  std::vector<PointAnalysis> points;   // every press found, rejected ones included (flagged, not grouped)
+  Grouping grouping;                   // over `points`
+  RegionEstimate regions;
+  std::optional<cv::Rect2d> rectangle; // Algorithm 3, only when there is contrast
+  Feature feature = Feature::DepthAtTarget;
+  double target_force_n = 8.0;
+  bool contrast() const { return status == AnalysisStatus::Contrast; }
+};
+
+// Per-point measurements of one press (fit, depths). Exposed for tests and the benchmark.
+PointAnalysis analyze_press(const PressEvent& press, const AnalysisOptions& options);
+
+// Depth on the loading curve where the smoothed force first reaches force_n (linear
+// interpolation between samples); NaN if it never does.
+double depth_at_force(const std::vector<double>& force_n, const std::vector<double>& depth_mm, std::size_t begin,
+                      std::size_t end, double target_n);
+
+// image_size: the image the regions are drawn on (positions outside it are kept, clipped by
+// the region mask). The log must have passed prepare_log().
+Result<PalpationAnalysis> analyze_palpation(const PalpationLog& log, cv::Size image_size,
+                                            const AnalysisOptions& options = {});
+
+}  // namespace palpation::stiffness

@@ -1,0 +1,62 @@
+#pragma once
+// Where the stiff tissue is on the image (thesis 2.5.2, Algorithm 3, fig. 2.28-2.29).
+//  - thesis_rectangle: the box spanned by the stiff points (Algorithm 3), kept for comparison;
+//  - estimate_regions: the per-point feature interpolated over the palpated area (thin-plate
+//    spline), thresholded half-way between the stiff and soft group means, its connected
+//    components = separate lumps, each with polygon, area, centroid and supporting points.
+
+#include <stiffness/grouping.h>
+
+#include <opencv2/core.hpp>
+
+#include <optional>
+#include <vector>
+
+namespace palpation::stiffness {
+
+struct RegionOptions {
+  double hull_margin_spacing = 0.5;  // palpated area = convex hull dilated by this * median point spacing
+  double min_hull_margin_px = 4.0;   // ... and at least this
+  int grid_step_px = 4;              // the field is evaluated every this many pixels, then up-sampled bilinearly
+  double tps_smoothing = 1e-3;       // thin-plate regulariser (relative to the kernel scale); 0 = exact interpolation
+  double min_area_px = 12.0;         // smaller components are dropped
+};
+
+struct StiffRegion {
+  std::vector<cv::Point> polygon;  // image pixels, outer boundary
+  double area_px = 0.0;
+  cv::Point2d centroid;
+  int supporting_points = 0;       // stiff points inside: the region's confidence
+};
+
+struct RegionEstimate {
+  cv::Size image_size;
+  cv::Mat stiffness_index;  // CV_32F, 1 = stiff group mean, 0 = soft group mean (not clamped); empty when no contrast
+  cv::Mat palpated_mask;    // CV_8U, 255 inside the palpated area
+  cv::Mat stiff_mask;       // CV_8U, 255 in the estimated stiff regions
+  std::vector<StiffRegion> regions;
+  double threshold_value = 0.0;  // the feature value of the iso-contour
+};
+
+// Algorithm 3: min/max of the stiff points' image coordinates. Empty without stiff points.
+std::optional<cv::Rect2d> thesis_rectangle(const std::vector<cv::Point2d>& points_px, const std::vector<StiffnessClass>& cls);
+
+// The convex hull of the points dilated by the margin (CV_8U, 255 inside).
+cv::Mat palpated_area_mask(const std::vector<cv::Point2d>& points_px, cv::Size size, const RegionOptions& options = {});
+
+// Thin-plate spline through (points, values) evaluated on the image (CV_32F). Falls back to
+// inverse-distance weighting when the points are collinear or coincide.
+cv::Mat interpolate_field(const std::vector<cv::Point2d>& points_px, const std::vector<double>& values, cv::Size size,
+                          const RegionOptions& options = {});
+
+// Regions of the stiff class. Needs grouping.contrast(); otherwise returns an estimate with
+// no regions (never a fabricated one). values/points_px/grouping.cls index the same points;
+// NaN values are ignored.
+RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const std::vector<double>& values,
+                                const Grouping& grouping, Feature feature, cv::Size size,
+                                const RegionOptions& options = {});
+
+// Dice coefficient 2|A&B| / (|A|+|B|) of two CV_8U masks (non-zero = inside); 1 when both empty.
+double dice(const cv::Mat& a, const cv::Mat& b);
+
+}  // namespace palpation::stiffness

@@ -1,0 +1,192 @@
+#include "stiffness/region.h"
+
+#include <Eigen/Dense>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace palpation::stiffness {
+
+std::optional<cv::Rect2d> thesis_rectangle(const std::vector<cv::Point2d>& p, const std::vector<StiffnessClass>& cls) {
+  double x0 = HUGE_VAL, y0 = HUGE_VAL, x1 = -HUGE_VAL, y1 = -HUGE_VAL;
+  bool any = false;
+  for (std::size_t i = 0; i < p.size() && i < cls.size(); ++i) {
+    if (cls[i] != StiffnessClass::Stiff) continue;
+    any = true;
+    x0 = std::min(x0, p[i].x); x1 = std::max(x1, p[i].x);
+    y0 = std::min(y0, p[i].y); y1 = std::max(y1, p[i].y);
+  }
+  if (!any) return std::nullopt;
+  return cv::Rect2d(x0, y0, x1 - x0, y1 - y0);  // MaximalAreaSpan(x_min, y_min, x_max, y_max)
+}
+
+namespace {
+
+double median_spacing(const std::vector<cv::Point2d>& p) {
+  std::vector<double> nn;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    double best = HUGE_VAL;
+    for (std::size_t j = 0; j < p.size(); ++j)
+      if (j != i) {
+        const double d = cv::norm(p[i] - p[j]);
+        if (d > 1e-9) best = std::min(best, d);
+      }
+    if (std::isfinite(best)) nn.push_back(best);
+  }
+  if (nn.empty()) return 0.0;
+  std::nth_element(nn.begin(), nn.begin() + static_cast<long>(nn.size() / 2), nn.end());
+  return nn[nn.size() / 2];
+}
+
+double tps_kernel(double r2) { return r2 > 0 ? 0.5 * r2 * std::log(r2) : 0.0; }  // r^2 log r
+
+cv::Mat idw_field(const std::vector<cv::Point2d>& p, const std::vector<double>& v, cv::Size size, int step) {
+  const int gw = (size.width + step - 1) / step + 1, gh = (size.height + step - 1) / step + 1;
+  cv::Mat g(gh, gw, CV_32F);
+  for (int r = 0; r < gh; ++r)
+    for (int c = 0; c < gw; ++c) {
+      const cv::Point2d q(c * step, r * step);
+      double sw = 0, sv = 0;
+      bool exact = false;
+      for (std::size_t i = 0; i < p.size(); ++i) {
+        const double d2 = (q.x - p[i].x) * (q.x - p[i].x) + (q.y - p[i].y) * (q.y - p[i].y);
+        if (d2 < 1e-12) { sv = v[i]; sw = 1; exact = true; break; }
+        const double w = 1.0 / d2;
+        sw += w; sv += w * v[i];
+      }
+      g.at<float>(r, c) = static_cast<float>(exact ? sv : sv / sw);
+    }
+  return g;
+}
+
+}  // namespace
+
+cv::Mat palpated_area_mask(const std::vector<cv::Point2d>& points_px, cv::Size size, const RegionOptions& o) {
+  cv::Mat mask = cv::Mat::zeros(size, CV_8U);
+  if (points_px.empty()) return mask;
+  std::vector<cv::Point2f> pf(points_px.begin(), points_px.end());
+  std::vector<cv::Point2f> hull;
+  cv::convexHull(pf, hull);
+  std::vector<cv::Point> poly;
+  for (const auto& h : hull) poly.emplace_back(cvRound(h.x), cvRound(h.y));
+  if (poly.size() >= 3) cv::fillConvexPoly(mask, poly, 255);
+  const int margin = static_cast<int>(std::ceil(std::max(o.min_hull_margin_px, o.hull_margin_spacing * median_spacing(points_px))));
+  // Degenerate hulls (1-2 points, collinear) still get the margin band around them.
+  for (std::size_t i = 0; i + 1 < poly.size(); ++i) cv::line(mask, poly[i], poly[i + 1], 255, 1);
+  for (const auto& q : poly) cv::circle(mask, q, 0, 255, -1);
+  if (margin > 0) {
+    cv::Mat k = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * margin + 1, 2 * margin + 1));
+    cv::dilate(mask, mask, k);
+  }
+  return mask;
+}
+
+cv::Mat interpolate_field(const std::vector<cv::Point2d>& p, const std::vector<double>& v, cv::Size size,
+                          const RegionOptions& o) {
+  const int step = std::max(o.grid_step_px, 1);
+  const int n = static_cast<int>(p.size());
+  cv::Mat grid;
+  if (n >= 3) {
+    // Coordinates scaled to ~[0, 1] so the kernel matrix is well conditioned.
+    const double s = std::max(1.0, static_cast<double>(std::max(size.width, size.height)));
+    Eigen::MatrixXd a = Eigen::MatrixXd::Zero(n + 3, n + 3);
+    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n + 3);
+    for (int i = 0; i < n; ++i) {
+      for (int j = 0; j < n; ++j) {
+        const double dx = (p[static_cast<std::size_t>(i)].x - p[static_cast<std::size_t>(j)].x) / s;
+        const double dy = (p[static_cast<std::size_t>(i)].y - p[static_cast<std::size_t>(j)].y) / s;
+        a(i, j) = tps_kernel(dx * dx + dy * dy);
+      }
+      a(i, i) += o.tps_smoothing;
+      a(i, n) = a(n, i) = 1.0;
+      a(i, n + 1) = a(n + 1, i) = p[static_cast<std::size_t>(i)].x / s;
+      a(i, n + 2) = a(n + 2, i) = p[static_cast<std::size_t>(i)].y / s;
+      rhs(i) = v[static_cast<std::size_t>(i)];
+    }
+    Eigen::FullPivLU<Eigen::MatrixXd> lu(a);
+    if (lu.isInvertible()) {
+      const Eigen::VectorXd w = lu.solve(rhs);
+      const int gw = (size.width + step - 1) / step + 1, gh = (size.height + step - 1) / step + 1;
+      grid.create(gh, gw, CV_32F);
+      for (int r = 0; r < gh; ++r)
+        for (int c = 0; c < gw; ++c) {
+          const double x = c * step / s, y = r * step / s;
+          double f = w(n) + w(n + 1) * x + w(n + 2) * y;
+          for (int i = 0; i < n; ++i) {
+            const double dx = x - p[static_cast<std::size_t>(i)].x / s, dy = y - p[static_cast<std::size_t>(i)].y / s;
+            f += w(i) * tps_kernel(dx * dx + dy * dy);
+          }
+          grid.at<float>(r, c) = static_cast<float>(f);
+        }
+    }
+  }
+  if (grid.empty()) {
+    if (n == 0) return cv::Mat(size, CV_32F, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
+    grid = idw_field(p, v, size, step);
+  }
+  // Grid node (r, c) sits at pixel (c*step, r*step): resize the nodes then crop.
+  cv::Mat up;
+  cv::resize(grid, up, cv::Size((grid.cols - 1) * step + 1, (grid.rows - 1) * step + 1), 0, 0, cv::INTER_LINEAR);
+  return up(cv::Rect(0, 0, size.width, size.height)).clone();
+}
+
+RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const std::vector<double>& values,
+                                const Grouping& grouping, Feature feature, cv::Size size, const RegionOptions& o) {
+  RegionEstimate est;
+  est.image_size = size;
+  std::vector<cv::Point2d> p;
+  std::vector<double> v;
+  std::vector<StiffnessClass> cls;
+  for (std::size_t i = 0; i < points_px.size() && i < values.size(); ++i) {
+    if (!std::isfinite(values[i])) continue;
+    p.push_back(points_px[i]);
+    v.push_back(values[i]);
+    cls.push_back(i < grouping.cls.size() ? grouping.cls[i] : StiffnessClass::None);
+  }
+  est.palpated_mask = palpated_area_mask(p, size, o);
+  est.stiff_mask = cv::Mat::zeros(size, CV_8U);
+  if (!grouping.contrast() || grouping.groups.size() < 2 || p.size() < 2) return est;
+
+  // Iso-contour half-way between the soft group and the nearest stiffer group.
+  const double soft_mean = grouping.groups.back().mean;
+  const double stiff_mean = grouping.groups[grouping.groups.size() - 2].mean;
+  est.threshold_value = 0.5 * (soft_mean + stiff_mean);
+  cv::Mat field = interpolate_field(p, v, size, o);
+  // Index: 0 at the soft mean, 1 at the stiff mean, whichever direction the feature runs.
+  est.stiffness_index = (field - soft_mean) / (stiff_mean - soft_mean);
+  cv::Mat above = est.stiffness_index > 0.5;
+  above.setTo(0, est.palpated_mask == 0);
+  (void)feature;
+
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(above, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
+  for (auto& c : contours) {
+    const double area = cv::contourArea(c);
+    if (area < o.min_area_px) continue;
+    StiffRegion r;
+    for (std::size_t i = 0; i < p.size(); ++i)
+      if (cls[i] == StiffnessClass::Stiff && cv::pointPolygonTest(c, cv::Point2f(p[i]), false) >= 0) ++r.supporting_points;
+    if (r.supporting_points == 0) continue;  // an interpolation overshoot, not supported by any point
+    const cv::Moments m = cv::moments(c);
+    r.centroid = m.m00 > 0 ? cv::Point2d(m.m10 / m.m00, m.m01 / m.m00) : cv::Point2d(c[0]);
+    r.area_px = area;
+    r.polygon = std::move(c);
+    cv::fillPoly(est.stiff_mask, std::vector<std::vector<cv::Point>>{r.polygon}, 255);
+    est.regions.push_back(std::move(r));
+  }
+  std::sort(est.regions.begin(), est.regions.end(), [](const StiffRegion& a, const StiffRegion& b) { return a.area_px > b.area_px; });
+  return est;
+}
+
+double dice(const cv::Mat& a, const cv::Mat& b) {
+  CV_Assert(a.size() == b.size());
+  const int na = cv::countNonZero(a), nb = cv::countNonZero(b);
+  if (na + nb == 0) return 1.0;
+  cv::Mat both;
+  cv::bitwise_and(a != 0, b != 0, both);
+  return 2.0 * cv::countNonZero(both) / static_cast<double>(na + nb);
+}
+
+}  // namespace palpation::stiffness
