@@ -1,0 +1,154 @@
+#pragma once
+// 3-D tool-tip tracker of thesis Algorithm 1 (section 2.3.1.3) on rectified grey stereo pairs:
+//   initialise from one click (reference template pair, right match along the epipolar row);
+//   per pair: predicted windows -> Fourier-Mellin scale/rotation of each current template ->
+//   apparent disparity by phase correlation of the left/right templates -> reference
+//   warped by (s, theta) -> gradient NCC in each window -> quadratic subpixel peaks ->
+//   Kalman fusion of apparent and observed disparity -> 3-D point through Q.
+// Loss (low NCC, implausible jump, stereo inconsistency, template leaving the image, no
+// texture, specular) is a status with no numbers; the next pairs try to reacquire in a
+// widened window. All buffers are allocated at initialisation: track() allocates nothing
+// of its own in the steady state.
+
+#include "tracking/disparity_kalman.h"
+#include "tracking/gradient_ncc.h"
+#include "tracking/log_polar.h"
+#include "tracking/phase_correlation.h"
+#include "tracking/triangulation.h"
+
+#include <core/clock.h>
+#include <core/result.h>
+
+#include <opencv2/core.hpp>
+
+#include <array>
+
+namespace palpation::tracking {
+
+enum class TrackStatus { ok, lost, reacquired };
+enum class LossReason {
+  none,
+  low_score,            // NCC below the threshold in the left or right window
+  implausible_jump,     // match too far from the Kalman prediction
+  stereo_inconsistent,  // rows of left and right matches differ, or apparent vs observed disparity
+  left_image,           // the template (or its search window) leaves the image
+  low_texture,          // too little gradient energy in the window (textureless)
+  specular,             // too many saturated pixels in the template
+  bad_transform,        // scale or rotation out of the plausible range
+  bad_depth,            // non-positive disparity
+};
+const char* to_string(TrackStatus s);
+const char* to_string(LossReason r);
+
+struct ToolTipTrackerOptions {
+  int template_size = 64;                 // square template side, px (64: DFT-optimal, about the jaw's size at 50 mm)
+  int search_margin_px = 20;              // window = template + this on each side, around the prediction
+  int reacquire_margin_px = 60;           // widened window around the last good position while lost
+  double min_disparity_px = 1.0;          // plausible disparity range for the initial right match
+  double max_disparity_px = 250.0;
+  int row_tolerance_px = 2;               // rows searched above/below the epipolar row at initialisation
+  double min_score = 0.7;                 // NCC needed in both windows to report ok
+  double reacquire_min_score = 0.85;      // stricter, since the widened window holds more distractors
+  double max_jump_px = 6.0;               // |match - prediction| beyond this is implausible
+  double max_row_difference_px = 1.0;     // |y_left - y_right| on rectified images
+  double max_disparity_disagreement_px = 1.5;  // |apparent - observed disparity|
+  double min_mean_gradient = 3.0;         // texture energy (mean smoothed |grad|, grey levels/px) of the template area
+  double saturation_level = 250.0;        // grey level counted as specular
+  double max_saturated_fraction = 0.25;   // more saturated pixels than this in the template: specular
+  double min_scale = 0.5, max_scale = 2.0;       // plausible apparent scale relative to the reference
+  double max_rotation_deg = 90.0;                // Fourier-Mellin's range
+  int log_polar_passes_per_frame = 1;     // registration passes from the predicted estimate
+  // Start the registration from the constant-rate extrapolation of the last two estimates
+  // (ln s and theta), so one pass per frame does not lag behind a steady rotation.
+  bool extrapolate_transform = true;
+  GradientOptions gradient;
+  NccOptions ncc;
+  LogPolarOptions log_polar;
+  PhaseCorrelationOptions disparity_correlation;
+  DisparityKalmanOptions kalman;
+};
+
+struct TrackSample {
+  TrackStatus status = TrackStatus::lost;
+  LossReason reason = LossReason::none;
+  // All NaN when status == lost.
+  cv::Point2d left_px, right_px;          // subpixel NCC matches (template centres), rectified px
+  double disparity_px = 0.0;              // Kalman-fused
+  double disparity_apparent_px = 0.0;     // phase correlation of the templates
+  double disparity_observed_px = 0.0;     // x_left - x_right of the matches
+  cv::Point3d position;                   // through Q, calibration length unit, rectified left frame
+  double scale = 0.0;                     // apparent size relative to the reference (mean of left and right)
+  double rotation_deg = 0.0;              // counter-clockwise on screen relative to the reference
+  double score = 0.0;                     // min of the left and right NCC peaks (NaN when never matched)
+  bool has_values() const { return status != TrackStatus::lost; }
+};
+
+// Per-step wall time of the last track() call, for the benchmark's breakdown.
+struct TrackTimings {
+  enum Step { windows, log_polar, apparent_disparity, warp, gradient, ncc, kalman_3d, count };
+  std::array<double, count> ms{};
+  static const char* name(int step);
+};
+
+class ToolTipTracker {
+ public:
+  explicit ToolTipTracker(const ToolTipTrackerOptions& options = {});
+
+  const ToolTipTrackerOptions& options() const { return options_; }
+  // Initialisation (Algorithm 1, step 1): `click` in rectified left pixels. An error when the
+  // template does not fit in the image, has no texture, or has no right match.
+  Result<TrackSample> initialize(const cv::Mat& left_grey, const cv::Mat& right_grey, cv::Point2d click,
+                                 const RectifiedGeometry& geometry);
+  bool initialised() const { return initialised_; }
+  // One stereo pair dt_s after the previous one (Algorithm 1, step 2).
+  TrackSample track(const cv::Mat& left_grey, const cv::Mat& right_grey, double dt_s);
+  // Per-step timings of track() are measured only with a clock set (the benchmark's).
+  void set_profiling_clock(const Clock* clock) { profiling_clock_ = clock; }
+  const TrackTimings& timings() const { return timings_; }
+  bool is_lost() const { return lost_; }
+
+ private:
+  struct Side {
+    cv::Mat reference_grey;      // CV_32F, 2n x 2n, centred on the tracked point at initialisation
+    cv::Mat reference_gradient;  // CV_32F, 2n x 2n, Ori of eq. 2.12
+    LogPolarRegistration log_polar;
+    ScaleRotation transform;     // last estimate relative to the reference
+    ScaleRotation previous;      // the one before (for the extrapolated prior)
+    cv::Mat template_gradient;   // warped reference gradient, n x n
+    cv::Mat window_gradient;     // search window gradient
+    cv::Mat surface;             // NCC surface
+  };
+  // Cuts `centre`'s references on one side.
+  void set_reference(Side& side, const cv::Mat& grey, cv::Point2d centre);
+  // Gradient NCC of side's warped template in `window`; template-centre position in image px.
+  // (side.window_gradient must hold the gradient of `window`.)
+  NccMatch match_in(Side& side, const cv::Rect& window, cv::Point2d& centre);
+  // Window of size template + 2 margin around `centre`, clipped to the image; empty if the
+  // template itself does not fit (require_template) or the clipped window is too small.
+  cv::Rect window_around(cv::Point2d centre, int margin_x, int margin_y, cv::Size image, bool require_template) const;
+  cv::Rect template_rect(cv::Point2d centre) const;
+  LossReason appearance_check(const cv::Mat& grey, const cv::Rect& templ, const cv::Mat& window_gradient,
+                              const cv::Rect& window) const;
+  TrackSample lose(LossReason reason);
+  TrackSample reacquire(const cv::Mat& left, const cv::Mat& right, double dt_s);
+  TrackSample finish(TrackStatus status, cv::Point2d left, cv::Point2d right, double d_apparent, double d_fused,
+                     double score);
+
+  ToolTipTrackerOptions options_;
+  RectifiedGeometry geometry_;
+  GradientMagnitude gradient_;
+  PhaseCorrelator disparity_correlator_;
+  DisparityKalman kalman_;
+  Side left_, right_;
+  cv::Mat init_gradient_;
+  bool initialised_ = false;
+  bool lost_ = false;
+  cv::Point2d last_left_, last_right_;   // last good positions (reacquisition centre)
+  double since_good_s_ = 0.0;
+  TrackTimings timings_;
+  const Clock* profiling_clock_ = nullptr;
+  double step_start_s_ = 0.0;
+  void step_done(TrackTimings::Step step);
+};
+
+}  // namespace palpation::tracking
