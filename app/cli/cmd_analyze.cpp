@@ -1,13 +1,144 @@
+// palpation analyze: the stiffness analysis of one palpation log or session (docs/stiffness.md).
+#include "cli/args.h"
 #include "cli/commands.h"
 
+#include <hal/session/session_format.h>
+#include <stiffness/analysis.h>
+#include <stiffness/overlay.h>
+#include <stiffness/report.h>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <ostream>
 
 namespace palpation::cli {
+namespace {
 
-// Not built yet: says so instead of pretending to work.
-int run_analyze(const CommandArgs&, std::ostream&, std::ostream& err) {
-  err << "palpation analyze: not implemented yet\n";
-  return 1;
+namespace fs = std::filesystem;
+namespace st = palpation::stiffness;
+
+const std::vector<OptionSpec>& specs() {
+  static const std::vector<OptionSpec> s = {
+      {"session", "DIR", "recorded session folder (needs tool positions: tracker output or simulator truth)", false},
+      {"log", "LOG.csv", "palpation log: time_s,force_N,tool_x_mm,tool_y_mm,tool_z_mm,u_px,v_px", false},
+      {"image", "IMAGE", "image the map is drawn on (u_px,v_px are its pixels); default: a blank canvas", false},
+      {"target-force", "N", "force the operator aimed for, newtons (default 8)", false},
+      {"feature", "NAME", "grouping feature: depth (at the target force, default), dmax, hc_k", false},
+      {"k", "N", "number of stiffness groups (default 2; a prior from pre-operative imaging)", false},
+      {"out", "DIR", "output folder: points.csv, summary.json, map.png, force_depth.png", true},
+  };
+  return s;
+}
+
+bool write_file(const fs::path& p, const std::string& text) {
+  std::ofstream f(p, std::ios::binary);
+  f << text;
+  return static_cast<bool>(f);
+}
+
+// Blank canvas covering every tool position (when no image is given).
+cv::Mat blank_canvas(const st::PalpationLog& log) {
+  double w = 640, h = 480;
+  for (const auto& p : log.image_px) {
+    if (std::isfinite(p.x)) w = std::max(w, std::ceil(p.x) + 40);
+    if (std::isfinite(p.y)) h = std::max(h, std::ceil(p.y) + 40);
+  }
+  w = std::min(w, 4096.0);
+  h = std::min(h, 4096.0);
+  return cv::Mat(cv::Size(static_cast<int>(w), static_cast<int>(h)), CV_8UC3, cv::Scalar(60, 60, 60));
+}
+
+// A session alone carries force and video; the tool position comes from the tracker or, for a
+// simulated session, from the simulator's truth file. Neither is defined in the session format
+// yet, so say exactly what is missing instead of guessing.
+Result<st::PalpationLog> log_from_session(const std::string& dir) {
+  const fs::path d(dir);
+  if (!fs::is_directory(d)) return Result<st::PalpationLog>::failure("--session " + dir + ": not a folder");
+  if (!fs::exists(d / hal::session::kSessionJson))
+    return Result<st::PalpationLog>::failure("--session " + dir + ": no " + hal::session::kSessionJson);
+  if (!fs::exists(d / hal::session::kForceCsv))
+    return Result<st::PalpationLog>::failure("--session " + dir + ": no " + hal::session::kForceCsv + " (no force recorded)");
+  for (const char* name : {"palpation_log.csv", "LOG.csv"})
+    if (fs::exists(d / name)) return st::read_palpation_log_csv_file((d / name).string());
+  return Result<st::PalpationLog>::failure(
+      "--session " + dir + ": no tool positions (no tracker output and no simulator truth file in the session); "
+      "export the tool track with the force as LOG.csv and use --log");
+}
+
+}  // namespace
+
+int run_analyze(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
+  const std::string synopsis =
+      "(--session DIR | --log LOG.csv [--image IMAGE]) [--target-force N] [--feature depth|dmax|hc_k] [--k N] --out DIR";
+  auto args = Args::parse(argv, specs());
+  if (!args) {
+    err << "palpation analyze: " << args.error() << "\n";
+    return 2;
+  }
+  if (args->help_requested()) {
+    out << usage("analyze", synopsis,
+                 "Finds the presses in a palpation log, fits Hunt-Crossley and Kelvin-Voigt models per point,\n"
+                 "groups the points by stiffness (k-means with a no-contrast test) and maps the stiff regions.",
+                 specs());
+    return 0;
+  }
+  if (args->has("session") == args->has("log")) {
+    err << "palpation analyze: give exactly one of --session DIR or --log LOG.csv\n";
+    return 2;
+  }
+  st::AnalysisOptions opt;
+  auto target = args->get_double("target-force", 8.0, 0.1, 100.0);
+  if (!target) { err << "palpation analyze: " << target.error() << "\n"; return 2; }
+  opt.segmentation.target_force_n = *target;
+  if (auto f = args->get("feature"); f && !st::parse_feature(*f, opt.feature)) {
+    err << "palpation analyze: --feature: '" << *f << "' is not one of depth, dmax, hc_k\n";
+    return 2;
+  }
+  auto k = args->get_int("k", 2, 2, 8);
+  if (!k) { err << "palpation analyze: " << k.error() << "\n"; return 2; }
+  opt.kmeans.k = static_cast<int>(*k);
+  opt.contrast.homogeneous_cv = -1;  // per-feature default
+
+  auto raw = args->has("log") ? st::read_palpation_log_csv_file(*args->get("log")) : log_from_session(*args->get("session"));
+  if (!raw) { err << "palpation analyze: " << raw.error() << "\n"; return 2; }
+  auto prepared = st::prepare_log(*raw);
+  if (!prepared) { err << "palpation analyze: " << prepared.error() << "\n"; return 2; }
+
+  cv::Mat image;
+  if (auto path = args->get("image")) {
+    image = cv::imread(*path, cv::IMREAD_COLOR);
+    if (image.empty()) { err << "palpation analyze: --image " << *path << ": cannot read the image\n"; return 2; }
+  } else {
+    image = blank_canvas(prepared->log);
+  }
+
+  auto analysis = st::analyze_palpation(prepared->log, image.size(), opt);
+  if (!analysis) { err << "palpation analyze: " << analysis.error() << "\n"; return 2; }
+
+  const fs::path dir(*args->get("out"));
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir)) { err << "palpation analyze: --out " << dir.string() << ": cannot create the folder\n"; return 1; }
+
+  cv::Mat map = image.clone();
+  st::OverlayOptions ov;
+  ov.draw_rectangle = true;
+  st::draw_stiffness_overlay(map, st::make_stiffness_map(*analysis), ov);
+  const bool ok = write_file(dir / "points.csv", st::points_csv(*analysis)) &&
+                  write_file(dir / "summary.json", st::summary_json(*analysis, prepared->warnings)) &&
+                  cv::imwrite((dir / "map.png").string(), map) &&
+                  cv::imwrite((dir / "force_depth.png").string(), st::render_force_depth_plot(*analysis));
+  if (!ok) { err << "palpation analyze: --out " << dir.string() << ": cannot write the results\n"; return 1; }
+
+  for (const auto& w : prepared->warnings) err << "palpation analyze: warning: " << w << "\n";
+  for (const auto& w : analysis->warnings) err << "palpation analyze: warning: " << w << "\n";
+  out << analysis->points.size() << " presses; " << analysis->message << "; " << analysis->regions.regions.size()
+      << (analysis->regions.regions.size() == 1 ? " region" : " regions") << " -> " << dir.string() << "\n";
+  return 0;
 }
 
 }  // namespace palpation::cli
