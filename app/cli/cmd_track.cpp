@@ -1,13 +1,334 @@
+// palpation track: 3-D tool-tip tracking (thesis Algorithm 1) over a recorded session or a
+// pair of videos / image sequences, one CSV row per input frame. See docs/tracking.md.
+#include "cli/args.h"
 #include "cli/commands.h"
 
+#include <hal/session/session_reader.h>
+#include <tracking/calibration_images.h>
+#include <tracking/calibration_io.h>
+#include <tracking/rectifier.h>
+#include <tracking/tool_tip_tracker.h>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <memory>
 #include <ostream>
+#include <sstream>
 
 namespace palpation::cli {
+namespace {
 
-// Not built yet: says so instead of pretending to work.
-int run_track(const CommandArgs&, std::ostream&, std::ostream& err) {
-  err << "palpation track: not implemented yet\n";
-  return 1;
+using namespace palpation::tracking;
+
+const std::vector<OptionSpec> kSpecs = {
+    {"session", "DIR", "recorded session folder (its calibration and frame times are used)", false},
+    {"left", "VIDEO_OR_GLOB", "left video file, or image glob (quote it; natural order: 2 before 10)", false},
+    {"right", "VIDEO_OR_GLOB", "right video file or image glob, paired with --left by order", false},
+    {"calib", "FILE", "calibration YAML (data/calib/*.yaml); with --rectified only P1, P2 or Q are needed", false},
+    {"click", "X,Y", "tool-tip position in rectified left pixels of frame --frame", true},
+    {"frame", "N", "0-based input frame the click refers to (default 0)", false},
+    {"rectified", "", "inputs are already rectified: use the calibration's P1/P2/Q as they are", false},
+    {"fps", "F", "frame rate of image sequences (default 30; videos: their own rate)", false},
+    {"template", "PX", "template side in pixels (default 64)", false},
+    {"out", "FILE.csv", "track.csv to write", true},
+};
+
+constexpr const char* kHeader = "frame,time_s,xl,yl,xr,yr,disparity,X,Y,Z,scale,rotation_deg,score,status";
+
+// A stream of images of one eye with their times.
+class FrameSource {
+ public:
+  virtual ~FrameSource() = default;
+  // Next image (any type) and its time; false at the end. Errors go to `error`.
+  virtual bool next(cv::Mat& image, double& time_s, std::string& error) = 0;
+};
+
+class ImageListSource final : public FrameSource {
+ public:
+  ImageListSource(std::vector<std::string> files, double fps) : files_(std::move(files)), fps_(fps) {}
+  bool next(cv::Mat& image, double& time_s, std::string& error) override {
+    if (index_ >= files_.size()) return false;
+    image = cv::imread(files_[index_], cv::IMREAD_UNCHANGED);
+    if (image.empty()) {
+      error = files_[index_] + ": cannot read image";
+      return false;
+    }
+    time_s = static_cast<double>(index_) / fps_;
+    ++index_;
+    return true;
+  }
+
+ private:
+  std::vector<std::string> files_;
+  double fps_;
+  std::size_t index_ = 0;
+};
+
+class VideoSource final : public FrameSource {
+ public:
+  VideoSource(cv::VideoCapture cap, double fps) : cap_(std::move(cap)), fps_(fps) {}
+  bool next(cv::Mat& image, double& time_s, std::string&) override {
+    if (!cap_.read(image) || image.empty()) return false;
+    time_s = static_cast<double>(index_++) / fps_;
+    return true;
+  }
+
+ private:
+  cv::VideoCapture cap_;
+  double fps_;
+  long long index_ = 0;
+};
+
+class SessionSource final : public FrameSource {
+ public:
+  SessionSource(std::shared_ptr<const hal::session::SessionReader> s, hal::SourceId eye)
+      : session_(s), reader_(s, eye), eye_(eye) {}
+  bool next(cv::Mat& image, double& time_s, std::string& error) override {
+    const auto& frames = session_->frames();
+    if (position_ >= static_cast<std::int64_t>(frames.size())) return false;
+    auto r = reader_.read(position_);
+    if (!r.ok()) {
+      error = r.error();
+      return false;
+    }
+    image = *r;
+    const auto& f = frames[static_cast<std::size_t>(position_)];
+    time_s = eye_ == hal::SourceId::Right ? f.t_right_s : f.t_left_s;
+    ++position_;
+    return true;
+  }
+
+ private:
+  std::shared_ptr<const hal::session::SessionReader> session_;
+  hal::session::SessionVideoReader reader_;
+  hal::SourceId eye_;
+  std::int64_t position_ = 0;
+};
+
+bool is_pattern(const std::string& s) { return s.find_first_of("*?[") != std::string::npos; }
+
+Result<std::unique_ptr<FrameSource>> open_source(const std::string& what, const std::string& spec, double fps,
+                                                 bool fps_given) {
+  using R = Result<std::unique_ptr<FrameSource>>;
+  if (is_pattern(spec)) {
+    auto files = expand_glob(spec);
+    if (!files.ok()) return R::failure("--" + what + ": " + files.error());
+    return R(std::unique_ptr<FrameSource>(new ImageListSource(std::move(*files), fps)));
+  }
+  std::ifstream probe(spec);
+  if (!probe) return R::failure("--" + what + ": " + spec + ": no such file");
+  cv::VideoCapture cap(spec);
+  if (!cap.isOpened()) return R::failure("--" + what + ": " + spec + ": not a readable video");
+  double video_fps = cap.get(cv::CAP_PROP_FPS);
+  if (fps_given || !(video_fps > 0.0) || !std::isfinite(video_fps)) video_fps = fps;
+  return R(std::unique_ptr<FrameSource>(new VideoSource(std::move(cap), video_fps)));
+}
+
+Result<cv::Point2d> parse_click(const std::string& text) {
+  const auto comma = text.find(',');
+  try {
+    if (comma == std::string::npos) throw std::invalid_argument("click");
+    std::size_t u1 = 0, u2 = 0;
+    const double x = std::stod(text.substr(0, comma), &u1);
+    const double y = std::stod(text.substr(comma + 1), &u2);
+    if (u1 != comma || u2 != text.size() - comma - 1 || !std::isfinite(x) || !std::isfinite(y))
+      throw std::invalid_argument("click");
+    return cv::Point2d(x, y);
+  } catch (const std::exception&) {
+    return Result<cv::Point2d>::failure("--click '" + text + "' is not X,Y");
+  }
+}
+
+// Rectified geometry straight from a YAML file's P1/P2 or Q (for already rectified inputs,
+// e.g. files that hold only the rectification).
+Result<RectifiedGeometry> geometry_from_file(const std::string& path) {
+  cv::FileStorage fs;
+  try {
+    if (!fs.open(path, cv::FileStorage::READ)) return Result<RectifiedGeometry>::failure(path + ": cannot open calibration");
+  } catch (const cv::Exception&) {
+    return Result<RectifiedGeometry>::failure(path + ": not an OpenCV FileStorage file");
+  }
+  cv::Mat p1, p2, q;
+  fs["P1"] >> p1;
+  fs["P2"] >> p2;
+  fs["Q"] >> q;
+  Result<RectifiedGeometry> g = !p1.empty() && !p2.empty() ? geometry_from_projections(p1, p2)
+                                : !q.empty()                ? geometry_from_q(q)
+                                : Result<RectifiedGeometry>::failure("has neither P1/P2 nor Q");
+  if (!g.ok()) return Result<RectifiedGeometry>::failure(path + ": " + g.error());
+  int w = 0, h = 0;
+  fs["image_width"] >> w;
+  fs["image_height"] >> h;
+  g->width = w;
+  g->height = h;
+  return g;
+}
+
+std::string fmt(double v, int digits) {
+  if (!std::isfinite(v)) return "";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
+
+void to_grey(const cv::Mat& in, cv::Mat& out) {
+  if (in.channels() == 3)
+    cv::cvtColor(in, out, cv::COLOR_BGR2GRAY);
+  else if (in.channels() == 4)
+    cv::cvtColor(in, out, cv::COLOR_BGRA2GRAY);
+  else if (in.depth() != CV_8U)
+    in.convertTo(out, CV_8U, in.depth() == CV_16U ? 1.0 / 256.0 : 1.0);
+  else
+    out = in;
+}
+
+}  // namespace
+
+int run_track(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
+  const std::string synopsis =
+      "(--session DIR | --left VIDEO_OR_GLOB --right VIDEO_OR_GLOB --calib FILE) --click X,Y [--frame N] "
+      "[--rectified] [--fps F] --out track.csv";
+  auto args = Args::parse(argv, kSpecs);
+  if (!args.ok()) {
+    err << "palpation track: " << args.error() << "\n";
+    return 2;
+  }
+  if (args->help_requested()) {
+    out << usage("track", synopsis,
+                 "Tracks the clicked tool tip in 3-D (thesis Algorithm 1) and writes one CSV row per input frame:\n" +
+                     std::string(kHeader) +
+                     "\nPositions in rectified pixels, X Y Z in the calibration's length unit (rectified left camera);"
+                     "\nrows whose status is not ok leave their numbers empty.",
+                 kSpecs);
+    return 0;
+  }
+  const auto fail = [&](const std::string& msg, int code) {
+    err << "palpation track: " << msg << "\n";
+    return code;
+  };
+  const bool use_session = args->has("session");
+  if (use_session && (args->has("left") || args->has("right")))
+    return fail("give either --session or --left/--right, not both", 2);
+  if (!use_session && (!args->has("left") || !args->has("right") || !args->has("calib")))
+    return fail("needs --session DIR, or --left, --right and --calib", 2);
+  const auto click = parse_click(*args->get("click"));
+  if (!click.ok()) return fail(click.error(), 2);
+  const auto click_frame = args->get_int("frame", 0, 0, 1LL << 40);
+  if (!click_frame.ok()) return fail(click_frame.error(), 2);
+  const auto fps = args->get_double("fps", 30.0, 1e-3, 1e5);
+  if (!fps.ok()) return fail(fps.error(), 2);
+  const auto tsize = args->get_int("template", 64, 16, 256);
+  if (!tsize.ok()) return fail(tsize.error(), 2);
+  if (*tsize % 2 != 0) return fail("--template must be even", 2);
+  const bool rectified = args->flag("rectified");
+
+  // Inputs and calibration.
+  std::unique_ptr<FrameSource> left_src, right_src;
+  std::string calib_path;
+  if (use_session) {
+    auto session = hal::session::SessionReader::open(*args->get("session"));
+    if (!session.ok()) return fail(session.error(), 2);
+    calib_path = args->has("calib") ? *args->get("calib") : (*session)->calibration_path();
+    if (calib_path.empty()) return fail(*args->get("session") + ": session has no calibration; give --calib", 2);
+    left_src = std::make_unique<SessionSource>(*session, hal::SourceId::Left);
+    right_src = std::make_unique<SessionSource>(*session, hal::SourceId::Right);
+  } else {
+    calib_path = *args->get("calib");
+    auto l = open_source("left", *args->get("left"), *fps, args->has("fps"));
+    if (!l.ok()) return fail(l.error(), 2);
+    auto r = open_source("right", *args->get("right"), *fps, args->has("fps"));
+    if (!r.ok()) return fail(r.error(), 2);
+    left_src = std::move(*l);
+    right_src = std::move(*r);
+  }
+  RectifiedGeometry geometry;
+  std::optional<StereoCalibration> calib;
+  if (rectified) {
+    auto g = geometry_from_file(calib_path);
+    if (!g.ok()) return fail(g.error(), 2);
+    geometry = *g;
+  } else {
+    auto c = load_calibration(calib_path);
+    if (!c.ok()) return fail(calib_path + ": " + c.error(), 2);
+    auto g = geometry_from_projections(c->P1, c->P2);
+    if (!g.ok()) return fail(calib_path + ": " + g.error(), 2);
+    geometry = *g;
+    calib = *c;
+  }
+
+  std::ofstream csv(*args->get("out"));
+  if (!csv) return fail(*args->get("out") + ": cannot write", 2);
+  csv << kHeader << "\n";
+
+  ToolTipTrackerOptions topt;
+  topt.template_size = static_cast<int>(*tsize);
+  ToolTipTracker tracker(topt);
+  StereoRectifier rectifier;
+  cv::Mat raw_l, raw_r, rect_l, rect_r, grey_l, grey_r;
+  long long frame = 0, ok_rows = 0, lost_rows = 0, reacquired_rows = 0;
+  double last_t = 0.0;
+  std::string error;
+  for (;; ++frame) {
+    double tl = 0, tr = 0;
+    const bool have_l = left_src->next(raw_l, tl, error);
+    if (!error.empty()) return fail(error, 1);
+    const bool have_r = have_l && right_src->next(raw_r, tr, error);
+    if (!error.empty()) return fail(error, 1);
+    if (!have_l || !have_r) break;
+    if (raw_l.size() != raw_r.size()) return fail("frame " + std::to_string(frame) + ": left and right sizes differ", 2);
+    if (calib && !rectifier.ready()) {
+      auto r = StereoRectifier::create(*calib, raw_l.size());
+      if (!r.ok()) return fail(calib_path + ": " + r.error(), 2);
+      rectifier = std::move(*r);
+    }
+    if (calib) {
+      const Status s = rectifier.rectify(raw_l, raw_r, rect_l, rect_r);
+      if (!s.ok()) return fail("frame " + std::to_string(frame) + ": " + s.error(), 1);
+      to_grey(rect_l, grey_l);
+      to_grey(rect_r, grey_r);
+    } else {
+      to_grey(raw_l, grey_l);
+      to_grey(raw_r, grey_r);
+    }
+    TrackSample s;  // lost, no numbers: frames before the click frame
+    if (frame == *click_frame) {
+      auto init = tracker.initialize(grey_l, grey_r, *click, geometry);
+      if (!init.ok()) return fail("frame " + std::to_string(frame) + ": " + init.error(), 2);
+      s = *init;
+    } else if (frame > *click_frame) {
+      s = tracker.track(grey_l, grey_r, tl - last_t);
+    }
+    last_t = tl;
+    const bool ok = s.status == TrackStatus::ok;
+    ok_rows += ok;
+    lost_rows += s.status == TrackStatus::lost;
+    reacquired_rows += s.status == TrackStatus::reacquired;
+    csv << frame << "," << fmt(tl, 6);
+    if (ok) {
+      csv << "," << fmt(s.left_px.x, 4) << "," << fmt(s.left_px.y, 4) << "," << fmt(s.right_px.x, 4) << ","
+          << fmt(s.right_px.y, 4) << "," << fmt(s.disparity_px, 4) << "," << fmt(s.position.x, 5) << ","
+          << fmt(s.position.y, 5) << "," << fmt(s.position.z, 5) << "," << fmt(s.scale, 5) << ","
+          << fmt(s.rotation_deg, 3) << "," << fmt(s.score, 4);
+    } else {
+      csv << ",,,,,,,,,,,";
+    }
+    csv << "," << to_string(s.status) << "\n";
+  }
+  if (frame <= *click_frame)
+    return fail("--frame " + std::to_string(*click_frame) + " is beyond the " + std::to_string(frame) +
+                    " input frames",
+                2);
+  csv.flush();
+  if (!csv) return fail(*args->get("out") + ": write failed", 1);
+  out << "tracked " << frame << " frames: " << ok_rows << " ok, " << lost_rows << " lost, " << reacquired_rows
+      << " reacquired -> " << *args->get("out") << "\n";
+  return 0;
 }
 
 }  // namespace palpation::cli
