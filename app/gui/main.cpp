@@ -1,9 +1,89 @@
+// palpation-workstation: the GUI. Qt's own options (-platform, ...) are taken first.
+#include "gui/control_bar.h"
+#include "gui/main_window.h"
+#include "gui/workstation_options.h"
+
 #include <QApplication>
-#include <QLabel>
+#include <QTimer>
+
+#include <cmath>
+#include <iostream>
+
+namespace {
+
+// Pairing and cadence figures over the run, for --print-stats.
+struct PairStats {
+  long long pairs = 0;
+  long long with_force = 0;
+  double force_offset_sum_s = 0.0;
+  double force_offset_max_s = 0.0;
+  double last_left_s = std::nan("");
+};
+
+}  // namespace
 
 int main(int argc, char** argv) {
   QApplication app(argc, argv);
-  QLabel label("palpation-workstation: skeleton");
-  label.show();
-  return app.exec();
+  QApplication::setApplicationName("palpation-workstation");
+  std::vector<std::string> args;
+  for (int i = 1; i < QApplication::arguments().size(); ++i) args.push_back(QApplication::arguments()[i].toStdString());
+  auto options = palpation::gui::parse_workstation_options(args);
+  if (!options) {
+    std::cerr << "palpation-workstation: " << options.error() << "\n";
+    return 2;
+  }
+  if (options->help) {
+    std::cout << palpation::gui::workstation_usage();
+    return 0;
+  }
+  auto clock = std::make_shared<palpation::MonotonicClock>();
+  auto devices = palpation::acquisition::make_rig_devices(options->devices, clock);
+  if (!devices) {
+    std::cerr << "palpation-workstation: " << devices.error() << "\n";
+    return 2;
+  }
+  palpation::gui::MainWindowOptions wo;
+  wo.autostart = options->autostart;
+  wo.target_force_n = options->target_force_n;
+  wo.right_eye_screen = options->right_eye_screen;
+  palpation::gui::MainWindow window(std::move(*devices), clock, wo);
+  window.resize(1280, 860);
+  window.show();
+
+  PairStats stats;
+  QObject::connect(&window.session(), &palpation::acquisition::CaptureSession::pairReady, &window,
+                   [&stats](const palpation::hal::StereoPair& p) {
+                     ++stats.pairs;
+                     if (p.force) {
+                       ++stats.with_force;
+                       const double d = std::abs(p.force->time_s - p.time_s());
+                       stats.force_offset_sum_s += d;
+                       stats.force_offset_max_s = std::max(stats.force_offset_max_s, d);
+                     }
+                   });
+  if (!options->screenshot_file.empty()) {
+    const QString file = QString::fromStdString(options->screenshot_file);
+    QTimer::singleShot(static_cast<int>(options->screenshot_after_s * 1000), &window, [&window, file] {
+      if (!window.grab().save(file)) std::cerr << "palpation-workstation: cannot write screenshot " << file.toStdString() << "\n";
+      QApplication::quit();
+    });
+  }
+  if (options->quit_after_s > 0) QTimer::singleShot(static_cast<int>(options->quit_after_s * 1000), &app, &QApplication::quit);
+  const int rc = app.exec();
+  if (options->print_stats) {
+    window.session().stop_capturing();
+    const auto c = window.session().counters();
+    auto ms = [](double s) { return std::isfinite(s) ? s * 1000.0 : std::nan(""); };
+    std::cout << "rounds=" << c.rounds << "\npairs=" << c.pairs << "\nlate_rounds=" << c.late_rounds
+              << "\nincomplete_rounds=" << c.incomplete_rounds << "\ndropped_left=" << c.dropped_left
+              << "\ndropped_right=" << c.dropped_right << "\nforce_samples=" << c.force_samples
+              << "\nforce_serial_gaps=" << c.force_serial_gaps << "\npairs_without_force=" << c.pairs_without_force
+              << "\nperiod_mean_ms=" << ms(c.period_mean_s) << "\nperiod_jitter_rms_ms=" << ms(c.period_jitter_rms_s)
+              << "\nperiod_jitter_max_ms=" << ms(c.period_jitter_max_s) << "\nskew_last_ms=" << ms(c.skew_last_s)
+              << "\nskew_max_abs_ms=" << ms(c.skew_max_abs_s)
+              << "\nforce_pair_offset_mean_ms="
+              << (stats.with_force ? ms(stats.force_offset_sum_s / stats.with_force) : std::nan(""))
+              << "\nforce_pair_offset_max_ms=" << ms(stats.force_offset_max_s) << "\n";
+  }
+  return rc;
 }

@@ -1,0 +1,80 @@
+#include "gui/eye_view.h"
+
+#include <QPainter>
+
+namespace palpation::gui {
+
+EyeView::EyeView(QString title, QWidget* parent) : QWidget(parent), title_(std::move(title)) {
+  setMinimumSize(240, 180);
+  setSizePolicy(QSizePolicy::Expanding, QSizePolicy::Expanding);
+  setAttribute(Qt::WA_OpaquePaintEvent);
+}
+
+void EyeView::set_frame(const QImage& image, long long index, double time_s) {
+  image_ = image;
+  index_ = index;
+  time_s_ = time_s;
+  update();
+}
+
+void EyeView::set_feed_state(FeedState state, double age_s) {
+  if (state == state_ && (state != FeedState::Stale || std::abs(age_s - age_s_) < 0.05)) return;
+  state_ = state;
+  age_s_ = age_s;
+  update();
+}
+
+void EyeView::clear_frame() {
+  image_ = QImage();
+  index_ = -1;
+  update();
+}
+
+QString EyeView::marker_text() const {
+  switch (state_) {
+    case FeedState::Live: return {};
+    case FeedState::NoSignal: return QStringLiteral("NO SIGNAL");
+    case FeedState::Stale: return QStringLiteral("STALE %1 s").arg(age_s_, 0, 'f', 1);
+    case FeedState::Stopped: return QStringLiteral("STOPPED");
+  }
+  return {};
+}
+
+void EyeView::paintEvent(QPaintEvent*) {
+  QPainter p(this);
+  p.fillRect(rect(), QColor(24, 24, 28));
+  QRect target = rect();
+  if (!image_.isNull()) {
+    QSize s = image_.size().scaled(size(), Qt::KeepAspectRatio);
+    target = QRect(QPoint((width() - s.width()) / 2, (height() - s.height()) / 2), s);
+    p.setRenderHint(QPainter::SmoothPixmapTransform);
+    p.drawImage(target, image_);
+  }
+  // Title and frame index / time, top-left on a translucent strip.
+  QFont small = font();
+  small.setPointSizeF(small.pointSizeF() * 0.95);
+  p.setFont(small);
+  const QString info = index_ >= 0 ? QStringLiteral("%1   frame %2   t = %3 s").arg(title_).arg(index_).arg(time_s_, 0, 'f', 3)
+                                   : title_;
+  const QRect strip(target.left(), target.top(), target.width(), p.fontMetrics().height() + 8);
+  p.fillRect(strip, QColor(0, 0, 0, 140));
+  p.setPen(Qt::white);
+  p.drawText(strip.adjusted(8, 0, -8, 0), Qt::AlignVCenter | Qt::AlignLeft, info);
+
+  const QString marker = marker_text();
+  if (marker.isEmpty()) return;
+  if (!image_.isNull()) p.fillRect(target, QColor(0, 0, 0, 110));  // dim what is no longer current
+  QFont big = font();
+  big.setBold(true);
+  big.setPointSizeF(std::max(14.0, target.height() / 12.0));
+  p.setFont(big);
+  const QRect box = p.fontMetrics().boundingRect(marker).adjusted(-18, -10, 18, 10);
+  QRect banner(0, 0, box.width(), box.height());
+  banner.moveCenter(target.center());
+  const QColor colour = state_ == FeedState::Stopped ? QColor(90, 90, 100, 230) : QColor(200, 30, 30, 230);
+  p.fillRect(banner, colour);
+  p.setPen(Qt::white);
+  p.drawText(banner, Qt::AlignCenter, marker);
+}
+
+}  // namespace palpation::gui

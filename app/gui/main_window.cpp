@@ -1,0 +1,142 @@
+#include "gui/main_window.h"
+
+#include "gui/control_bar.h"
+#include "gui/eye_view.h"
+#include "gui/force_panel.h"
+#include "gui/right_eye_output.h"
+#include "gui/video_panel.h"
+
+#include <QAction>
+#include <QApplication>
+#include <QFrame>
+#include <QLabel>
+#include <QMenuBar>
+#include <QStatusBar>
+#include <QVBoxLayout>
+
+namespace palpation::gui {
+
+using acquisition::CaptureSession;
+using acquisition::CaptureThread;
+
+namespace {
+
+QFrame* framed(QWidget* content, QWidget* parent) {
+  auto* frame = new QFrame(parent);
+  frame->setFrameShape(QFrame::StyledPanel);
+  auto* l = new QVBoxLayout(frame);
+  l->setContentsMargins(8, 6, 8, 6);
+  l->addWidget(content);
+  return frame;
+}
+
+}  // namespace
+
+MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Clock> clock, MainWindowOptions options,
+                       QWidget* parent)
+    : QMainWindow(parent), clock_(std::move(clock)), options_(options) {
+  setWindowTitle(tr("Palpation workstation"));
+  session_ = std::make_unique<CaptureSession>(std::move(devices.devices), clock_);
+  rig_ = std::move(devices);
+
+  auto* central = new QWidget(this);
+  auto* layout = new QVBoxLayout(central);
+  layout->setContentsMargins(8, 8, 8, 4);
+  layout->setSpacing(8);
+  controls_ = new ControlBar(*session_, central);
+  video_ = new VideoPanel(clock_, central);
+  force_ = new ForcePanel(clock_, central);
+  force_->set_target_n(options_.target_force_n);
+  layout->addWidget(framed(controls_, central));
+  layout->addWidget(video_, 3);
+  layout->addWidget(framed(force_, central), 2);
+  setCentralWidget(central);
+
+  source_label_ = new QLabel(QString::fromStdString(rig_.description), this);
+  error_label_ = new QLabel(this);
+  error_label_->setStyleSheet("color: #c62828; font-weight: bold;");
+  statusBar()->addWidget(source_label_);
+  statusBar()->addPermanentWidget(error_label_);
+
+  right_eye_ = new RightEyeOutput(this);
+
+  connect(session_.get(), &CaptureSession::pairReady, this, &MainWindow::on_pair, Qt::QueuedConnection);
+  connect(session_.get(), &CaptureSession::forceSamples, force_, &ForcePanel::add_samples, Qt::QueuedConnection);
+  connect(session_.get(), &CaptureSession::capturingChanged, video_, &VideoPanel::set_capturing);
+  connect(session_.get(), &CaptureSession::capturingChanged, force_, &ForcePanel::set_capturing);
+  connect(session_.get(), &CaptureSession::deviceStatusChanged, this, &MainWindow::on_device_status,
+          Qt::QueuedConnection);
+  right_eye_timer_.setInterval(50);
+  connect(&right_eye_timer_, &QTimer::timeout, this, &MainWindow::update_right_eye);
+  right_eye_timer_.start();
+
+  build_menus();
+  if (options_.right_eye_screen >= 0) {
+    if (Status st = right_eye_->show_on_screen(options_.right_eye_screen); !st) error_label_->setText(QString::fromStdString(st.error()));
+  }
+  if (options_.autostart) session_->start_capturing();
+}
+
+MainWindow::~MainWindow() {
+  // Join the capture threads before the panels they signal go away.
+  session_->stop_capturing();
+}
+
+void MainWindow::build_menus() {
+  QMenu* file = menuBar()->addMenu(tr("&File"));
+  file->addAction(tr("&Quit"), this, &QWidget::close, QKeySequence::Quit);
+  QMenu* capture = menuBar()->addMenu(tr("&Capture"));
+  QAction* start = capture->addAction(tr("&Start Capturing"), session_.get(), &CaptureSession::start_capturing);
+  QAction* stop = capture->addAction(tr("S&top Capturing"), session_.get(), &CaptureSession::stop_capturing);
+  auto sync = [this, start, stop] {
+    start->setEnabled(!session_->is_capturing());
+    stop->setEnabled(session_->is_capturing());
+  };
+  connect(session_.get(), &CaptureSession::capturingChanged, this, sync);
+  sync();
+  QMenu* view = menuBar()->addMenu(tr("&View"));
+  QAction* eye = view->addAction(tr("&Right-eye output"));
+  eye->setCheckable(true);
+  connect(eye, &QAction::toggled, this, [this](bool on) {
+    if (!on) {
+      right_eye_->hide();
+    } else if (options_.right_eye_screen >= 0) {
+      right_eye_->show_on_screen(options_.right_eye_screen);
+    } else {
+      right_eye_->show();  // windowed; Esc closes it
+    }
+  });
+}
+
+void MainWindow::on_pair(const hal::StereoPair& pair) {
+  // Coalesce: if the GUI fell behind, only the newest pair is converted and drawn.
+  latest_pair_ = pair;
+  if (pair_scheduled_) return;
+  pair_scheduled_ = true;
+  QTimer::singleShot(0, this, &MainWindow::show_latest_pair);
+}
+
+void MainWindow::show_latest_pair() {
+  pair_scheduled_ = false;
+  if (!latest_pair_) return;
+  video_->show_pair(*latest_pair_);
+  if (right_eye_->isVisible()) right_eye_->show_pair(*latest_pair_);
+  latest_pair_.reset();
+}
+
+void MainWindow::on_device_status(CaptureThread, const QString&) {
+  QStringList problems;
+  for (int i = 0; i < acquisition::kCaptureThreadCount; ++i) {
+    const QString s = session_->device_status(static_cast<CaptureThread>(i));
+    if (!s.isEmpty()) problems << s;
+  }
+  error_label_->setText(problems.join("  |  "));
+}
+
+void MainWindow::update_right_eye() {
+  if (!right_eye_->isVisible()) return;
+  right_eye_->set_force(force_->current(), force_->target_n());
+  right_eye_->set_stale(video_->eye(hal::SourceId::Right)->feed_state() != FeedState::Live);
+}
+
+}  // namespace palpation::gui

@@ -1,0 +1,70 @@
+#pragma once
+// The workstation window: control bar (Start/Stop Capturing, thread states, counters) on
+// top, the left/right live views, the force panel below; the right-eye output as a separate
+// frameless window. Owns the CaptureSession; panels only see its signals (queued to the GUI
+// thread) and poll its counters.
+
+#include <acquisition/capture_session.h>
+#include <acquisition/device_factory.h>
+#include <core/clock.h>
+
+#include <QMainWindow>
+#include <QTimer>
+
+#include <memory>
+#include <optional>
+
+class QLabel;
+
+namespace palpation::gui {
+
+class ControlBar;
+class ForcePanel;
+class RightEyeOutput;
+class VideoPanel;
+
+struct MainWindowOptions {
+  bool autostart = true;        // Start Capturing as soon as the window exists
+  double target_force_n = 8.0;
+  int right_eye_screen = -1;    // >= 0: right-eye output full screen there
+};
+
+class MainWindow final : public QMainWindow {
+  Q_OBJECT
+
+ public:
+  MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Clock> clock, MainWindowOptions options = {},
+             QWidget* parent = nullptr);
+  ~MainWindow() override;
+
+  acquisition::CaptureSession& session() { return *session_; }
+  VideoPanel* video_panel() const { return video_; }
+  ForcePanel* force_panel() const { return force_; }
+  ControlBar* control_bar() const { return controls_; }
+  RightEyeOutput* right_eye_output() const { return right_eye_; }
+  // The simulated rig when running on it (ground truth for overlays/tests), else null.
+  std::shared_ptr<const hal::sim::SimRig> sim_rig() const { return rig_.sim_rig; }
+
+ private:
+  void on_pair(const hal::StereoPair& pair);
+  void show_latest_pair();
+  void on_device_status(acquisition::CaptureThread thread, const QString& message);
+  void update_right_eye();
+  void build_menus();
+
+  std::shared_ptr<const Clock> clock_;
+  MainWindowOptions options_;
+  acquisition::RigDevices rig_;  // the shared rig/timeline; the devices themselves move into the session
+  std::unique_ptr<acquisition::CaptureSession> session_;
+  VideoPanel* video_ = nullptr;
+  ForcePanel* force_ = nullptr;
+  ControlBar* controls_ = nullptr;
+  RightEyeOutput* right_eye_ = nullptr;
+  QLabel* source_label_ = nullptr;
+  QLabel* error_label_ = nullptr;
+  std::optional<hal::StereoPair> latest_pair_;
+  bool pair_scheduled_ = false;
+  QTimer right_eye_timer_;
+};
+
+}  // namespace palpation::gui

@@ -1,0 +1,54 @@
+#pragma once
+// The right-eye output to the surgeon's console (design.md "Interfaces"): a frameless window,
+// full screen on a chosen screen (the DVI output), showing the processed right frame with
+// the live force value and the target cue. An overlay step (e.g. the stiffness map) can be
+// plugged in as a frame processor; until then the frame is shown as captured.
+
+#include <core/result.h>
+#include <hal/types.h>
+
+#include <QImage>
+#include <QWidget>
+
+#include <functional>
+#include <optional>
+
+namespace palpation::gui {
+
+class RightEyeOutput final : public QWidget {
+  Q_OBJECT
+
+ public:
+  // Draws onto a copy of the right frame (BGR) before it is shown.
+  using FrameProcessor = std::function<void(cv::Mat& right_bgr, const hal::StereoPair& pair)>;
+
+  explicit RightEyeOutput(QWidget* parent = nullptr);
+
+  void set_frame_processor(FrameProcessor processor) { processor_ = std::move(processor); }
+  // Full screen on screen `index` of QGuiApplication::screens(); an error names the range.
+  Status show_on_screen(int index);
+  const QImage& image() const { return image_; }
+
+ public slots:
+  void show_pair(const palpation::hal::StereoPair& pair);
+  void set_force(const std::optional<palpation::hal::ForceSample>& force, double target_n);
+  void set_stale(bool stale) {
+    stale_ = stale;
+    update();
+  }
+
+ protected:
+  void paintEvent(QPaintEvent* event) override;
+  void keyPressEvent(QKeyEvent* event) override;
+
+ private:
+  FrameProcessor processor_;
+  QImage image_;
+  QString force_text_ = QStringLiteral("--");
+  double force_n_ = 0.0;
+  bool force_valid_ = false;
+  double target_n_ = 8.0;
+  bool stale_ = false;
+};
+
+}  // namespace palpation::gui

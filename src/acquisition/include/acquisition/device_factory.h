@@ -1,0 +1,63 @@
+#pragma once
+// Devices from their names, the same everywhere (design.md "Interfaces"): cameras `sim`
+// (default) or a V4L2 path (/dev/video0); force `sim`, `sm130://HOST[:PORT]` (Micron Optics
+// sm130, default port 1852), `usb:VID:PID` (hex), or a session folder (replay). It lives in
+// acquisition, not in app/, because both programs (the GUI and `palpation record`/`devices`)
+// need the same names and acquisition is the layer that owns devices; it uses only hal.
+//
+// Only what exists is built: `sim` and session folders (replay); the other names parse
+// and then fail with "not supported yet: ...".
+
+#include <acquisition/capture_session.h>
+#include <core/clock.h>
+#include <core/result.h>
+#include <hal/sim/sim_rig.h>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+namespace palpation::hal {
+class ReplayTimeline;
+}
+
+namespace palpation::acquisition {
+
+enum class DeviceKind { Sim, V4l2, Sm130, Usb, Session };
+
+struct DeviceName {
+  DeviceKind kind = DeviceKind::Sim;
+  std::string text;         // as given
+  std::string path;         // V4L2 device path or session folder
+  std::string host;         // sm130
+  int port = 1852;          // sm130 (default port of the sm130 protocol)
+  std::uint16_t vid = 0;    // usb
+  std::uint16_t pid = 0;
+};
+
+// Syntax only (plus "is it a folder" for session names); errors name the bad part.
+Result<DeviceName> parse_camera_name(const std::string& name);
+Result<DeviceName> parse_force_name(const std::string& name);
+
+struct DeviceSelection {
+  std::string camera_left = "sim";
+  std::string camera_right = "sim";
+  std::string force = "sim";        // "none": video only
+  hal::sim::SimRigOptions sim;      // the simulated rig behind every `sim` device
+};
+
+// The devices plus what they share: the simulated rig (ground truth, calibration) or the
+// replay timeline (pause/step/seek), whichever was used.
+struct RigDevices {
+  CaptureDevices devices;
+  std::shared_ptr<const hal::sim::SimRig> sim_rig;
+  std::shared_ptr<hal::ReplayTimeline> replay;
+  std::string description;  // one line, e.g. "simulated rig: phantom, oval tumour, seed 1"
+};
+
+// Builds left, right and force devices. Every `sim` device shares one SimRig; every device
+// naming the same session folder shares one replay timeline. Mixing a session folder with
+// live or simulated devices is refused (their clocks would disagree).
+Result<RigDevices> make_rig_devices(const DeviceSelection& selection, std::shared_ptr<const Clock> clock);
+
+}  // namespace palpation::acquisition

@@ -1,0 +1,162 @@
+#include <acquisition/device_factory.h>
+
+#include <hal/sim/sim_devices.h>
+#if __has_include(<hal/replay.h>)
+#include <hal/replay.h>
+#define PALPATION_HAVE_REPLAY 1
+#endif
+
+#include <QDir>
+#include <QFileInfo>
+
+#include <cctype>
+#include <sstream>
+
+namespace palpation::acquisition {
+namespace {
+
+bool is_directory(const std::string& path) { return QFileInfo(QString::fromStdString(path)).isDir(); }
+
+bool starts_with(const std::string& s, const std::string& prefix) { return s.rfind(prefix, 0) == 0; }
+
+Result<std::uint16_t> parse_hex16(const std::string& text, const std::string& what, const std::string& name) {
+  if (text.empty() || text.size() > 4) return Error{"force device '" + name + "': " + what + " must be 1-4 hex digits"};
+  for (char c : text)
+    if (!std::isxdigit(static_cast<unsigned char>(c)))
+      return Error{"force device '" + name + "': " + what + " '" + text + "' is not hexadecimal"};
+  return static_cast<std::uint16_t>(std::stoul(text, nullptr, 16));
+}
+
+Result<DeviceName> parse_sm130(const std::string& name) {
+  DeviceName d;
+  d.kind = DeviceKind::Sm130;
+  d.text = name;
+  std::string rest = name.substr(std::string("sm130://").size());
+  if (rest.empty()) return Error{"force device '" + name + "': missing host (sm130://HOST[:PORT])"};
+  const auto colon = rest.rfind(':');
+  if (colon != std::string::npos) {
+    const std::string port = rest.substr(colon + 1);
+    bool digits = !port.empty() && port.size() <= 5;
+    for (char c : port) digits = digits && std::isdigit(static_cast<unsigned char>(c));
+    const int p = digits ? std::stoi(port) : 0;
+    if (p < 1 || p > 65535) return Error{"force device '" + name + "': port '" + port + "' is not 1-65535"};
+    d.port = p;
+    rest = rest.substr(0, colon);
+  }
+  if (rest.empty()) return Error{"force device '" + name + "': missing host (sm130://HOST[:PORT])"};
+  d.host = rest;
+  return d;
+}
+
+Result<DeviceName> parse_usb(const std::string& name) {
+  const std::string rest = name.substr(4);
+  const auto colon = rest.find(':');
+  if (colon == std::string::npos) return Error{"force device '" + name + "': expected usb:VID:PID (hex)"};
+  auto vid = parse_hex16(rest.substr(0, colon), "VID", name);
+  if (!vid) return Error{vid.error()};
+  auto pid = parse_hex16(rest.substr(colon + 1), "PID", name);
+  if (!pid) return Error{pid.error()};
+  DeviceName d;
+  d.kind = DeviceKind::Usb;
+  d.text = name;
+  d.vid = *vid;
+  d.pid = *pid;
+  return d;
+}
+
+Error not_supported(const std::string& role, const DeviceName& d, const std::string& what) {
+  return Error{role + " '" + d.text + "': not supported yet: " + what + " (use sim or a session folder)"};
+}
+
+}  // namespace
+
+Result<DeviceName> parse_camera_name(const std::string& name) {
+  DeviceName d;
+  d.text = name;
+  if (name == "sim") return d;
+  if (starts_with(name, "/dev/")) {
+    d.kind = DeviceKind::V4l2;
+    d.path = name;
+    return d;
+  }
+  if (is_directory(name)) {
+    d.kind = DeviceKind::Session;
+    d.path = name;
+    return d;
+  }
+  return Error{"camera '" + name + "': unknown device (expected sim, a V4L2 path like /dev/video0, or a session folder)"};
+}
+
+Result<DeviceName> parse_force_name(const std::string& name) {
+  DeviceName d;
+  d.text = name;
+  if (name == "sim") return d;
+  if (starts_with(name, "sm130://")) return parse_sm130(name);
+  if (starts_with(name, "usb:")) return parse_usb(name);
+  if (is_directory(name)) {
+    d.kind = DeviceKind::Session;
+    d.path = name;
+    return d;
+  }
+  return Error{"force device '" + name +
+               "': unknown device (expected sim, sm130://HOST[:PORT], usb:VID:PID, a session folder, or none)"};
+}
+
+Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<const Clock> clock) {
+  auto left = parse_camera_name(sel.camera_left);
+  if (!left) return Error{left.error()};
+  auto right = parse_camera_name(sel.camera_right);
+  if (!right) return Error{right.error()};
+  const bool with_force = sel.force != "none";
+  DeviceName force;
+  if (with_force) {
+    auto f = parse_force_name(sel.force);
+    if (!f) return Error{f.error()};
+    force = *f;
+  }
+
+  // Devices that are not built yet say so before anything is opened.
+  for (const auto* cam : {&*left, &*right})
+    if (cam->kind == DeviceKind::V4l2) return not_supported("camera", *cam, "V4L2 capture backend");
+  if (with_force && force.kind == DeviceKind::Sm130) return not_supported("force device", force, "sm130 TCP interrogator backend");
+  if (with_force && force.kind == DeviceKind::Usb) return not_supported("force device", force, "USB interrogator backend");
+
+  const bool any_session = left->kind == DeviceKind::Session || right->kind == DeviceKind::Session ||
+                           (with_force && force.kind == DeviceKind::Session);
+  RigDevices out;
+  if (any_session) {
+    const std::string dir = left->kind == DeviceKind::Session ? left->path : right->kind == DeviceKind::Session ? right->path : force.path;
+    auto same = [&](const DeviceName& d) {
+      return d.kind == DeviceKind::Session && QDir(QString::fromStdString(d.path)) == QDir(QString::fromStdString(dir));
+    };
+    if (!same(*left) || !same(*right) || (with_force && !same(force)))
+      return Error{"devices: a session folder replays left, right and force together; give the same folder for all of them"};
+#ifdef PALPATION_HAVE_REPLAY
+    auto timeline = hal::open_replay(dir, hal::ReplayOptions{}, clock);
+    if (!timeline) return Error{timeline.error()};
+    out.replay = *timeline;
+    out.devices.left = std::make_unique<hal::ReplayCamera>(out.replay, hal::SourceId::Left);
+    out.devices.right = std::make_unique<hal::ReplayCamera>(out.replay, hal::SourceId::Right);
+    if (with_force) out.devices.force = std::make_unique<hal::ReplayForceSensor>(out.replay);
+    out.description = "replay of " + dir;
+    return out;
+#else
+    return not_supported("session", *left, "replay devices");
+#endif
+  }
+
+  auto rig = hal::sim::SimRig::create(sel.sim);
+  if (!rig) return Error{"simulated rig: " + rig.error()};
+  out.sim_rig = *rig;
+  out.devices.left = std::make_unique<hal::sim::SimCamera>(out.sim_rig, hal::SourceId::Left, clock);
+  out.devices.right = std::make_unique<hal::sim::SimCamera>(out.sim_rig, hal::SourceId::Right, clock);
+  if (with_force) out.devices.force = std::make_unique<hal::sim::SimForceSensor>(out.sim_rig, clock);
+  std::ostringstream d;
+  d << "simulated rig: " << hal::sim::to_string(sel.sim.scenario);
+  if (sel.sim.scenario == hal::sim::Scenario::Phantom) d << ", " << hal::sim::to_string(sel.sim.tumor) << " tumour";
+  d << ", seed " << sel.sim.seed << ", " << sel.sim.seconds << " s looped";
+  out.description = d.str();
+  return out;
+}
+
+}  // namespace palpation::acquisition

@@ -1,0 +1,107 @@
+#include <acquisition/device_factory.h>
+
+#include <gtest/gtest.h>
+
+#include <QDir>
+#include <QTemporaryDir>
+
+namespace palpation::acquisition {
+namespace {
+
+TEST(DeviceNames, CamerasParse) {
+  EXPECT_EQ(parse_camera_name("sim")->kind, DeviceKind::Sim);
+  auto v4l2 = parse_camera_name("/dev/video3");
+  ASSERT_TRUE(v4l2);
+  EXPECT_EQ(v4l2->kind, DeviceKind::V4l2);
+  EXPECT_EQ(v4l2->path, "/dev/video3");
+  QTemporaryDir dir;
+  auto session = parse_camera_name(dir.path().toStdString());
+  ASSERT_TRUE(session);
+  EXPECT_EQ(session->kind, DeviceKind::Session);
+  auto bad = parse_camera_name("webcam");
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().find("camera 'webcam': unknown device"), std::string::npos) << bad.error();
+}
+
+TEST(DeviceNames, ForceSensorsParse) {
+  auto sm = parse_force_name("sm130://10.0.0.5");
+  ASSERT_TRUE(sm);
+  EXPECT_EQ(sm->kind, DeviceKind::Sm130);
+  EXPECT_EQ(sm->host, "10.0.0.5");
+  EXPECT_EQ(sm->port, 1852);  // sm130 default
+  sm = parse_force_name("sm130://interrogator.local:5001");
+  ASSERT_TRUE(sm);
+  EXPECT_EQ(sm->host, "interrogator.local");
+  EXPECT_EQ(sm->port, 5001);
+  auto usb = parse_force_name("usb:1a2B:00ff");
+  ASSERT_TRUE(usb);
+  EXPECT_EQ(usb->kind, DeviceKind::Usb);
+  EXPECT_EQ(usb->vid, 0x1a2b);
+  EXPECT_EQ(usb->pid, 0x00ff);
+
+  for (const char* bad : {"sm130://", "sm130://host:0", "sm130://host:99999", "sm130://host:12x", "usb:12345:1",
+                          "usb:zz:01", "usb:1234", "ati-gamma"}) {
+    auto r = parse_force_name(bad);
+    ASSERT_FALSE(r) << bad;
+    EXPECT_NE(r.error().find(std::string("'") + bad + "'"), std::string::npos) << r.error();
+  }
+}
+
+TEST(DeviceFactory, UnbuiltBackendsSayNotSupportedYet) {
+  auto clock = std::make_shared<MonotonicClock>();
+  DeviceSelection sel;
+  sel.camera_left = "/dev/video0";
+  auto r = make_rig_devices(sel, clock);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().find("camera '/dev/video0': not supported yet"), std::string::npos) << r.error();
+  sel = DeviceSelection{};
+  sel.force = "sm130://10.0.0.5:1852";
+  r = make_rig_devices(sel, clock);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().find("not supported yet"), std::string::npos) << r.error();
+  sel.force = "usb:1234:5678";
+  r = make_rig_devices(sel, clock);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().find("not supported yet"), std::string::npos) << r.error();
+}
+
+TEST(DeviceFactory, SessionFolderMustNotBeMixedWithLiveDevices) {
+  QTemporaryDir dir;
+  DeviceSelection sel;
+  sel.force = dir.path().toStdString();  // cameras stay sim
+  auto r = make_rig_devices(sel, std::make_shared<MonotonicClock>());
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().find("same folder"), std::string::npos) << r.error();
+}
+
+TEST(DeviceFactory, EmptyFolderIsNotASession) {
+  QTemporaryDir dir;
+  DeviceSelection sel;
+  sel.camera_left = sel.camera_right = sel.force = dir.path().toStdString();
+  auto r = make_rig_devices(sel, std::make_shared<MonotonicClock>());
+  ASSERT_FALSE(r);  // either "not supported yet" or the session reader's own message
+  EXPECT_FALSE(r.error().empty());
+}
+
+TEST(DeviceFactory, SimDevicesShareOneRig) {
+  DeviceSelection sel;
+  sel.sim.seconds = 2.0;
+  auto clock = std::make_shared<ManualClock>(0.5);
+  auto r = make_rig_devices(sel, clock);
+  ASSERT_TRUE(r) << r.error();
+  ASSERT_TRUE(r->sim_rig);
+  ASSERT_TRUE(r->devices.left && r->devices.right && r->devices.force);
+  EXPECT_NE(r->description.find("phantom"), std::string::npos);
+  ASSERT_TRUE(r->devices.left->open());
+  auto f = r->devices.left->grab(0.1);
+  ASSERT_TRUE(f) << f.error();
+  EXPECT_EQ(f->image.cols, r->sim_rig->model().width);
+  EXPECT_EQ(f->image.rows, r->sim_rig->model().height);
+  sel.force = "none";
+  r = make_rig_devices(sel, clock);
+  ASSERT_TRUE(r);
+  EXPECT_FALSE(r->devices.force);
+}
+
+}  // namespace
+}  // namespace palpation::acquisition
