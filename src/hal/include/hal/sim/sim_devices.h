@@ -49,6 +49,7 @@ class SimForceSensor final : public ForceSensor {
   std::shared_ptr<const Clock> clock_;
   bool open_ = false;
   double last_time_s_ = 0.0;
+  std::uint64_t next_serial_ = 0;  // first serial not yet delivered
 };
 
 }  // namespace palpation::hal::sim

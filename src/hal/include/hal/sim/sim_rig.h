@@ -16,6 +16,7 @@
 //    wave (thesis fig. 2.16-2.18).
 
 #include <core/result.h>
+#include <hal/force_model.h>
 #include <hal/sim/stereo_model.h>
 #include <hal/types.h>
 
@@ -52,6 +53,9 @@ struct SimRigOptions {
   double hc_lambda_ratio = 0.05;        // lambda = ratio * K (s/mm)
   double tool_rotation_deg = 30.0;      // max in-plane tool rotation during the run
   bool occlusion = false;               // an occluder crosses the tool for a while (tracking tests)
+  double occlusion_start_s = -1.0;      // when it fully covers the tracked point; < 0: at 40 % of `seconds`
+  double occlusion_duration_s = 1.5;    // how long it stays over the tracked point (it slides in/out in 0.4 s)
+  double stage_period_s = 4.0;          // stage scenario: period of the 16 mm triangular depth wave
 };
 
 // Ground truth of the tool at time t (camera frame = rectified left camera, mm).
@@ -79,6 +83,7 @@ struct PressTruth {
   double t_release_s = 0.0;
   double peak_force_n = 0.0;   // actually reached (target +/- operator error)
   double d_max_mm = 0.0;       // indentation at the peak
+  double max_indentation_mm = 0.0;  // deepest indentation (reached after the force peak: HC viscosity)
   double hc_k = 0.0;           // local K
   double hc_n = 0.0;
   double hc_lambda = 0.0;
@@ -116,6 +121,18 @@ class SimRig {
   virtual cv::Mat inclusion_mask_left() const = 0;
   // Stage scenario: true displacement of the target along the depth axis (mm, 0..16).
   virtual double stage_displacement_mm(double t_s) const = 0;
+
+  // Scene time of the whole run: frame_count() / fps.
+  double duration_s() const;
+  // One eye of frame k: the same pixels render() gives for that eye (half the work).
+  virtual void render_eye(std::int64_t frame, SourceId eye, cv::Mat& bgr) const = 0;
+  // The interrogator sample with this serial (time serial / force_rate_hz).
+  virtual ForceSample force_sample(std::uint64_t serial) const = 0;
+  // The rig's FBG calibration: apply_force_model(fbg_calibration(), s) reproduces s.fx_n, s.fy_n.
+  virtual const FbgCalibration& fbg_calibration() const = 0;
+  // Noise-free lateral force (fx, fy) in the tool's sensing frame at t (N): the contact force
+  // (along the phantom normal, perpendicular to the shaft) at a fixed roll angle of the tool.
+  virtual cv::Vec2d true_lateral_force_n(double t_s) const = 0;
 };
 
 }  // namespace palpation::hal::sim

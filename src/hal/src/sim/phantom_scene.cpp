@@ -1,0 +1,324 @@
+#include "sim/phantom_scene.h"
+
+#include "sim/counter_rng.h"
+#include "sim/textures.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+namespace palpation::hal::sim {
+
+namespace {
+
+// Palpated region on the plane (mm): covers the inclusion and healthy tissue around it and
+// keeps the apparent tool scale within about 0.8-1.3 of the first frame.
+constexpr double kHalfU = 12.0;
+constexpr double kHalfV = 7.0;
+
+double smoothstep(double x) {
+  x = std::clamp(x, 0.0, 1.0);
+  return x * x * (3.0 - 2.0 * x);
+}
+
+cv::Matx33d rot_x(double a) { return {1, 0, 0, 0, std::cos(a), -std::sin(a), 0, std::sin(a), std::cos(a)}; }
+cv::Matx33d rot_y(double a) { return {std::cos(a), 0, std::sin(a), 0, 1, 0, -std::sin(a), 0, std::cos(a)}; }
+
+}  // namespace
+
+// ---- Hunt-Crossley press ----------------------------------------------------------------
+
+namespace {
+
+// 1 - tau of the force maximum during loading: maximises (1 - s^2)^n (1 + c s) over s in [0, 1]
+// with c = 2 lambda A / (K T); from d/ds = 0: c (1 + 2n) s^2 + 2 n s - c = 0.
+double peak_s(double c, double n) {
+  if (c <= 1e-12) return 0.0;
+  return (-n + std::sqrt(n * n + c * c * (1.0 + 2.0 * n))) / (c * (1.0 + 2.0 * n));
+}
+
+}  // namespace
+
+HcPress HcPress::solve(double k, double n, double lambda, double target_n, double load_s, double unload_s) {
+  HcPress p;
+  p.k = k;
+  p.n = n;
+  p.lambda = lambda;
+  p.load_s = load_s;
+  p.unload_s = unload_s;
+  if (target_n <= 0 || k <= 0) return p;
+  // Peak force grows monotonically with A: bisection.
+  double lo = 0.0, hi = 1.0;
+  const auto peak_of = [&](double a) {
+    HcPress q = p;
+    q.amplitude_mm = a;
+    q.s_peak = peak_s(2.0 * lambda * a / (k * load_s), n);
+    return q.peak_force_n();
+  };
+  while (peak_of(hi) < target_n && hi < 1e4) hi *= 2.0;
+  for (int it = 0; it < 200; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (peak_of(mid) < target_n ? lo : hi) = mid;
+  }
+  p.amplitude_mm = 0.5 * (lo + hi);
+  p.s_peak = peak_s(2.0 * lambda * p.amplitude_mm / (k * load_s), n);
+  return p;
+}
+
+double HcPress::peak_force_n() const {
+  double x, xdot, f;
+  state(peak_time_s(), x, xdot, f);
+  return f;
+}
+
+void HcPress::state(double t_s, double& x_mm, double& xdot_mm_s, double& force_n) const {
+  x_mm = 0.0;
+  xdot_mm_s = 0.0;
+  force_n = 0.0;
+  if (t_s < 0.0 || t_s > load_s + unload_s) return;
+  if (t_s <= load_s) {
+    const double s = 1.0 - t_s / load_s;
+    x_mm = amplitude_mm * (1.0 - s * s);
+    xdot_mm_s = 2.0 * amplitude_mm * s / load_s;
+  } else {
+    const double tau = (t_s - load_s) / unload_s;
+    x_mm = 0.5 * amplitude_mm * (1.0 + std::cos(M_PI * tau));
+    xdot_mm_s = -0.5 * amplitude_mm * M_PI * std::sin(M_PI * tau) / unload_s;
+  }
+  const double xn = std::pow(std::max(0.0, x_mm), n);
+  // eq. 2.19; the tissue cannot pull the tool: a quick release leaves the surface (F = 0).
+  force_n = std::max(0.0, k * xn + lambda * xn * xdot_mm_s);
+}
+
+// ---- scene -----------------------------------------------------------------------------
+
+PhantomScene::PhantomScene(const SimRigOptions& options, const StereoModel& model)
+    : options_(options),
+      model_(model),
+      field_(options.tumor, stream_key(options.seed, RngStream::Inclusion), kHalfU, kHalfV) {}
+
+Result<std::unique_ptr<PhantomScene>> PhantomScene::create(const SimRigOptions& options, const StereoModel& model) {
+  std::unique_ptr<PhantomScene> s(new PhantomScene(options, model));
+
+  // Plane ~50 mm away, normal 28.5 deg off the optical axis (tilted about X by 25 deg, Y by 14 deg).
+  const cv::Matx33d r = rot_y(14.0 * M_PI / 180.0) * rot_x(-25.0 * M_PI / 180.0);
+  s->centre_ = cv::Vec3d(1.0, 0.5, 50.0);
+  s->e1_ = r * cv::Vec3d(1, 0, 0);
+  s->e2_ = r * cv::Vec3d(0, 1, 0);
+  s->normal_ = r * cv::Vec3d(0, 0, -1);
+
+  // Press count and timing.
+  const double usable_s = options.seconds - s->lead_in_s_;
+  const double period = s->timing_.period_s();
+  int n = options.presses;
+  if (n < 0) return Result<std::unique_ptr<PhantomScene>>::failure("presses must be >= 0, got " + std::to_string(n));
+  if (n == 0) {
+    n = std::max(0, static_cast<int>(std::floor(usable_s / period + 1e-9)));
+  } else if (n * period > usable_s) {
+    const double f = usable_s / (n * period);
+    if (f < 0.6) {
+      return Result<std::unique_ptr<PhantomScene>>::failure(
+          std::to_string(n) + " presses do not fit in " + std::to_string(options.seconds) + " s (need at least " +
+          std::to_string(0.6 * period * n + s->lead_in_s_) + " s)");
+    }
+    s->timing_ = s->timing_.scaled(f);
+  }
+
+  // Jittered grid over the palpated region, visited in serpentine order.
+  KeyedSequence rnd(stream_key(options.seed, RngStream::PressScript));
+  if (n > 0) {
+    const int cols = std::max(1, static_cast<int>(std::ceil(std::sqrt(n * kHalfU / kHalfV))));
+    const int rows = (n + cols - 1) / cols;
+    const double cu = 2.0 * kHalfU / cols, cv = 2.0 * kHalfV / rows;
+    const double rot_max = options.tool_rotation_deg * M_PI / 180.0;
+    const double sign0 = rnd.uniform() < 0.5 ? -1.0 : 1.0;
+    for (int i = 0; i < n; ++i) {
+      const int row = i / cols;
+      const int col = (row % 2 == 0) ? i % cols : cols - 1 - i % cols;
+      PlannedPress p;
+      p.u = -kHalfU + (col + 0.5) * cu + rnd.uniform(-0.22, 0.22) * cu;
+      p.v = -kHalfV + (row + 0.5) * cv + rnd.uniform(-0.22, 0.22) * cv;
+      // First press at 0 (the reference orientation), then alternating sides; the in-plane angle
+      // is solved so that the IN-IMAGE rotation is the drawn one (the tilt foreshortens angles).
+      const double image_rot = i == 0 ? 0.0 : ((i % 2) ? sign0 : -sign0) * rot_max * rnd.uniform(0.35, 0.95);
+      p.theta = i == 0 ? 0.0 : s->plane_angle_for_image_rotation(p.u, p.v, image_rot, s->plan_.front());
+      p.target_n = options.target_force_n + rnd.uniform(-options.operator_error_n, options.operator_error_n);
+      p.target_n = std::max(0.5, p.target_n);
+      p.t_start_s = s->lead_in_s_ + i * s->timing_.period_s();
+      p.stiff = s->field_.inside(p.u, p.v);
+      const double k = s->field_.stiffness(p.u, p.v, options.soft_k, options.stiff_k);
+      p.hc = HcPress::solve(k, options.hc_n, options.hc_lambda_ratio * k, p.target_n, s->timing_.load_s, s->timing_.unload_s);
+      s->plan_.push_back(p);
+    }
+  }
+
+  // Texture over the plane, generated once from the seed (the inclusion tinted very faintly).
+  const cv::Size tex_size(static_cast<int>(72 * s->texels_per_mm_) + 1, static_cast<int>(64 * s->texels_per_mm_) + 1);
+  const InclusionField* field = &s->field_;
+  s->texture_ = phantom_texture(tex_size, s->texels_per_mm_, s->u0_mm_, s->v0_mm_,
+                                [field](double u, double v) { return field->membership(u, v); },
+                                stream_key(options.seed, RngStream::PhantomTexture));
+  s->sprites_ = make_needle_driver_sprites();
+  if (options.occlusion) {
+    const double start = options.occlusion_start_s >= 0 ? options.occlusion_start_s : 0.4 * options.seconds;
+    s->occluder_ = OccluderScript(start, options.occlusion_duration_s);
+  }
+  s->reference_pose_ = s->motion(0.0).pose;
+
+  // Ground-truth maps over the left image: the same plane and field as the renderer uses.
+  s->stiffness_left_.create(model.height, model.width, CV_32F);
+  s->mask_left_.create(model.height, model.width, CV_8U);
+  const double u1 = s->u0_mm_ + (tex_size.width - 1) / s->texels_per_mm_;
+  const double v1 = s->v0_mm_ + (tex_size.height - 1) / s->texels_per_mm_;
+  for (int y = 0; y < model.height; ++y) {
+    float* k = s->stiffness_left_.ptr<float>(y);
+    uchar* m = s->mask_left_.ptr<uchar>(y);
+    for (int x = 0; x < model.width; ++x) {
+      cv::Vec3d hit;
+      k[x] = std::numeric_limits<float>::quiet_NaN();
+      m[x] = 0;
+      if (!intersect_ray_plane(model, SourceId::Left, {static_cast<double>(x), static_cast<double>(y)}, s->centre_,
+                               s->normal_, hit)) {
+        continue;
+      }
+      const double u = (hit - s->centre_).dot(s->e1_), v = (hit - s->centre_).dot(s->e2_);
+      if (u < s->u0_mm_ || v < s->v0_mm_ || u > u1 || v > v1) continue;
+      k[x] = static_cast<float>(s->field_.stiffness(u, v, options.soft_k, options.stiff_k));
+      m[x] = s->field_.membership(u, v) >= 0.5 ? 255 : 0;
+    }
+  }
+  return Result<std::unique_ptr<PhantomScene>>(std::move(s));
+}
+
+double PhantomScene::plane_angle_for_image_rotation(double u, double v, double image_rot_rad,
+                                                    const PlannedPress& first) const {
+  const auto image_angle = [this](const ToolPose& p) {
+    const cv::Matx22d j = tip_jacobian_left(model_, p);
+    return std::atan2(j(1, 0), j(0, 0));
+  };
+  const double ref = image_angle(pose_at(first.u, first.v, 0.0, hover_mm_));
+  const auto rot_of = [&](double theta) {
+    return std::remainder(image_angle(pose_at(u, v, theta, hover_mm_)) - ref, 2.0 * M_PI);
+  };
+  // Monotonic in theta over this range: bisection.
+  double lo = -1.3, hi = 1.3;
+  for (int it = 0; it < 60; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (rot_of(mid) < image_rot_rad ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+ToolPose PhantomScene::pose_at(double u, double v, double theta, double height_mm) const {
+  ToolPose p;
+  p.tip_mm = plane_point(u, v) + height_mm * normal_;
+  p.axis = std::cos(theta) * e1_ + std::sin(theta) * e2_;  // shaft parallel to the phantom: presses are lateral
+  p.lateral = p.axis.cross(normal_);
+  return p;
+}
+
+PhantomScene::Motion PhantomScene::motion(double t_s) const {
+  Motion m;
+  if (plan_.empty()) {
+    m.pose = pose_at(0.0, 0.0, 0.0, hover_mm_);
+    return m;
+  }
+  const PressTiming& T = timing_;
+  const double period = T.period_s();
+  if (t_s < lead_in_s_) {
+    m.pose = pose_at(plan_[0].u, plan_[0].v, plan_[0].theta, hover_mm_);
+    return m;
+  }
+  const int i = static_cast<int>(std::floor((t_s - lead_in_s_) / period));
+  if (i >= static_cast<int>(plan_.size())) {
+    const PlannedPress& last = plan_.back();
+    m.pose = pose_at(last.u, last.v, last.theta, hover_mm_);
+    return m;
+  }
+  const PlannedPress& p = plan_[static_cast<std::size_t>(i)];
+  const PlannedPress& prev = plan_[static_cast<std::size_t>(std::max(0, i - 1))];
+  double tau = t_s - p.t_start_s;
+  if (tau < T.travel_s) {
+    const double f = tau / T.travel_s;
+    const double sig = smoothstep(f);
+    const double u = prev.u + (p.u - prev.u) * sig;
+    const double v = prev.v + (p.v - prev.v) * sig;
+    const double th = prev.theta + (p.theta - prev.theta) * sig;
+    m.pose = pose_at(u, v, th, hover_mm_ + arc_mm_ * std::sin(M_PI * f));
+    return m;
+  }
+  tau -= T.travel_s;
+  if (tau < T.descend_s) {
+    m.pose = pose_at(p.u, p.v, p.theta, hover_mm_ * (1.0 - smoothstep(tau / T.descend_s)));
+    return m;
+  }
+  tau -= T.descend_s;
+  if (tau < p.hc.contact_duration_s()) {
+    double xdot;
+    p.hc.state(tau, m.x_mm, xdot, m.force_n);
+    m.press = i;
+    m.pose = pose_at(p.u, p.v, p.theta, -m.x_mm);  // pressing along the plane normal, into the tissue
+    return m;
+  }
+  tau -= p.hc.contact_duration_s();
+  m.pose = pose_at(p.u, p.v, p.theta, hover_mm_ * smoothstep(tau / T.lift_s));
+  return m;
+}
+
+void PhantomScene::render_clean(double t_s, SourceId eye, cv::Mat& bgr) const {
+  bgr.create(model_.height, model_.width, CV_8UC3);
+  PlanarPose plane;
+  plane.origin_mm = plane_point(u0_mm_, v0_mm_);
+  plane.step_u_mm = e1_ / texels_per_mm_;
+  plane.step_v_mm = e2_ / texels_per_mm_;
+  draw_opaque_layer(texture_, texel_to_image(model_, eye, plane), cv::Scalar(38, 40, 44), bgr);
+  const Motion m = motion(t_s);
+  draw_tool(model_, eye, sprites_, m.pose, bgr);
+  ToolPose occ;
+  if (occluder_.pose(t_s, model_, m.pose.tip_mm, occ)) occluder_.draw(model_, eye, occ, bgr);
+}
+
+ToolTruth PhantomScene::tool_truth(double t_s) const {
+  const Motion m = motion(t_s);
+  ToolTruth t = tool_truth_from_pose(model_, m.pose, reference_pose_);
+  ToolPose occ;
+  if (occluder_.pose(t_s, model_, m.pose.tip_mm, occ) &&
+      (occluder_.covers(model_, SourceId::Left, occ, m.pose.tip_mm) ||
+       occluder_.covers(model_, SourceId::Right, occ, m.pose.tip_mm))) {
+    t.visible = false;
+  }
+  t.in_contact = m.x_mm > 0.0;
+  t.press_index = m.press;
+  t.indentation_mm = m.x_mm;
+  t.force_n = m.force_n;
+  return t;
+}
+
+double PhantomScene::contact_force_n(double t_s) const { return motion(t_s).force_n; }
+
+std::vector<PressTruth> PhantomScene::presses() const {
+  std::vector<PressTruth> out;
+  for (std::size_t i = 0; i < plan_.size(); ++i) {
+    const PlannedPress& p = plan_[i];
+    PressTruth t;
+    t.index = static_cast<int>(i);
+    const cv::Vec3d c = plane_point(p.u, p.v);
+    t.contact_mm = cv::Point3d(c[0], c[1], c[2]);
+    t.contact_left_px = model_.project_left(t.contact_mm);
+    t.t_contact_s = p.t_start_s + timing_.travel_s + timing_.descend_s;
+    t.t_peak_s = t.t_contact_s + p.hc.peak_time_s();
+    t.t_release_s = t.t_contact_s + p.hc.contact_duration_s();
+    t.peak_force_n = p.hc.peak_force_n();
+    t.d_max_mm = p.hc.peak_indentation_mm();
+    t.max_indentation_mm = p.hc.amplitude_mm;
+    t.hc_k = p.hc.k;
+    t.hc_n = p.hc.n;
+    t.hc_lambda = p.hc.lambda;
+    t.stiff = p.stiff;
+    out.push_back(t);
+  }
+  return out;
+}
+
+}  // namespace palpation::hal::sim

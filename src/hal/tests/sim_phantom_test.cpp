@@ -1,0 +1,366 @@
+// Phantom scenario of the simulated rig: determinism, rendering vs. truth, press script and
+// the Hunt-Crossley law, inclusion shapes, occlusion.
+#include <hal/sim/sim_rig.h>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+using namespace palpation::hal;
+using namespace palpation::hal::sim;
+
+namespace {
+
+std::shared_ptr<const SimRig> make_rig(SimRigOptions o) {
+  auto r = SimRig::create(o);
+  EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.error());
+  return r.ok() ? r.value() : nullptr;
+}
+
+// One shared rig per configuration keeps the suite fast (creation builds the textures).
+std::shared_ptr<const SimRig> default_rig() {
+  static auto rig = make_rig(SimRigOptions{});
+  return rig;
+}
+
+std::shared_ptr<const SimRig> clean_rig() {  // no image or force noise
+  static auto rig = [] {
+    SimRigOptions o;
+    o.image_noise_sigma = 0.0;
+    o.force_noise_n = 0.0;
+    return make_rig(o);
+  }();
+  return rig;
+}
+
+cv::Mat grey(const cv::Mat& bgr) {
+  cv::Mat g;
+  cv::cvtColor(bgr, g, cv::COLOR_BGR2GRAY);
+  g.convertTo(g, CV_32F);
+  return g;
+}
+
+// NCC search of `patch` (odd size) in `image` around `guess`; sub-pixel peak by a 2-D quadratic
+// least-squares fit over the 3x3 neighbourhood (eq. 2.14-2.16).
+cv::Point2d find_patch(const cv::Mat& image, const cv::Mat& patch, cv::Point guess, int radius, double* score = nullptr) {
+  const int h = patch.rows / 2;
+  const cv::Rect win(guess.x - h - radius, guess.y - h - radius, patch.cols + 2 * radius, patch.rows + 2 * radius);
+  cv::Mat res;
+  cv::matchTemplate(image(win), patch, res, cv::TM_CCOEFF_NORMED);
+  double mx;
+  cv::Point loc;
+  cv::minMaxLoc(res, nullptr, &mx, nullptr, &loc);
+  if (score) *score = mx;
+  cv::Mat a(9, 6, CV_64F), b(9, 1, CV_64F);
+  int r = 0;
+  for (int dy = -1; dy <= 1; ++dy) {
+    for (int dx = -1; dx <= 1; ++dx, ++r) {
+      const int yy = std::clamp(loc.y + dy, 0, res.rows - 1), xx = std::clamp(loc.x + dx, 0, res.cols - 1);
+      a.at<double>(r, 0) = dx * dx;
+      a.at<double>(r, 1) = dy * dy;
+      a.at<double>(r, 2) = dx * dy;
+      a.at<double>(r, 3) = dx;
+      a.at<double>(r, 4) = dy;
+      a.at<double>(r, 5) = 1;
+      b.at<double>(r) = res.at<float>(yy, xx);
+    }
+  }
+  cv::Mat c;
+  cv::solve(a, b, c, cv::DECOMP_SVD);
+  const double ca = c.at<double>(0), cb = c.at<double>(1), cc = c.at<double>(2), cd = c.at<double>(3), ce = c.at<double>(4);
+  const double den = cc * cc - 4 * ca * cb;
+  const double sx = (2 * cb * cd - cc * ce) / den, sy = (2 * ca * ce - cd * cc) / den;  // eq. 2.15, 2.16
+  return {win.x + h + loc.x + sx, win.y + h + loc.y + sy};
+}
+
+}  // namespace
+
+TEST(SimPhantom, SameFrameRenderedTwiceOrOutOfOrderIsBitIdentical) {
+  const auto rig = default_rig();
+  ASSERT_TRUE(rig);
+  cv::Mat l1, r1, l2, r2, lo, ro;
+  rig->render(75, l1, r1);
+  rig->render(12, lo, ro);
+  rig->render(75, l2, r2);
+  EXPECT_EQ(cv::norm(l1, l2, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(r1, r2, cv::NORM_INF), 0.0);
+  // A second rig with the same seed renders the same pixels; render_eye equals render.
+  const auto twin = make_rig(SimRigOptions{});
+  cv::Mat lt;
+  twin->render_eye(75, SourceId::Left, lt);
+  EXPECT_EQ(cv::norm(l1, lt, cv::NORM_INF), 0.0);
+  // Left and right noise are independent samples: same scene, different eye, different pixels.
+  EXPECT_GT(cv::norm(l1, r1, cv::NORM_L1) / l1.total(), 1.0);
+}
+
+TEST(SimPhantom, DifferentSeedsDiffer) {
+  SimRigOptions o;
+  o.seed = 99;
+  const auto other = make_rig(o);
+  cv::Mat a, b;
+  default_rig()->render_eye(0, SourceId::Left, a);
+  other->render_eye(0, SourceId::Left, b);
+  EXPECT_GT(cv::norm(a, b, cv::NORM_L1) / a.total(), 10.0);
+  EXPECT_NE(default_rig()->presses()[1].contact_mm, other->presses()[1].contact_mm);
+}
+
+TEST(SimPhantom, ImageNoiseHasTheConfiguredSigma) {
+  cv::Mat noisy, clean;
+  default_rig()->render_eye(5, SourceId::Left, noisy);
+  clean_rig()->render_eye(5, SourceId::Left, clean);
+  cv::Mat diff;
+  cv::subtract(noisy, clean, diff, cv::noArray(), CV_32F);
+  cv::Scalar mean, sd;
+  cv::meanStdDev(diff.reshape(1), mean, sd);
+  EXPECT_NEAR(mean[0], 0.0, 0.1);
+  EXPECT_NEAR(sd[0], 2.0, 0.15);  // default image_noise_sigma (clipping at 0/255 is rare)
+}
+
+TEST(SimPhantom, ToolTruthIsConsistentWithTheStereoModel) {
+  const auto rig = default_rig();
+  const StereoModel& m = rig->model();
+  for (double t : {0.0, 1.7, 4.05, 9.3}) {
+    const ToolTruth tt = rig->tool_truth(t);
+    EXPECT_NEAR(cv::norm(tt.left_px - m.project_left(tt.tip_mm)), 0.0, 1e-9);
+    EXPECT_NEAR(cv::norm(tt.right_px - m.project_right(tt.tip_mm)), 0.0, 1e-9);
+    EXPECT_NEAR(tt.disparity_px, m.disparity_px(tt.tip_mm.z), 1e-9);
+    EXPECT_TRUE(tt.visible);
+  }
+  const ToolTruth t0 = rig->tool_truth(0.0);
+  EXPECT_DOUBLE_EQ(t0.scale, 1.0);
+  EXPECT_DOUBLE_EQ(t0.rotation_deg, 0.0);
+}
+
+TEST(SimPhantom, JawTipIsRenderedWhereTruthSays) {
+  // Track the jaw between two frames of a press (pure translation along the normal plus a
+  // slight scale change): a patch cut at the truth of frame a is found at the truth of frame b,
+  // and in the right image at the right-eye truth.
+  const auto rig = clean_rig();
+  const auto press = rig->presses().at(1);
+  const double fps = rig->options().fps;
+  const auto fa = static_cast<std::int64_t>(std::ceil((press.t_contact_s + 0.2) * fps));
+  const std::int64_t fb = fa + 2;
+  cv::Mat la, ra, lb, rb;
+  rig->render(fa, la, ra);
+  rig->render(fb, lb, rb);
+  const ToolTruth ta = rig->tool_truth(fa / fps), tb = rig->tool_truth(fb / fps);
+  ASSERT_TRUE(ta.in_contact && tb.in_contact);
+  ASSERT_GT(cv::norm(tb.left_px - ta.left_px), 1.5);  // the tip really moved
+  const cv::Mat ga = grey(la), gb = grey(lb), gr = grey(ra);
+  const int h = 25;  // 51x51 like the thesis templates: includes the distal end of the jaw (the serrations alone repeat)
+  const cv::Point ia(cvRound(ta.left_px.x), cvRound(ta.left_px.y));
+  const cv::Point2d frac(ta.left_px.x - ia.x, ta.left_px.y - ia.y);
+  const cv::Mat patch = ga(cv::Rect(ia.x - h, ia.y - h, 2 * h + 1, 2 * h + 1)).clone();
+  double score = 0;
+  const cv::Point2d found = find_patch(gb, patch, ia, 12, &score) + frac;
+  EXPECT_GT(score, 0.9);
+  EXPECT_LT(cv::norm(found - tb.left_px), 0.3) << found << " vs " << tb.left_px;
+  RecordProperty("left_error_px", std::to_string(cv::norm(found - tb.left_px)));
+  const cv::Point2d found_r = find_patch(gr, patch, cv::Point(cvRound(ta.right_px.x), ia.y), 12, &score) + frac;
+  EXPECT_GT(score, 0.9);
+  EXPECT_LT(std::abs(found_r.x - ta.right_px.x), 0.4) << found_r << " vs " << ta.right_px;
+  EXPECT_LT(std::abs(found_r.y - ta.right_px.y), 0.3);
+}
+
+TEST(SimPhantom, PressesReachTheTargetForceAndStiffIndentsLess) {
+  const auto rig = clean_rig();
+  const auto& o = rig->options();
+  const auto presses = rig->presses();
+  ASSERT_GE(presses.size(), 8u);
+  EXPECT_EQ(presses.size(), static_cast<std::size_t>(std::floor((o.seconds - 0.5) / 2.7)));
+  double dmax_stiff = 0, dmin_soft = 1e9;
+  int n_stiff = 0, n_soft = 0;
+  for (const auto& p : presses) {
+    EXPECT_GE(p.peak_force_n, o.target_force_n - o.operator_error_n - 1e-9);
+    EXPECT_LE(p.peak_force_n, o.target_force_n + o.operator_error_n + 1e-9);
+    EXPECT_LT(p.t_contact_s, p.t_peak_s);
+    EXPECT_LT(p.t_peak_s, p.t_release_s);
+    EXPECT_LT(p.t_release_s - p.t_peak_s, p.t_peak_s - p.t_contact_s);  // unloading is faster than loading
+    EXPECT_LE(p.d_max_mm, p.max_indentation_mm);
+    EXPECT_NEAR(p.hc_lambda, o.hc_lambda_ratio * p.hc_k, 1e-12);
+    // The sampled force peaks where the truth says, at the truth's value.
+    const auto s = rig->force_samples(p.t_contact_s, p.t_release_s);
+    const auto best = std::max_element(s.begin(), s.end(), [](auto& a, auto& b) { return a.f_n < b.f_n; });
+    EXPECT_NEAR(best->f_n, p.peak_force_n, 2e-3);
+    EXPECT_NEAR(best->time_s, p.t_peak_s, 1.5e-3);
+    // The tool is at the peak indentation then, along the plane normal from the contact point.
+    const ToolTruth tt = rig->tool_truth(p.t_peak_s);
+    EXPECT_NEAR(tt.indentation_mm, p.d_max_mm, 1e-9);
+    EXPECT_NEAR(cv::norm(tt.tip_mm - p.contact_mm), p.d_max_mm, 1e-9);
+    EXPECT_NEAR(tt.force_n, p.peak_force_n, 1e-9);
+    if (p.stiff && p.hc_k > 0.9 * o.stiff_k) {
+      dmax_stiff = std::max(dmax_stiff, p.d_max_mm);
+      ++n_stiff;
+    } else if (!p.stiff && p.hc_k < 1.1 * o.soft_k) {
+      dmin_soft = std::min(dmin_soft, p.d_max_mm);
+      ++n_soft;
+    }
+  }
+  ASSERT_GE(n_stiff, 2);
+  ASSERT_GE(n_soft, 2);
+  EXPECT_LT(dmax_stiff, dmin_soft);
+  // Thesis 2.6: ~5 mm in the stiff and ~10 mm in the soft region at 8 N.
+  EXPECT_LT(dmax_stiff, 6.5);
+  EXPECT_GT(dmin_soft, 7.5);
+}
+
+TEST(SimPhantom, IndentationFollowsHuntCrossley) {
+  const auto rig = clean_rig();
+  const auto p = rig->presses().at(0);
+  const double dt = 1e-6;
+  int checked = 0;
+  for (double t = p.t_contact_s + 0.02; t < p.t_release_s - 0.02; t += 0.01) {
+    const double x = rig->tool_truth(t).indentation_mm;
+    const double xdot = (rig->tool_truth(t + dt).indentation_mm - rig->tool_truth(t - dt).indentation_mm) / (2 * dt);
+    const double hc = p.hc_k * std::pow(x, p.hc_n) + p.hc_lambda * std::pow(x, p.hc_n) * xdot;  // eq. 2.19
+    EXPECT_NEAR(rig->tool_truth(t).force_n, std::max(0.0, hc), 1e-4 * (1 + std::abs(hc))) << t;
+    ++checked;
+  }
+  EXPECT_GT(checked, 100);
+  // Slow speed (just before the deepest point, where xdot -> 0): F ~ K x^n.
+  double t_deep = p.t_contact_s, x_deep = 0;
+  for (double t = p.t_contact_s; t < p.t_release_s; t += 1e-3) {
+    if (rig->tool_truth(t).indentation_mm > x_deep) {
+      x_deep = rig->tool_truth(t).indentation_mm;
+      t_deep = t;
+    }
+  }
+  EXPECT_NEAR(x_deep, p.max_indentation_mm, 1e-4);
+  const ToolTruth slow = rig->tool_truth(t_deep - 0.005);
+  const double elastic = p.hc_k * std::pow(slow.indentation_mm, p.hc_n);
+  EXPECT_NEAR(slow.force_n / elastic, 1.0, 0.01);
+}
+
+TEST(SimPhantom, PressingIsAlongATiltedPlaneNormal) {
+  const auto rig = clean_rig();
+  const auto ps = rig->presses();
+  const cv::Vec3d a(ps[0].contact_mm), b(ps[2].contact_mm), c(ps[5].contact_mm);
+  cv::Vec3d n = (b - a).cross(c - a);
+  n /= cv::norm(n);
+  if (n[2] > 0) n = -n;
+  const double off_axis_deg = std::acos(-n[2]) * 180.0 / M_PI;
+  EXPECT_GT(off_axis_deg, 20.0);
+  EXPECT_LT(off_axis_deg, 35.0);
+  for (const auto& p : ps) EXPECT_NEAR((cv::Vec3d(p.contact_mm) - a).dot(n), 0.0, 1e-9);  // all on one plane
+  const ToolTruth tt = rig->tool_truth(ps[3].t_peak_s);
+  const cv::Vec3d d = cv::Vec3d(tt.tip_mm) - cv::Vec3d(ps[3].contact_mm);
+  EXPECT_NEAR(cv::norm(d.cross(n)), 0.0, 1e-9);  // pushed straight along the normal
+  EXPECT_GT(d.dot(-n), 0.0);                     // into the tissue
+}
+
+TEST(SimPhantom, ToolScaleAndRotationVaryOverTheRun) {
+  const auto rig = clean_rig();
+  double smin = 10, smax = 0, rmax = 0;
+  for (double t = 0; t < rig->options().seconds; t += 0.05) {
+    const ToolTruth tt = rig->tool_truth(t);
+    smin = std::min(smin, tt.scale);
+    smax = std::max(smax, tt.scale);
+    rmax = std::max(rmax, std::abs(tt.rotation_deg));
+    EXPECT_TRUE(tt.visible) << t;
+  }
+  EXPECT_GT(smin, 0.72);
+  EXPECT_LT(smax, 1.35);
+  EXPECT_GT(smax / smin, 1.35);
+  EXPECT_LE(rmax, rig->options().tool_rotation_deg + 2.0);
+  EXPECT_GT(rmax, 0.6 * rig->options().tool_rotation_deg);
+}
+
+TEST(SimPhantom, StiffnessMapAndMaskMatchThePresses) {
+  const auto rig = clean_rig();
+  const cv::Mat k = rig->stiffness_map_left(), mask = rig->inclusion_mask_left();
+  ASSERT_EQ(k.type(), CV_32F);
+  ASSERT_EQ(mask.type(), CV_8U);
+  ASSERT_EQ(k.size(), cv::Size(640, 480));
+  const auto& o = rig->options();
+  for (const auto& p : rig->presses()) {
+    const cv::Point px(cvRound(p.contact_left_px.x), cvRound(p.contact_left_px.y));
+    const cv::Rect nb(px.x - 2, px.y - 2, 5, 5);
+    double mn, mx;
+    cv::minMaxLoc(mask(nb), &mn, &mx);
+    if (mn != mx) continue;  // on the boundary: pixel rounding decides
+    EXPECT_EQ(mx > 0, p.stiff) << p.index;
+    EXPECT_NEAR(k.at<float>(px), p.hc_k, 0.02 * o.stiff_k) << p.index;
+  }
+  // K is soft_k far from the inclusion and stiff_k deep inside.
+  double kmin, kmax;
+  cv::minMaxLoc(k, &kmin, &kmax);
+  EXPECT_NEAR(kmin, o.soft_k, 1e-3);
+  EXPECT_NEAR(kmax, o.stiff_k, 1e-3);
+}
+
+TEST(SimPhantom, InclusionShapes) {
+  std::map<TumorShape, cv::Mat> masks;
+  for (TumorShape s : {TumorShape::Oval, TumorShape::Arbitrary, TumorShape::Multi, TumorShape::None}) {
+    SimRigOptions o;
+    o.tumor = s;
+    o.seconds = 3.0;  // one press is enough here
+    masks[s] = make_rig(o)->inclusion_mask_left();
+  }
+  const auto blobs = [](const cv::Mat& m) {
+    std::vector<std::vector<cv::Point>> c;
+    cv::findContours(m.clone(), c, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+    return c;
+  };
+  EXPECT_EQ(cv::countNonZero(masks[TumorShape::None]), 0);
+  const auto oval = blobs(masks[TumorShape::Oval]);
+  ASSERT_EQ(oval.size(), 1u);
+  const cv::RotatedRect e = cv::fitEllipse(oval[0]);
+  EXPECT_GT(std::max(e.size.width, e.size.height) / std::min(e.size.width, e.size.height), 1.2);  // oval, not round
+  const auto arb = blobs(masks[TumorShape::Arbitrary]);
+  ASSERT_EQ(arb.size(), 1u);
+  std::vector<cv::Point> hull;
+  cv::convexHull(arb[0], hull);
+  EXPECT_GT(cv::contourArea(hull), 1.06 * cv::contourArea(arb[0]));  // non-convex
+  const auto multi = blobs(masks[TumorShape::Multi]);
+  EXPECT_GE(multi.size(), 2u);
+  EXPECT_LE(multi.size(), 3u);
+  for (const auto& m : masks) {
+    if (m.first != TumorShape::None) {
+      EXPECT_GT(cv::countNonZero(m.second), 1500) << to_string(m.first);
+    }
+  }
+}
+
+TEST(SimPhantom, OccluderHidesTheToolForTheDefinedInterval) {
+  SimRigOptions o;
+  o.seconds = 8.0;
+  o.occlusion = true;
+  o.occlusion_start_s = 4.0;
+  o.occlusion_duration_s = 1.0;
+  o.image_noise_sigma = 0.0;
+  const auto occ = make_rig(o);
+  o.occlusion = false;
+  const auto plain = make_rig(o);
+  for (double t : {4.0, 4.5, 5.0}) EXPECT_FALSE(occ->tool_truth(t).visible) << t;
+  for (double t : {1.0, 3.0, 6.5}) EXPECT_TRUE(occ->tool_truth(t).visible) << t;
+  cv::Mat a, b;
+  const std::int64_t f = 135;  // 4.5 s
+  occ->render_eye(f, SourceId::Right, a);
+  plain->render_eye(f, SourceId::Right, b);
+  const ToolTruth tt = occ->tool_truth(f / o.fps);
+  const cv::Rect around(cvRound(tt.right_px.x) - 10, cvRound(tt.right_px.y) - 10, 21, 21);
+  EXPECT_GT(cv::norm(a(around), b(around), cv::NORM_L1) / (21 * 21 * 3), 20.0);
+  occ->render_eye(60, SourceId::Right, a);  // 2 s: no occluder yet
+  plain->render_eye(60, SourceId::Right, b);
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0);
+}
+
+TEST(SimPhantom, BadOptionsAreRejectedWithAReason) {
+  SimRigOptions o;
+  o.fps = 0;
+  auto r = SimRig::create(o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("fps"), std::string::npos);
+  o = SimRigOptions{};
+  o.presses = 40;
+  o.seconds = 10;
+  r = SimRig::create(o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("presses"), std::string::npos);
+  EXPECT_FALSE(parse_scenario("lungs").ok());
+  EXPECT_FALSE(parse_tumor("round").ok());
+  EXPECT_EQ(parse_tumor("multi").value(), TumorShape::Multi);
+}
