@@ -32,24 +32,18 @@ void outlined_text(cv::Mat& img, const std::string& s, cv::Point at, double scal
   cv::putText(img, s, at, cv::FONT_HERSHEY_SIMPLEX, scale, colour, thick, cv::LINE_AA);
 }
 
-// Colour of a stiffness index in [0, 1] (1 = stiff) under the colour map.
-cv::Vec3b index_colour(double idx, int colormap) {
-  cv::Mat one(1, 1, CV_8U, cv::Scalar(cv::saturate_cast<uchar>(255.0 * std::clamp(idx, 0.0, 1.0))));
-  cv::Mat c;
-  cv::applyColorMap(one, c, colormap);
-  return c.at<cv::Vec3b>(0, 0);
-}
-
 void draw_legend(cv::Mat& img, const StiffnessMap& m, const OverlayOptions& o) {
   const int h = std::min(160, img.rows / 3), w = 14;
   const cv::Point tl(img.cols - w - 70, img.rows - h - 20);
-  for (int y = 0; y < h; ++y) {
-    const cv::Vec3b c = index_colour(1.0 - static_cast<double>(y) / (h - 1), o.colormap);
-    cv::line(img, {tl.x, tl.y + y}, {tl.x + w, tl.y + y}, cv::Scalar(c[0], c[1], c[2]));
-  }
+  cv::Mat ramp(h, 1, CV_8U), bar;
+  for (int y = 0; y < h; ++y) ramp.at<uchar>(y) = cv::saturate_cast<uchar>(255.0 * (1.0 - static_cast<double>(y) / (h - 1)));
+  cv::applyColorMap(ramp, bar, o.colormap);
+  cv::resize(bar, bar, cv::Size(w, h), 0, 0, cv::INTER_NEAREST);
+  const cv::Rect dst = cv::Rect(tl.x, tl.y, w, h) & cv::Rect(0, 0, img.cols, img.rows);
+  if (dst.area() == w * h) bar.copyTo(img(dst));
   cv::rectangle(img, cv::Rect(tl.x, tl.y, w + 1, h), kWhite, 1);
   outlined_text(img, fmt("%.2f", m.stiff_value), {tl.x + w + 4, tl.y + 10}, 0.4, kWhite);
-  outlined_text(img, "stiff", {tl.x + w + 4, tl.y + 24}, 0.4, kWhite);
+  outlined_text(img, "stiff", {tl.x + w + 4, tl.y + 26}, 0.4, kWhite);
   outlined_text(img, fmt("%.2f", m.soft_value), {tl.x + w + 4, tl.y + h}, 0.4, kWhite);
   outlined_text(img, "soft", {tl.x + w + 4, tl.y + h - 14}, 0.4, kWhite);
   int base = 0;

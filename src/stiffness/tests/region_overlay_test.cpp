@@ -1,0 +1,171 @@
+#include <stiffness/overlay.h>
+#include <stiffness/region.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace palpation::stiffness;
+
+namespace {
+// A grid of points over [100, 500] x [100, 400] with depth 4 mm inside `mask`, 8 mm outside.
+struct GridCase {
+  std::vector<cv::Point2d> px;
+  std::vector<double> depth;
+};
+GridCase grid(const cv::Mat& mask, int step = 30) {
+  GridCase g;
+  for (int y = 100; y <= 400; y += step)
+    for (int x = 100; x <= 500; x += step) {
+      g.px.emplace_back(x, y);
+      g.depth.push_back(mask.at<uchar>(y, x) ? 4.0 : 8.0);
+    }
+  return g;
+}
+}  // namespace
+
+TEST(Regions, ThesisRectangleIsTheBoxOfTheStiffPoints) {
+  const std::vector<cv::Point2d> p = {{10, 20}, {30, 5}, {50, 50}, {25, 40}};
+  const std::vector<StiffnessClass> c = {StiffnessClass::Stiff, StiffnessClass::Stiff, StiffnessClass::Soft, StiffnessClass::Stiff};
+  const auto r = thesis_rectangle(p, c);
+  ASSERT_TRUE(r.has_value());
+  EXPECT_EQ(*r, cv::Rect2d(10, 5, 20, 35));
+  EXPECT_FALSE(thesis_rectangle(p, std::vector<StiffnessClass>(4, StiffnessClass::Soft)).has_value());
+}
+
+TEST(Regions, OvalBoundaryFollowsTheInclusionBetterThanTheRectangle) {
+  cv::Mat mask = cv::Mat::zeros(480, 640, CV_8U);
+  cv::ellipse(mask, cv::RotatedRect({300, 250}, {200, 120}, 30), 255, -1);
+  const auto g = grid(mask);
+  const auto grouping = group_points(g.depth, Feature::DepthAtTarget);
+  ASSERT_TRUE(grouping.contrast());
+  const auto est = estimate_regions(g.px, g.depth, grouping, Feature::DepthAtTarget, mask.size());
+  ASSERT_EQ(est.regions.size(), 1u);
+  const double d = dice(est.stiff_mask, mask);
+  cv::Mat box = cv::Mat::zeros(mask.size(), CV_8U);
+  const auto r = thesis_rectangle(g.px, grouping.cls);
+  cv::rectangle(box, r->tl(), r->br(), 255, -1);
+  EXPECT_GT(d, 0.8);
+  EXPECT_GT(d, dice(box, mask));
+  EXPECT_NEAR(est.regions[0].centroid.x, 300, 10);
+  EXPECT_NEAR(est.regions[0].centroid.y, 250, 10);
+  EXPECT_GT(est.regions[0].supporting_points, 10);
+  EXPECT_NEAR(est.regions[0].area_px, cv::countNonZero(mask), 0.3 * cv::countNonZero(mask));
+}
+
+TEST(Regions, SeparateLumpsGiveSeparateRegions) {
+  cv::Mat mask = cv::Mat::zeros(480, 640, CV_8U);
+  cv::circle(mask, {180, 200}, 45, 255, -1);
+  cv::circle(mask, {420, 320}, 45, 255, -1);
+  const auto g = grid(mask);
+  const auto grouping = group_points(g.depth, Feature::DepthAtTarget);
+  ASSERT_TRUE(grouping.contrast());
+  const auto est = estimate_regions(g.px, g.depth, grouping, Feature::DepthAtTarget, mask.size());
+  ASSERT_EQ(est.regions.size(), 2u);
+  for (const auto& r : est.regions) {
+    const bool near_a = cv::norm(r.centroid - cv::Point2d(180, 200)) < 20, near_b = cv::norm(r.centroid - cv::Point2d(420, 320)) < 20;
+    EXPECT_TRUE(near_a || near_b) << r.centroid;
+  }
+}
+
+TEST(Regions, NoContrastNeverGivesARegion) {
+  cv::Mat none = cv::Mat::zeros(480, 640, CV_8U);
+  auto g = grid(none);
+  for (std::size_t i = 0; i < g.depth.size(); ++i) g.depth[i] += 0.1 * std::sin(static_cast<double>(i));
+  const auto grouping = group_points(g.depth, Feature::DepthAtTarget);
+  EXPECT_FALSE(grouping.contrast()) << grouping.message;
+  const auto est = estimate_regions(g.px, g.depth, grouping, Feature::DepthAtTarget, none.size());
+  EXPECT_TRUE(est.regions.empty());
+  EXPECT_EQ(cv::countNonZero(est.stiff_mask), 0);
+  EXPECT_GT(cv::countNonZero(est.palpated_mask), 0);
+}
+
+TEST(Regions, PalpatedAreaIsTheDilatedHull) {
+  const std::vector<cv::Point2d> p = {{100, 100}, {300, 100}, {300, 300}, {100, 300}, {200, 200}};
+  const cv::Mat m = palpated_area_mask(p, {640, 480});
+  EXPECT_EQ(m.at<uchar>(200, 200), 255);
+  EXPECT_EQ(m.at<uchar>(100, 95), 255);   // inside the margin
+  EXPECT_EQ(m.at<uchar>(200, 400), 0);
+  EXPECT_EQ(m.at<uchar>(20, 20), 0);
+}
+
+TEST(Regions, InterpolationPassesThroughThePoints) {
+  const std::vector<cv::Point2d> p = {{100, 100}, {300, 120}, {200, 300}, {420, 330}};
+  const std::vector<double> v = {1, 5, 3, 2};
+  RegionOptions o;
+  o.tps_smoothing = 0;
+  o.grid_step_px = 1;
+  const cv::Mat f = interpolate_field(p, v, {640, 480}, o);
+  for (std::size_t i = 0; i < p.size(); ++i) EXPECT_NEAR(f.at<float>(cvRound(p[i].y), cvRound(p[i].x)), v[i], 1e-3);
+}
+
+TEST(Dice, KnownOverlap) {
+  cv::Mat a = cv::Mat::zeros(10, 10, CV_8U), b = a.clone();
+  a(cv::Rect(0, 0, 5, 10)) = 255;
+  b(cv::Rect(0, 0, 10, 5)) = 255;
+  EXPECT_NEAR(dice(a, b), 2.0 * 25 / 100, 1e-12);
+  EXPECT_EQ(dice(cv::Mat::zeros(3, 3, CV_8U), cv::Mat::zeros(3, 3, CV_8U)), 1.0);
+}
+
+TEST(ForceCue, InvalidForceDrawsTheSameDashesWhateverTheStaleValue) {
+  cv::Mat base(120, 320, CV_8UC3, cv::Scalar(50, 90, 130));
+  cv::Mat a = base.clone(), b = base.clone(), c = base.clone(), d = base.clone();
+  draw_force_cue(a, 7.3, 8.0, false);
+  draw_force_cue(b, std::nan(""), 8.0, true);   // NaN counts as invalid
+  draw_force_cue(c, 2.0, 8.0, false);
+  draw_force_cue(d, 7.3, 8.0, true);
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_L1), 0.0);
+  EXPECT_EQ(cv::norm(a, c, cv::NORM_L1), 0.0);
+  EXPECT_GT(cv::norm(a, d, cv::NORM_L1), 0.0);  // a valid value is drawn differently
+  EXPECT_GT(cv::norm(a, base, cv::NORM_L1), 0.0);
+}
+
+TEST(ForceCue, ColourSaysBelowOnOrAboveTarget) {
+  auto bar_colour = [](double f) {
+    cv::Mat img(120, 320, CV_8UC3, cv::Scalar(0, 0, 0));
+    draw_force_cue(img, f, 8.0, true);
+    return img.at<cv::Vec3b>(12 + 30 + 7, 12 + 8 + 3);  // inside the bar, near its start
+  };
+  const cv::Vec3b on = bar_colour(8.2), hard = bar_colour(10.5), soft = bar_colour(5.0);
+  EXPECT_GT(on[1], on[2]);      // green
+  EXPECT_GT(hard[2], hard[1]);  // red
+  EXPECT_NE(soft, on);
+}
+
+TEST(Overlay, DrawsPointsBoundaryAndLegendOnlyWithContrast) {
+  cv::Mat mask = cv::Mat::zeros(480, 640, CV_8U);
+  cv::circle(mask, {300, 250}, 80, 255, -1);
+  const auto g = grid(mask, 40);
+  PalpationAnalysis a;
+  a.status = AnalysisStatus::Contrast;
+  a.grouping = group_points(g.depth, Feature::DepthAtTarget);
+  ASSERT_TRUE(a.grouping.contrast());
+  a.regions = estimate_regions(g.px, g.depth, a.grouping, Feature::DepthAtTarget, mask.size());
+  for (std::size_t i = 0; i < g.px.size(); ++i) {
+    PointAnalysis p;
+    p.press.contact_px = g.px[i];
+    p.press.index = static_cast<int>(i) + 1;
+    p.feature = g.depth[i];
+    p.cls = a.grouping.cls[i];
+    a.points.push_back(p);
+  }
+  const StiffnessMap m = make_stiffness_map(a);
+  cv::Mat img(480, 640, CV_8UC3, cv::Scalar(100, 100, 100));
+  draw_stiffness_overlay(img, m);
+  // a stiff point is drawn red, a soft point blue
+  const cv::Vec3b stiff = img.at<cv::Vec3b>(250, 300), soft = img.at<cv::Vec3b>(100, 100);
+  EXPECT_GT(stiff[2], stiff[0]);
+  EXPECT_GT(soft[0], soft[2]);
+  // half-size output frame: same drawing, scaled
+  cv::Mat small(240, 320, CV_8UC3, cv::Scalar(100, 100, 100));
+  draw_stiffness_overlay(small, m);
+  const cv::Vec3b s2 = small.at<cv::Vec3b>(125, 150);
+  EXPECT_GT(s2[2], s2[0]);
+
+  a.status = AnalysisStatus::NoContrast;
+  cv::Mat none(480, 640, CV_8UC3, cv::Scalar(100, 100, 100));
+  draw_stiffness_overlay(none, make_stiffness_map(a));
+  EXPECT_EQ(none.at<cv::Vec3b>(200, 200), cv::Vec3b(100, 100, 100));  // no colour field without contrast
+}

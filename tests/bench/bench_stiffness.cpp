@@ -1,0 +1,327 @@
+// Stiffness analysis accuracy and speed (issue 5). Prints its figures; not run by ctest.
+//   bench_stiffness [seeds_per_shape=20]
+// Sources: the simulated rig (hal::sim::SimRig: phantom with oval/arbitrary/multi/no inclusion,
+// HC presses along the tilted plane normal, FBG force samples at 1 kHz; tool positions = the
+// rig's tool truth plus Gaussian tracker noise) and the stiffness tests' own synthetic
+// generator (src/stiffness/tests/synthetic_palpation.h), which also varies point density.
+#include "../../src/stiffness/tests/synthetic_palpation.h"
+
+#include <hal/sim/sim_rig.h>
+#include <stiffness/analysis.h>
+#include <stiffness/overlay.h>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <random>
+
+namespace st = palpation::stiffness;
+namespace syn = palpation::stiffness::synthetic;
+namespace sim = palpation::hal::sim;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+double median(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+const char* g_dump_dir = nullptr;  // BENCH_STIFFNESS_DUMP=DIR writes the first map of each row there
+int g_dump_count = 0;
+
+// A session with truth, from either source.
+struct Case {
+  st::PalpationLog log;
+  std::vector<bool> stiff;             // per scripted press
+  std::vector<cv::Point2d> contact_px; // per scripted press (to match detections)
+  cv::Mat mask;
+  cv::Size image;
+  int lumps = 0;                       // inclusion components that at least one press landed in
+  bool any_stiff() const { return std::find(stiff.begin(), stiff.end(), true) != stiff.end(); }
+};
+
+// Connected components of the inclusion mask holding at least one press: the lumps a
+// palpation could find at all.
+int pressed_lumps(const cv::Mat& mask, const std::vector<cv::Point2d>& px) {
+  cv::Mat labels;
+  const int n = cv::connectedComponents(mask > 0, labels, 8, CV_32S);
+  std::vector<bool> hit(static_cast<std::size_t>(n), false);
+  for (const auto& p : px) {
+    const int x = cvRound(p.x), y = cvRound(p.y);
+    if (x >= 0 && y >= 0 && x < labels.cols && y < labels.rows && labels.at<int>(y, x) > 0) hit[static_cast<std::size_t>(labels.at<int>(y, x))] = true;
+  }
+  return static_cast<int>(std::count(hit.begin(), hit.end(), true));
+}
+
+Case from_rig(sim::TumorShape shape, unsigned seed, int presses, double stiff_k, double tracker_noise_mm) {
+  sim::SimRigOptions o;
+  o.tumor = shape;
+  o.seed = seed;
+  o.presses = presses;
+  o.seconds = 3.0 + presses * 2.75;
+  o.stiff_k = stiff_k;
+  auto rig = sim::SimRig::create(o);
+  Case c;
+  if (!rig) {
+    std::fprintf(stderr, "SimRig: %s\n", rig.error().c_str());
+    std::exit(1);
+  }
+  const auto& r = **rig;
+  std::mt19937 rng(seed * 7919u + 1);
+  std::normal_distribution<double> g(0, tracker_noise_mm);
+  for (const auto& s : r.force_samples(0.0, o.seconds)) {
+    const auto tt = r.tool_truth(s.time_s);
+    c.log.time_s.push_back(s.time_s);
+    c.log.force_n.push_back(s.force_valid ? s.f_n : std::nan(""));
+    c.log.tool_mm.emplace_back(tt.tip_mm.x + g(rng), tt.tip_mm.y + g(rng), tt.tip_mm.z + g(rng));
+    c.log.image_px.push_back(tt.left_px);
+  }
+  for (const auto& p : r.presses()) {
+    c.stiff.push_back(p.stiff);
+    c.contact_px.push_back(p.contact_left_px);
+  }
+  c.mask = r.inclusion_mask_left();
+  c.image = c.mask.size();
+  c.lumps = pressed_lumps(c.mask, c.contact_px);
+  return c;
+}
+
+Case from_synthetic(syn::Shape shape, unsigned seed, int cols, int rows, double stiff_k) {
+  syn::Options o;
+  o.shape = shape;
+  o.seed = seed;
+  o.cols = cols;
+  o.rows = rows;
+  o.stiff_k = stiff_k;
+  auto s = syn::generate(o);
+  Case c;
+  c.log = std::move(s.log);
+  for (const auto& p : s.presses) {
+    c.stiff.push_back(p.stiff);
+    c.contact_px.push_back(p.contact_px);
+  }
+  c.mask = s.mask;
+  c.image = s.mask.size();
+  c.lumps = pressed_lumps(c.mask, c.contact_px);
+  return c;
+}
+
+struct ShapeStats {
+  int sessions = 0, contrast = 0, with_stiff = 0, contrast_with_stiff = 0, lumps_right = 0, points = 0, correct = 0, unmatched = 0;
+  std::vector<double> dice, dice_rect, dice_area, dice_rect_area, ms;
+};
+
+// Thesis Algorithm 3 as published: k-means always splits; the box of the lower-mean cluster.
+cv::Mat thesis_box_mask(const st::PalpationAnalysis& a, cv::Size size) {
+  cv::Mat m = cv::Mat::zeros(size, CV_8U);
+  if (a.grouping.clusters.centers.size() < 2) return m;
+  const int stiff_cluster = st::larger_is_stiffer(a.feature) ? static_cast<int>(a.grouping.clusters.centers.size()) - 1 : 0;
+  std::vector<cv::Point2d> px;
+  std::vector<st::StiffnessClass> cls;
+  for (const auto& p : a.points) {
+    px.push_back(p.press.contact_px);
+    cls.push_back(p.cluster == stiff_cluster ? st::StiffnessClass::Stiff : st::StiffnessClass::Soft);
+  }
+  if (auto r = st::thesis_rectangle(px, cls))
+    cv::rectangle(m, cv::Point(cvRound(r->x), cvRound(r->y)), cv::Point(cvRound(r->br().x), cvRound(r->br().y)), 255, -1);
+  return m;
+}
+
+void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s) {
+  auto prepared = st::prepare_log(c.log);
+  if (!prepared) { std::fprintf(stderr, "prepare: %s\n", prepared.error().c_str()); std::exit(1); }
+  const auto t0 = Clock::now();
+  auto a = st::analyze_palpation(prepared->log, c.image, opt);
+  s.ms.push_back(ms_since(t0));
+  if (!a) { std::fprintf(stderr, "analyze: %s\n", a.error().c_str()); std::exit(1); }
+  ++s.sessions;
+  s.contrast += a->contrast() ? 1 : 0;
+  if (c.any_stiff()) {
+    ++s.with_stiff;
+    s.contrast_with_stiff += a->contrast() ? 1 : 0;
+  }
+  // Match each detected press to the scripted one nearest in the image.
+  for (const auto& p : a->points) {
+    if (!p.used()) continue;
+    std::size_t best = 0;
+    double bd = HUGE_VAL;
+    for (std::size_t i = 0; i < c.contact_px.size(); ++i) {
+      const double d = cv::norm(c.contact_px[i] - p.press.contact_px);
+      if (d < bd) { bd = d; best = i; }
+    }
+    if (bd > 10.0) { ++s.unmatched; continue; }
+    ++s.points;
+    s.correct += ((p.cls == st::StiffnessClass::Stiff) == c.stiff[best]) ? 1 : 0;
+  }
+  if (cv::countNonZero(c.mask) > 0) {
+    s.dice.push_back(st::dice(a->regions.stiff_mask, c.mask));
+    const cv::Mat box = thesis_box_mask(*a, c.image);
+    s.dice_rect.push_back(st::dice(box, c.mask));
+    cv::Mat in_area = c.mask & a->regions.palpated_mask, box_area = box & a->regions.palpated_mask;
+    s.dice_area.push_back(st::dice(a->regions.stiff_mask & a->regions.palpated_mask, in_area));
+    s.dice_rect_area.push_back(st::dice(box_area, in_area));
+  }
+  s.lumps_right += static_cast<int>(a->regions.regions.size()) == c.lumps ? 1 : 0;
+  if (g_dump_dir && s.sessions == 1) {
+    cv::Mat img(c.image, CV_8UC3, cv::Scalar(90, 100, 140));
+    std::vector<std::vector<cv::Point>> truth;
+    cv::findContours(c.mask.clone(), truth, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
+    st::OverlayOptions ov;
+    ov.draw_rectangle = true;
+    st::draw_stiffness_overlay(img, st::make_stiffness_map(*a), ov);
+    cv::drawContours(img, truth, -1, cv::Scalar(0, 0, 0), 1);
+    cv::imwrite(std::string(g_dump_dir) + "/map_" + std::to_string(g_dump_count++) + ".png", img);
+  }
+}
+
+void print_row(const char* source, const char* shape, const ShapeStats& s) {
+  std::printf("%-22s %-9s %4d  %6.1f%%  %5.1f%%  %5.3f / %5.3f   %5.3f / %5.3f   %5.1f%%  %7.1f\n", source, shape, s.sessions,
+              100.0 * s.correct / std::max(s.points, 1), 100.0 * s.contrast / s.sessions,
+              s.dice.empty() ? std::nan("") : median(s.dice), s.dice_rect.empty() ? std::nan("") : median(s.dice_rect),
+              s.dice_area.empty() ? std::nan("") : median(s.dice_area),
+              s.dice_rect_area.empty() ? std::nan("") : median(s.dice_rect_area), 100.0 * s.lumps_right / s.sessions,
+              median(s.ms));
+}
+
+void hc_recovery(double force_noise, double position_noise, int seeds) {
+  std::vector<double> ek, en, el;
+  for (int seed = 1; seed <= seeds; ++seed) {
+    syn::Options o;
+    o.seed = static_cast<unsigned>(seed);
+    o.force_noise_n = force_noise;
+    o.position_noise_mm = position_noise;
+    o.pixel_noise_px = 0;
+    auto s = syn::generate(o);
+    auto a = st::analyze_palpation(st::prepare_log(s.log)->log, s.mask.size(), {});
+    for (std::size_t i = 0; i < a->points.size() && i < s.presses.size(); ++i) {
+      const auto& p = a->points[i];
+      if (!p.hc.ok()) { ek.push_back(1); en.push_back(1); el.push_back(1); continue; }
+      ek.push_back(std::abs(p.hc.k / s.presses[i].k - 1));
+      en.push_back(std::abs(p.hc.n / s.presses[i].n - 1));
+      el.push_back(std::abs(p.hc.lambda / s.presses[i].lambda - 1));
+    }
+  }
+  auto p95 = [](std::vector<double> v) { std::sort(v.begin(), v.end()); return v[static_cast<std::size_t>(0.95 * (v.size() - 1))]; };
+  std::printf("  force noise %.2f N, position noise %.2f mm (%zu fits): |dK/K| median %.2f%% p95 %.2f%%, |dn/n| median %.2f%% p95 %.2f%%, "
+              "|dlambda/lambda| median %.2f%% p95 %.2f%%\n",
+              force_noise, position_noise, ek.size(), 100 * median(ek), 100 * p95(ek), 100 * median(en), 100 * p95(en),
+              100 * median(el), 100 * p95(el));
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const int seeds = argc > 1 ? std::max(1, std::atoi(argv[1])) : 20;
+  g_dump_dir = std::getenv("BENCH_STIFFNESS_DUMP");
+  std::printf("bench_stiffness: %d seeds per shape\n\n", seeds);
+
+  // 1. Thesis Table 2.1.
+  {
+    const std::vector<double> dmax = {4.0506, 3.7203, 4.6906, 8.3410, 7.5510, 10.614, 9.8145, 7.7777};
+    const auto g = st::group_points(dmax, st::Feature::DMax);
+    std::printf("Thesis Table 2.1 d_max through the grouping: ");
+    for (std::size_t i = 0; i < dmax.size(); ++i) std::printf("%zu:%s ", i + 1, st::to_string(g.cls[i]));
+    std::printf("\n  %s\n  (thesis: points 1-3 Region A stiff, 4-8 Region B soft)\n\n", g.message.c_str());
+  }
+
+  // 2. HC parameter recovery through the whole pipeline (segmentation, contact placement, fit).
+  std::printf("Hunt-Crossley recovery (synthetic, K 0.25/0.72, n 1.5, lambda = 0.05 K, 30 presses per seed, %d seeds):\n", std::min(seeds, 10));
+  hc_recovery(0.0, 0.0, std::min(seeds, 10));
+  hc_recovery(0.05, 0.0, std::min(seeds, 10));
+  hc_recovery(0.05, 0.03, std::min(seeds, 10));
+  std::printf("\n");
+
+  // 3. Speed: one HC fit, one 20-point analysis.
+  {
+    syn::Options o;
+    o.cols = 5;
+    o.rows = 4;
+    auto s = syn::generate(o);
+    auto log = st::prepare_log(s.log)->log;
+    auto seg = st::segment_presses(log);
+    std::vector<double> fit_ms;
+    for (int r = 0; r < 5; ++r)
+      for (const auto& e : seg->presses) {
+        std::vector<double> d(e.depth_smooth_mm.begin(), e.depth_smooth_mm.begin() + static_cast<long>(e.peak) + 1);
+        std::vector<double> v(e.velocity_mm_s.begin(), e.velocity_mm_s.begin() + static_cast<long>(e.peak) + 1);
+        std::vector<double> f(e.force_n.begin(), e.force_n.begin() + static_cast<long>(e.peak) + 1);
+        const auto t0 = Clock::now();
+        auto fit = st::fit_hunt_crossley(d, v, f);
+        fit_ms.push_back(ms_since(t0));
+        if (!fit.ok()) std::printf("  (fit not converged)\n");
+      }
+    std::vector<double> total, segm, map;
+    for (int r = 0; r < 7; ++r) {
+      auto t0 = Clock::now();
+      auto sg = st::segment_presses(log);
+      segm.push_back(ms_since(t0));
+      t0 = Clock::now();
+      auto a = st::analyze_palpation(log, cv::Size(640, 480));
+      total.push_back(ms_since(t0));
+      cv::Mat img(480, 640, CV_8UC3, cv::Scalar(90, 100, 140));
+      t0 = Clock::now();
+      st::draw_stiffness_overlay(img, st::make_stiffness_map(*a));
+      map.push_back(ms_since(t0));
+    }
+    std::printf("Speed (%zu samples at 500 Hz, %zu presses of ~%.0f loading samples):\n", log.size(), seg->presses.size(),
+                static_cast<double>(seg->presses[0].peak - seg->presses[0].onset));
+    std::printf("  single HC fit: median %.3f ms (%zu fits)\n", median(fit_ms), fit_ms.size());
+    std::printf("  20-point analysis (segmentation + fits + grouping test + TPS map + regions): median %.1f ms (segmentation %.1f ms)\n",
+                median(total), median(segm));
+    std::printf("  overlay drawing 640x480: median %.2f ms\n\n", median(map));
+  }
+
+  std::printf("%-22s %-9s %4s  %7s  %6s  %-15s   %-15s   %6s  %7s\n", "source", "shape", "runs", "grouping", "contr.",
+              "Dice ours/rect", "Dice in area", "lumps", "ms");
+  // 4. Simulated rig, 20 presses.
+  const sim::TumorShape shapes[] = {sim::TumorShape::Oval, sim::TumorShape::Arbitrary, sim::TumorShape::Multi, sim::TumorShape::None};
+  for (int presses : {20, 36}) {
+    for (auto shape : shapes) {
+      ShapeStats s;
+      for (int seed = 1; seed <= seeds; ++seed) score(from_rig(shape, static_cast<unsigned>(seed), presses, 0.72, 0.03), {}, s);
+      char src[64];
+      std::snprintf(src, sizeof src, "SimRig %d presses", presses);
+      print_row(src, sim::to_string(shape), s);
+    }
+  }
+  // 5. Synthetic generator, two densities.
+  const syn::Shape sshapes[] = {syn::Shape::Oval, syn::Shape::Arbitrary, syn::Shape::Multi, syn::Shape::None};
+  for (auto grid : {std::pair<int, int>{5, 4}, std::pair<int, int>{7, 6}}) {
+    for (auto shape : sshapes) {
+      ShapeStats s;
+      for (int seed = 1; seed <= seeds; ++seed) score(from_synthetic(shape, static_cast<unsigned>(seed), grid.first, grid.second, 0.72), {}, s);
+      char src[64];
+      std::snprintf(src, sizeof src, "synthetic %dx%d", grid.first, grid.second);
+      print_row(src, syn::to_string(shape), s);
+    }
+  }
+  std::printf("  grouping = points classified as the truth says (stiff/not stiff; no contrast = nothing stiff)\n"
+              "  contr. = sessions with contrast called; lumps = sessions whose region count equals the number of inclusion\n"
+              "  components that at least one press landed in\n"
+              "  Dice median over sessions: ours (TPS iso-contour) / thesis Algorithm 3 rectangle (plain k-means, no test);\n"
+              "  'in area' = both masks clipped to the palpated area (hull of the points)\n\n");
+
+  // 6. Detection at a 2x stiffness ratio vs homogeneous.
+  {
+    ShapeStats two, two_syn, homo;
+    for (int seed = 1; seed <= seeds; ++seed) {
+      score(from_rig(sim::TumorShape::Oval, static_cast<unsigned>(seed) + 100, 20, 0.50, 0.03), {}, two);
+      score(from_synthetic(syn::Shape::Oval, static_cast<unsigned>(seed) + 100, 5, 4, 0.50), {}, two_syn);
+    }
+    std::printf("Stiffness ratio 2 (K 0.25 vs 0.50), sessions with a press inside the inclusion: contrast detected in %d/%d (SimRig, 20 presses), "
+                "%d/%d (synthetic 5x4); grouping %.1f%% / %.1f%%\n",
+                two.contrast_with_stiff, two.with_stiff, two_syn.contrast_with_stiff, two_syn.with_stiff,
+                100.0 * two.correct / std::max(two.points, 1), 100.0 * two_syn.correct / std::max(two_syn.points, 1));
+    for (int seed = 1; seed <= 5 * seeds; ++seed)
+      score(from_synthetic(syn::Shape::None, static_cast<unsigned>(seed) + 1000, 5, 4, 0.72), {}, homo);
+    std::printf("Homogeneous (synthetic 5x4, %d seeds): no contrast in %.1f%%; the thesis rectangle would mark a tumour in 100%%\n",
+                homo.sessions, 100.0 - 100.0 * homo.contrast / homo.sessions);
+  }
+  return 0;
+}
