@@ -170,6 +170,7 @@ BoardDetection detect_chessboard(const cv::Mat& image, const ChessboardSpec& boa
   int flags = 0;
   if (options.adaptive_threshold) flags |= cv::CALIB_CB_ADAPTIVE_THRESH;
   if (options.normalize_image) flags |= cv::CALIB_CB_NORMALIZE_IMAGE;
+  if (options.fast_check) flags |= cv::CALIB_CB_FAST_CHECK;
   std::vector<cv::Point2f> corners;
   bool found = false;
   try {

@@ -46,6 +46,8 @@ struct DetectionOptions {
                                     // (cv::estimateChessboardSharpness) is wider: motion/focus blur
   bool adaptive_threshold = true;   // findChessboardCorners CALIB_CB_ADAPTIVE_THRESH (vignetting)
   bool normalize_image = true;      // CALIB_CB_NORMALIZE_IMAGE (low-contrast endoscope images)
+  bool fast_check = true;           // CALIB_CB_FAST_CHECK: quick exit on views without a board
+                                    // (live capture, and the full search can take seconds per image)
 };
 
 enum class DetectionStatus { found, not_found, blurred };
