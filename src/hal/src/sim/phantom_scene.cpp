@@ -153,41 +153,12 @@ Result<std::unique_ptr<PhantomScene>> PhantomScene::create(const SimRigOptions& 
     }
   }
 
-  // Texture over the plane, generated once from the seed (the inclusion tinted very faintly).
-  const cv::Size tex_size(static_cast<int>(72 * s->texels_per_mm_) + 1, static_cast<int>(64 * s->texels_per_mm_) + 1);
-  const InclusionField* field = &s->field_;
-  s->texture_ = phantom_texture(tex_size, s->texels_per_mm_, s->u0_mm_, s->v0_mm_,
-                                [field](double u, double v) { return field->membership(u, v); },
-                                stream_key(options.seed, RngStream::PhantomTexture));
-  s->sprites_ = make_needle_driver_sprites();
+  s->texture_size_ = cv::Size(static_cast<int>(72 * s->texels_per_mm_) + 1, static_cast<int>(64 * s->texels_per_mm_) + 1);
   if (options.occlusion) {
     const double start = options.occlusion_start_s >= 0 ? options.occlusion_start_s : 0.4 * options.seconds;
     s->occluder_ = OccluderScript(start, options.occlusion_duration_s);
   }
   s->reference_pose_ = s->motion(0.0).pose;
-
-  // Ground-truth maps over the left image: the same plane and field as the renderer uses.
-  s->stiffness_left_.create(model.height, model.width, CV_32F);
-  s->mask_left_.create(model.height, model.width, CV_8U);
-  const double u1 = s->u0_mm_ + (tex_size.width - 1) / s->texels_per_mm_;
-  const double v1 = s->v0_mm_ + (tex_size.height - 1) / s->texels_per_mm_;
-  for (int y = 0; y < model.height; ++y) {
-    float* k = s->stiffness_left_.ptr<float>(y);
-    uchar* m = s->mask_left_.ptr<uchar>(y);
-    for (int x = 0; x < model.width; ++x) {
-      cv::Vec3d hit;
-      k[x] = std::numeric_limits<float>::quiet_NaN();
-      m[x] = 0;
-      if (!intersect_ray_plane(model, SourceId::Left, {static_cast<double>(x), static_cast<double>(y)}, s->centre_,
-                               s->normal_, hit)) {
-        continue;
-      }
-      const double u = (hit - s->centre_).dot(s->e1_), v = (hit - s->centre_).dot(s->e2_);
-      if (u < s->u0_mm_ || v < s->v0_mm_ || u > u1 || v > v1) continue;
-      k[x] = static_cast<float>(s->field_.stiffness(u, v, options.soft_k, options.stiff_k));
-      m[x] = s->field_.membership(u, v) >= 0.5 ? 255 : 0;
-    }
-  }
   return Result<std::unique_ptr<PhantomScene>>(std::move(s));
 }
 
@@ -208,6 +179,55 @@ double PhantomScene::plane_angle_for_image_rotation(double u, double v, double i
     (rot_of(mid) < image_rot_rad ? lo : hi) = mid;
   }
   return 0.5 * (lo + hi);
+}
+
+const cv::Mat& PhantomScene::texture() const {
+  // Texture over the plane, generated once from the seed (the inclusion tinted very faintly).
+  std::call_once(texture_once_, [this] {
+    const InclusionField* field = &field_;
+    texture_ = phantom_texture(texture_size_, texels_per_mm_, u0_mm_, v0_mm_,
+                               [field](double u, double v) { return field->membership(u, v); },
+                               stream_key(options_.seed, RngStream::PhantomTexture));
+  });
+  return texture_;
+}
+
+void PhantomScene::build_truth_maps() const {
+  // Ground-truth maps over the left image: the same plane and field as the renderer uses.
+  std::call_once(maps_once_, [this] {
+    stiffness_left_.create(model_.height, model_.width, CV_32F);
+    mask_left_.create(model_.height, model_.width, CV_8U);
+    const double u1 = u0_mm_ + (texture_size_.width - 1) / texels_per_mm_;
+    const double v1 = v0_mm_ + (texture_size_.height - 1) / texels_per_mm_;
+    for (int y = 0; y < model_.height; ++y) {
+      float* k = stiffness_left_.ptr<float>(y);
+      uchar* m = mask_left_.ptr<uchar>(y);
+      for (int x = 0; x < model_.width; ++x) {
+        cv::Vec3d hit;
+        k[x] = std::numeric_limits<float>::quiet_NaN();
+        m[x] = 0;
+        if (!intersect_ray_plane(model_, SourceId::Left, {static_cast<double>(x), static_cast<double>(y)}, centre_,
+                                 normal_, hit)) {
+          continue;
+        }
+        const double u = (hit - centre_).dot(e1_), v = (hit - centre_).dot(e2_);
+        if (u < u0_mm_ || v < v0_mm_ || u > u1 || v > v1) continue;  // off the phantom
+        const double member = field_.membership(u, v);
+        k[x] = static_cast<float>(options_.soft_k + (options_.stiff_k - options_.soft_k) * member);
+        m[x] = member >= 0.5 ? 255 : 0;
+      }
+    }
+  });
+}
+
+cv::Mat PhantomScene::stiffness_map_left() const {
+  build_truth_maps();
+  return stiffness_left_;
+}
+
+cv::Mat PhantomScene::inclusion_mask_left() const {
+  build_truth_maps();
+  return mask_left_;
 }
 
 ToolPose PhantomScene::pose_at(double u, double v, double theta, double height_mm) const {
@@ -272,9 +292,9 @@ void PhantomScene::render_clean(double t_s, SourceId eye, cv::Mat& bgr) const {
   plane.origin_mm = plane_point(u0_mm_, v0_mm_);
   plane.step_u_mm = e1_ / texels_per_mm_;
   plane.step_v_mm = e2_ / texels_per_mm_;
-  draw_opaque_layer(texture_, texel_to_image(model_, eye, plane), cv::Scalar(38, 40, 44), bgr);
+  draw_opaque_layer(texture(), texel_to_image(model_, eye, plane), cv::Scalar(38, 40, 44), bgr);
   const Motion m = motion(t_s);
-  draw_tool(model_, eye, sprites_, m.pose, bgr);
+  draw_tool(model_, eye, needle_driver_sprites(), m.pose, bgr);
   ToolPose occ;
   if (occluder_.pose(t_s, model_, m.pose.tip_mm, occ)) occluder_.draw(model_, eye, occ, bgr);
 }

@@ -8,6 +8,7 @@
 #include <core/result.h>
 
 #include <memory>
+#include <mutex>
 #include <vector>
 
 namespace palpation::hal::sim {
@@ -49,8 +50,8 @@ class PhantomScene final : public Scene {
   void render_clean(double t_s, SourceId eye, cv::Mat& bgr) const override;
   ToolTruth tool_truth(double t_s) const override;
   std::vector<PressTruth> presses() const override;
-  cv::Mat stiffness_map_left() const override { return stiffness_left_; }
-  cv::Mat inclusion_mask_left() const override { return mask_left_; }
+  cv::Mat stiffness_map_left() const override;
+  cv::Mat inclusion_mask_left() const override;
   double contact_force_n(double t_s) const override;
 
   // Geometry, public for the documentation and tests.
@@ -88,10 +89,14 @@ class PhantomScene final : public Scene {
   ToolPose reference_pose_;
   // Texture over plane coordinates [u0, u0 + w / tpm] x [v0, v0 + h / tpm].
   double u0_mm_ = -36, v0_mm_ = -32, texels_per_mm_ = 14;
-  cv::Mat texture_;
-  ToolSprites sprites_;
+  cv::Size texture_size_;
   OccluderScript occluder_;
-  cv::Mat stiffness_left_, mask_left_;
+  // Built on first use (thread-safe): a rig used only for truth or force never pays for them.
+  const cv::Mat& texture() const;
+  void build_truth_maps() const;
+  mutable std::once_flag texture_once_, maps_once_;
+  mutable cv::Mat texture_;
+  mutable cv::Mat stiffness_left_, mask_left_;
 };
 
 }  // namespace palpation::hal::sim

@@ -1,9 +1,12 @@
 #include "sim/planar_render.h"
 
+#include "sim/counter_rng.h"
+
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 namespace palpation::hal::sim {
 
@@ -80,17 +83,17 @@ void composite_sprite(const cv::Mat& sprite_bgra_premul, const cv::Matx33d& texe
   const double off = 0.5 * (s - 1);
   const cv::Matx33d image_to_canvas(s, 0, -s * roi.x + off, 0, s, -s * roi.y + off, 0, 0, 1);
   const cv::Matx33d canvas_to_texel = (image_to_canvas * texel_to_px).inv();
-  cv::Mat canvas;
+  // Scratch buffers live per thread: no page-faulting allocation per frame (perf-notes.md).
+  thread_local cv::Mat canvas, small;
   cv::warpPerspective(sprite_bgra_premul, canvas, cv::Mat(canvas_to_texel), cv::Size(roi.width * s, roi.height * s),
                       cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, cv::Scalar::all(0));
-  cv::Mat small;
+  const cv::Mat* down = &canvas;
   if (s > 1) {
     cv::resize(canvas, small, roi.size(), 0, 0, cv::INTER_AREA);
-  } else {
-    small = canvas;
+    down = &small;
   }
   for (int y = 0; y < roi.height; ++y) {
-    const cv::Vec4b* src = small.ptr<cv::Vec4b>(y);
+    const cv::Vec4b* src = down->ptr<cv::Vec4b>(y);
     cv::Vec3b* dst = image_bgr.ptr<cv::Vec3b>(roi.y + y) + roi.x;
     for (int x = 0; x < roi.width; ++x) {
       const int a = src[x][3];
@@ -120,22 +123,62 @@ cv::Mat vignetting_gain(const cv::Size& size, double corner_gain) {
   return gain;
 }
 
+namespace {
+
+// Inverse of the standard normal CDF (P. J. Acklam's rational approximation, |rel. error| < 1.2e-9).
+double normal_quantile(double p) {
+  static const double a[] = {-3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02,
+                             1.383577518672690e+02, -3.066479806614716e+01, 2.506628277459239e+00};
+  static const double b[] = {-5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02,
+                             6.680131188771972e+01, -1.328068155288572e+01};
+  static const double c[] = {-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00,
+                             -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00};
+  static const double d[] = {7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00, 3.754408661907416e+00};
+  const double lo = 0.02425;
+  if (p < lo) {
+    const double q = std::sqrt(-2 * std::log(p));
+    return (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) /
+           ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1);
+  }
+  if (p > 1 - lo) return -normal_quantile(1 - p);
+  const double q = p - 0.5, r = q * q;
+  return (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q /
+         (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1);
+}
+
+// 65536 equiprobable standard-normal values: a 16-bit uniform index gives an N(0, 1) sample.
+const std::vector<float>& normal_table() {
+  static const std::vector<float> table = [] {
+    std::vector<float> t(65536);
+    for (std::size_t i = 0; i < t.size(); ++i) t[i] = static_cast<float>(normal_quantile((i + 0.5) / 65536.0));
+    return t;
+  }();
+  return table;
+}
+
+}  // namespace
+
 void apply_sensor_model(const cv::Mat& gain, double noise_sigma, std::uint64_t noise_key, cv::Mat& image_bgr) {
   CV_Assert(gain.size() == image_bgr.size() && image_bgr.type() == CV_8UC3);
-  cv::Mat noise;
-  if (noise_sigma > 0) {
-    noise.create(image_bgr.size(), CV_32FC3);
-    cv::RNG rng(noise_key);
-    rng.fill(noise, cv::RNG::NORMAL, 0.0, noise_sigma);
-  }
+  // Per-pixel noise from a counter hash of (key, pixel): independent samples and no sequential
+  // generator, so a frame's noise is the same whatever was rendered before. One 64-bit hash per
+  // pixel gives three 16-bit indices into the normal table (one per channel).
+  const std::vector<float>& table = normal_table();
+  const float sigma = static_cast<float>(noise_sigma);
   for (int y = 0; y < image_bgr.rows; ++y) {
     cv::Vec3b* p = image_bgr.ptr<cv::Vec3b>(y);
     const float* g = gain.ptr<float>(y);
-    const cv::Vec3f* n = noise.empty() ? nullptr : noise.ptr<cv::Vec3f>(y);
-    for (int x = 0; x < image_bgr.cols; ++x) {
-      for (int c = 0; c < 3; ++c) {
-        const float v = p[x][c] * g[x] + (n ? n[x][c] : 0.0f);
-        p[x][c] = cv::saturate_cast<uchar>(v);
+    const std::uint64_t row_key = mix64(noise_key ^ (static_cast<std::uint64_t>(y) << 32));
+    if (sigma > 0) {
+      for (int x = 0; x < image_bgr.cols; ++x) {
+        const std::uint64_t h = mix64(row_key + static_cast<std::uint64_t>(x));
+        p[x][0] = cv::saturate_cast<uchar>(p[x][0] * g[x] + sigma * table[h & 0xFFFF]);
+        p[x][1] = cv::saturate_cast<uchar>(p[x][1] * g[x] + sigma * table[(h >> 16) & 0xFFFF]);
+        p[x][2] = cv::saturate_cast<uchar>(p[x][2] * g[x] + sigma * table[(h >> 32) & 0xFFFF]);
+      }
+    } else {
+      for (int x = 0; x < image_bgr.cols; ++x) {
+        for (int c = 0; c < 3; ++c) p[x][c] = cv::saturate_cast<uchar>(p[x][c] * g[x]);
       }
     }
   }

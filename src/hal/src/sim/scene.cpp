@@ -34,9 +34,7 @@ ToolTruth tool_truth_from_pose(const StereoModel& model, const ToolPose& pose, c
 }
 
 OccluderScript::OccluderScript(double t_full_s, double duration_s)
-    : enabled_(true), t_full_s_(t_full_s), duration_s_(duration_s) {
-  sprite_ = make_occluder_sprite(diameter_mm_, length_mm_);
-}
+    : enabled_(true), t_full_s_(t_full_s), duration_s_(duration_s) {}
 
 bool OccluderScript::pose(double t_s, const StereoModel& model, const cv::Vec3d& tip_mm, ToolPose& out) const {
   if (!enabled_) return false;
@@ -74,11 +72,12 @@ bool OccluderScript::covers(const StereoModel& model, SourceId eye, const ToolPo
   const cv::Vec3d end = occ.tip_mm - kTrackedSxMm * occ.axis;  // sx = 0
   const double sx = (q - end).dot(occ.axis);
   const double sy = (q - end).dot(occ.lateral);
-  return sx >= 0 && sx <= length_mm_ && std::abs(sy) < 0.5 * diameter_mm_;
+  return sx >= 0 && sx <= kLengthMm && std::abs(sy) < 0.5 * kDiameterMm;
 }
 
 void OccluderScript::draw(const StereoModel& model, SourceId eye, const ToolPose& occ, cv::Mat& image_bgr) const {
-  draw_sprite(model, eye, sprite_, occ, image_bgr);
+  static const SpriteLayer sprite = make_occluder_sprite(kDiameterMm, kLengthMm);  // same for every rig
+  draw_sprite(model, eye, sprite, occ, image_bgr);
 }
 
 }  // namespace palpation::hal::sim

@@ -48,9 +48,8 @@ class OccluderScript {
   double t_full_s_ = 0.0;
   double duration_s_ = 0.0;
   double slide_s_ = 0.4;
-  double diameter_mm_ = 5.5;
-  double length_mm_ = 90.0;
-  SpriteLayer sprite_;
+  static constexpr double kDiameterMm = 5.5;
+  static constexpr double kLengthMm = 90.0;
 };
 
 }  // namespace palpation::hal::sim

@@ -132,9 +132,14 @@ SpriteLayer rasterise(double sx0, double sx1, double sy0, double sy1, double tex
 
 ToolSprites make_needle_driver_sprites() {
   ToolSprites s;
-  s.jaw = rasterise(-0.4, 18.0, -3.0, 3.0, 24.0, 3, jaw_texel);
+  s.jaw = rasterise(-0.4, 18.0, -3.0, 3.0, 24.0, 2, jaw_texel);
   s.shaft = rasterise(16.6, 80.0, -4.4, 4.4, 10.0, 1, shaft_texel);
   return s;
+}
+
+const ToolSprites& needle_driver_sprites() {
+  static const ToolSprites sprites = make_needle_driver_sprites();
+  return sprites;
 }
 
 SpriteLayer make_occluder_sprite(double diameter_mm, double length_mm) {

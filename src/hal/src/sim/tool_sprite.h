@@ -32,6 +32,8 @@ struct ToolSprites {
 };
 
 ToolSprites make_needle_driver_sprites();
+// The same sprites, built once per process (they do not depend on the seed).
+const ToolSprites& needle_driver_sprites();
 // A second, plain instrument shaft used as an occluder (diameter `diameter_mm`).
 SpriteLayer make_occluder_sprite(double diameter_mm, double length_mm);
 
