@@ -4,6 +4,7 @@
 #include "gui/workstation_options.h"
 
 #include <QApplication>
+#include <QImage>
 #include <QTimer>
 
 #include <cmath>
@@ -63,8 +64,13 @@ int main(int argc, char** argv) {
                    });
   if (!options->screenshot_file.empty()) {
     const QString file = QString::fromStdString(options->screenshot_file);
-    QTimer::singleShot(static_cast<int>(options->screenshot_after_s * 1000), &window, [&window, file] {
-      if (!window.grab().save(file)) std::cerr << "palpation-workstation: cannot write screenshot " << file.toStdString() << "\n";
+    const double scale = options->screenshot_scale;
+    QTimer::singleShot(static_cast<int>(options->screenshot_after_s * 1000), &window, [&window, file, scale] {
+      QImage shot = window.grab().toImage();
+      if (scale != 1.0) shot = shot.scaledToWidth(static_cast<int>(shot.width() * scale), Qt::SmoothTransformation);
+      // An 8-bit palette keeps the documentation PNG small; the UI is mostly flat colour.
+      if (scale != 1.0) shot = shot.convertToFormat(QImage::Format_Indexed8, Qt::DiffuseDither);
+      if (!shot.save(file)) std::cerr << "palpation-workstation: cannot write screenshot " << file.toStdString() << "\n";
       QApplication::quit();
     });
   }

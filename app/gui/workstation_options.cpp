@@ -19,6 +19,7 @@ const std::vector<cli::OptionSpec>& specs() {
       {"no-autostart", "", "do not start capturing on launch"},
       {"screenshot", "FILE", "save a PNG of the window after --screenshot-after seconds, then quit"},
       {"screenshot-after", "S", "seconds before the screenshot (default 3)"},
+      {"screenshot-scale", "F", "scale the screenshot by F (0.1-1; below 1 it is saved with an 8-bit palette)"},
       {"quit-after", "S", "quit after S seconds"},
       {"print-stats", "", "print the capture counters (key=value) on exit"},
   };
@@ -73,6 +74,9 @@ Result<WorkstationOptions> parse_workstation_options(const std::vector<std::stri
   auto after = args->get_double("screenshot-after", 3.0, 0.0, 3600.0);
   if (!after) return Error{after.error()};
   o.screenshot_after_s = *after;
+  auto scale = args->get_double("screenshot-scale", 1.0, 0.1, 1.0);
+  if (!scale) return Error{scale.error()};
+  o.screenshot_scale = *scale;
   auto quit = args->get_double("quit-after", 0.0, 0.0, 1e6);
   if (!quit) return Error{quit.error()};
   o.quit_after_s = *quit;

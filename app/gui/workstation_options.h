@@ -17,6 +17,7 @@ struct WorkstationOptions {
   bool autostart = true;                 // start capturing at once (a new user sees it move)
   std::string screenshot_file;           // save a PNG of the window after screenshot_after_s, then quit
   double screenshot_after_s = 3.0;
+  double screenshot_scale = 1.0;         // < 1: smaller PNG with an 8-bit palette (for docs/)
   double quit_after_s = 0.0;             // > 0: quit after that many seconds
   bool print_stats = false;              // print the capture counters on exit (key=value)
   bool help = false;
