@@ -255,3 +255,27 @@ TEST(SessionWriterErrors, RefusesNonEmptyFolderAndWrongFrameSize) {
   EXPECT_TRUE((*r)->truncated());
   fs::remove_all(dir);
 }
+
+// HuffYUV BGR: the cheaper lossless encoding bench_recording measures for live recording;
+// the reader is codec-agnostic, so a session written with it replays pixel-exactly.
+TEST(SessionRoundTrip, HuffYuvBgrPixelExact) {
+  const std::string dir = scratch_dir("hfyu");
+  auto opt = small_options();
+  opt.metadata.video.codec = "HFYU";
+  {
+    auto w = SessionWriter::create(dir, opt);
+    ASSERT_TRUE(w.ok()) << w.error();
+    for (int k = 0; k < 12; ++k) ASSERT_TRUE((*w)->write_pair(synthetic_pair(k)).ok());
+    ASSERT_TRUE((*w)->close().ok());
+  }
+  auto r = SessionReader::open(dir);
+  ASSERT_TRUE(r.ok()) << r.error();
+  EXPECT_EQ((*r)->metadata().video.codec, "HFYU");
+  SessionVideoReader video(*r, SourceId::Left);
+  for (int k = 0; k < 12; ++k) {
+    auto img = video.read(k);
+    ASSERT_TRUE(img.ok()) << img.error();
+    EXPECT_EQ(max_abs_diff(*img, synthetic_image(k, SourceId::Left)), 0.0) << "frame " << k;
+  }
+  fs::remove_all(dir);
+}
