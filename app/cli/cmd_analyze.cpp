@@ -3,6 +3,7 @@
 #include "cli/commands.h"
 
 #include <hal/session/session_format.h>
+#include <hal/session/session_reader.h>
 #include <stiffness/analysis.h>
 #include <stiffness/overlay.h>
 #include <stiffness/report.h>
@@ -14,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <ostream>
+#include <sstream>
 
 namespace palpation::cli {
 namespace {
@@ -23,7 +25,7 @@ namespace st = palpation::stiffness;
 
 const std::vector<OptionSpec>& specs() {
   static const std::vector<OptionSpec> s = {
-      {"session", "DIR", "recorded session folder (needs tool positions: tracker output or simulator truth)", false},
+      {"session", "DIR", "session folder: force.csv + tool positions from DIR/track.csv (palpation track) or truth_tool.csv (simulated)", false},
       {"log", "LOG.csv", "palpation log: time_s,force_N,tool_x_mm,tool_y_mm,tool_z_mm,u_px,v_px", false},
       {"image", "IMAGE", "image the map is drawn on (u_px,v_px are its pixels); default: a blank canvas", false},
       {"target-force", "N", "force the operator aimed for, newtons (default 8)", false},
@@ -52,21 +54,130 @@ cv::Mat blank_canvas(const st::PalpationLog& log) {
   return cv::Mat(cv::Size(static_cast<int>(w), static_cast<int>(h)), CV_8UC3, cv::Scalar(60, 60, 60));
 }
 
-// A session alone carries force and video; the tool position comes from the tracker or, for a
-// simulated session, from the simulator's truth file. Neither is defined in the session format
-// yet, so say exactly what is missing instead of guessing.
-Result<st::PalpationLog> log_from_session(const std::string& dir) {
-  const fs::path d(dir);
-  if (!fs::is_directory(d)) return Result<st::PalpationLog>::failure("--session " + dir + ": not a folder");
-  if (!fs::exists(d / hal::session::kSessionJson))
-    return Result<st::PalpationLog>::failure("--session " + dir + ": no " + hal::session::kSessionJson);
-  if (!fs::exists(d / hal::session::kForceCsv))
-    return Result<st::PalpationLog>::failure("--session " + dir + ": no " + hal::session::kForceCsv + " (no force recorded)");
-  for (const char* name : {"palpation_log.csv", "LOG.csv"})
-    if (fs::exists(d / name)) return st::read_palpation_log_csv_file((d / name).string());
-  return Result<st::PalpationLog>::failure(
-      "--session " + dir + ": no tool positions (no tracker output and no simulator truth file in the session); "
-      "export the tool track with the force as LOG.csv and use --log");
+// A small CSV table with named columns (track.csv, truth_tool.csv).
+struct CsvTable {
+  std::vector<std::string> header;
+  std::vector<std::vector<std::string>> rows;
+  int column(const std::string& name) const {
+    for (std::size_t i = 0; i < header.size(); ++i)
+      if (header[i] == name) return static_cast<int>(i);
+    return -1;
+  }
+  double number(std::size_t row, int col) const {
+    if (col < 0 || static_cast<std::size_t>(col) >= rows[row].size() || rows[row][static_cast<std::size_t>(col)].empty()) return std::nan("");
+    char* end = nullptr;
+    const std::string& s = rows[row][static_cast<std::size_t>(col)];
+    const double v = std::strtod(s.c_str(), &end);
+    return (end && *end == '\0') ? v : std::nan("");
+  }
+};
+
+Result<CsvTable> read_table(const fs::path& p) {
+  std::ifstream in(p);
+  if (!in) return Result<CsvTable>::failure(p.string() + ": cannot open");
+  CsvTable t;
+  std::string line;
+  auto split = [](const std::string& l) {
+    std::vector<std::string> f;
+    std::string cell;
+    std::istringstream ss(l);
+    while (std::getline(ss, cell, ',')) {
+      if (!cell.empty() && cell.back() == '\r') cell.pop_back();
+      f.push_back(cell);
+    }
+    if (!l.empty() && l.back() == ',') f.emplace_back();
+    return f;
+  };
+  if (!std::getline(in, line)) return Result<CsvTable>::failure(p.string() + ": empty file");
+  t.header = split(line);
+  while (std::getline(in, line))
+    if (!line.empty()) t.rows.push_back(split(line));
+  return t;
+}
+
+// Tool positions of a session: the tracker's track.csv (palpation track --session DIR --out
+// DIR/track.csv) if present, else a simulated session's truth_tool.csv.
+struct ToolTrack {
+  std::vector<double> time_s;
+  std::vector<cv::Point3d> mm;
+  std::vector<cv::Point2d> px;
+  std::string source;
+};
+
+Result<ToolTrack> read_tool_track(const fs::path& dir) {
+  struct Layout { const char* file; const char* x; const char* y; const char* z; const char* u; const char* v; };
+  const Layout layouts[] = {{"track.csv", "X", "Y", "Z", "xl", "yl"}, {"truth_tool.csv", "x_mm", "y_mm", "z_mm", "xl_px", "yl_px"}};
+  for (const auto& l : layouts) {
+    if (!fs::exists(dir / l.file)) continue;
+    auto t = read_table(dir / l.file);
+    if (!t) return Result<ToolTrack>::failure(t.error());
+    const int ct = t->column("time_s"), cx = t->column(l.x), cy = t->column(l.y), cz = t->column(l.z), cu = t->column(l.u),
+              cv_ = t->column(l.v), cvis = t->column("visible");
+    for (auto [c, name] : {std::pair<int, const char*>{ct, "time_s"}, {cx, l.x}, {cy, l.y}, {cz, l.z}, {cu, l.u}, {cv_, l.v}})
+      if (c < 0) return Result<ToolTrack>::failure((dir / l.file).string() + ": missing column " + name);
+    ToolTrack tr;
+    tr.source = l.file;
+    for (std::size_t r = 0; r < t->rows.size(); ++r) {
+      const bool visible = cvis < 0 || t->number(r, cvis) != 0.0;  // an occluded tip is no measurement
+      tr.time_s.push_back(t->number(r, ct));
+      tr.mm.emplace_back(visible ? t->number(r, cx) : std::nan(""), t->number(r, cy), t->number(r, cz));
+      tr.px.emplace_back(t->number(r, cu), t->number(r, cv_));
+    }
+    return tr;
+  }
+  return Result<ToolTrack>::failure("no tool positions in the session (neither track.csv from palpation track nor a "
+                                    "simulator truth_tool.csv)");
+}
+
+// Joins the force samples with the tool track: positions linearly interpolated at each force
+// time between track rows at most max_gap_s apart; elsewhere NaN (prepare_log drops the rows).
+st::PalpationLog join_force_and_track(const std::vector<hal::ForceSample>& force, const ToolTrack& tr, double max_gap_s) {
+  st::PalpationLog log;
+  std::size_t j = 0;
+  const double nan = std::nan("");
+  for (const auto& s : force) {
+    while (j + 1 < tr.time_s.size() && tr.time_s[j + 1] <= s.time_s) ++j;
+    cv::Point3d p(nan, nan, nan);
+    cv::Point2d q(nan, nan);
+    if (j + 1 < tr.time_s.size() && tr.time_s[j] <= s.time_s && tr.time_s[j + 1] - tr.time_s[j] <= max_gap_s) {
+      const double a = (s.time_s - tr.time_s[j]) / (tr.time_s[j + 1] - tr.time_s[j]);
+      p = tr.mm[j] + (tr.mm[j + 1] - tr.mm[j]) * a;
+      q = tr.px[j] + (tr.px[j + 1] - tr.px[j]) * a;
+    }
+    log.time_s.push_back(s.time_s);
+    log.force_n.push_back(s.force_valid ? s.f_n : nan);
+    log.tool_mm.push_back(p);
+    log.image_px.push_back(q);
+  }
+  return log;
+}
+
+struct SessionInput {
+  st::PalpationLog log;
+  cv::Mat first_left;  // canvas for the map (empty if the video cannot be read)
+  std::vector<std::string> notes;
+};
+
+Result<SessionInput> input_from_session(const std::string& dir) {
+  if (!fs::is_directory(dir)) return Result<SessionInput>::failure("--session " + dir + ": not a folder");
+  auto reader = hal::session::SessionReader::open(dir);
+  if (!reader) return Result<SessionInput>::failure("--session " + dir + ": " + reader.error());
+  if ((*reader)->force().empty()) return Result<SessionInput>::failure("--session " + dir + ": no force samples (force.csv is empty)");
+  auto track = read_tool_track(dir);
+  if (!track) return Result<SessionInput>::failure("--session " + dir + ": " + track.error());
+  SessionInput in;
+  in.log = join_force_and_track((*reader)->force(), *track, 0.2);
+  in.notes.push_back("tool positions from " + track->source +
+                     (track->source == "truth_tool.csv" ? " (simulator ground truth, not a tracker)" : ""));
+  for (const auto& w : (*reader)->warnings()) in.notes.push_back("session: " + w);
+  if ((*reader)->summary().frames > 0) {
+    hal::session::SessionVideoReader video(*reader, hal::SourceId::Left);
+    if (auto img = video.read(0)) {
+      in.first_left = *img;
+      if (in.first_left.channels() == 1) cv::cvtColor(in.first_left, in.first_left, cv::COLOR_GRAY2BGR);
+    }
+  }
+  return in;
 }
 
 }  // namespace
@@ -103,18 +214,33 @@ int run_analyze(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   opt.kmeans.k = static_cast<int>(*k);
   opt.contrast.homogeneous_cv = -1;  // per-feature default
 
-  auto raw = args->has("log") ? st::read_palpation_log_csv_file(*args->get("log")) : log_from_session(*args->get("session"));
-  if (!raw) { err << "palpation analyze: " << raw.error() << "\n"; return 2; }
-  auto prepared = st::prepare_log(*raw);
+  st::PalpationLog raw;
+  cv::Mat session_image;
+  std::vector<std::string> notes;
+  if (args->has("log")) {
+    auto r = st::read_palpation_log_csv_file(*args->get("log"));
+    if (!r) { err << "palpation analyze: " << r.error() << "\n"; return 2; }
+    raw = std::move(r.value());
+  } else {
+    auto s = input_from_session(*args->get("session"));
+    if (!s) { err << "palpation analyze: " << s.error() << "\n"; return 2; }
+    raw = std::move(s->log);
+    session_image = s->first_left;
+    notes = s->notes;
+  }
+  auto prepared = st::prepare_log(raw);
   if (!prepared) { err << "palpation analyze: " << prepared.error() << "\n"; return 2; }
 
   cv::Mat image;
   if (auto path = args->get("image")) {
     image = cv::imread(*path, cv::IMREAD_COLOR);
     if (image.empty()) { err << "palpation analyze: --image " << *path << ": cannot read the image\n"; return 2; }
+  } else if (!session_image.empty()) {
+    image = session_image;
   } else {
     image = blank_canvas(prepared->log);
   }
+  prepared->warnings.insert(prepared->warnings.begin(), notes.begin(), notes.end());
 
   auto analysis = st::analyze_palpation(prepared->log, image.size(), opt);
   if (!analysis) { err << "palpation analyze: " << analysis.error() << "\n"; return 2; }

@@ -220,14 +220,3 @@ TEST(AnalyzeLog, BadOptionsAreUsageErrors) {
   EXPECT_EQ(r.code, 2);
   EXPECT_EQ(analyze({"--help"}).code, 0);
 }
-
-TEST(AnalyzeLog, SessionWithoutToolPositionsSaysWhatIsMissing) {
-  const fs::path dir = temp_dir("session");
-  std::ofstream(dir / "session.json") << "{\"format_version\": 1}\n";
-  std::ofstream(dir / "force.csv") << "time_s,serial,wl1_nm,wl2_nm,wl3_nm,wl4_nm,fx_n,fy_n,f_n\n";
-  const auto r = analyze({"--session", dir.string(), "--out", (dir / "out").string()});
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("no tool positions"), std::string::npos) << r.err;
-  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1);
-  fs::remove_all(dir);
-}

@@ -64,7 +64,6 @@ namespace {
 
 struct Contact {
   std::size_t begin, end;  // [begin, end): force above the release level
-  bool merged = false;
 };
 
 // Hysteresis threshold: contact starts above `on`, ends below `off`.
@@ -92,7 +91,6 @@ std::vector<Contact> merge_close(const std::vector<Contact>& c, const std::vecto
   for (const auto& x : c) {
     if (!out.empty() && t[x.begin] - t[out.back().end - 1] < gap_s) {
       out.back().end = x.end;
-      out.back().merged = true;
     } else {
       out.push_back(x);
     }
@@ -159,7 +157,9 @@ Result<Segmentation> segment_presses(const PalpationLog& log, const Segmentation
     const std::size_t next_begin = ci + 1 < contacts.size() ? contacts[ci + 1].begin : n;
     PressEvent ev;
     ev.index = static_cast<int>(ci) + 1;
-    if (c.merged) ev.flags |= kPressDouble;
+    // Merged contacts are a double press only if the second one is a real press (prominent
+    // peak, below): a brief re-touch at the end of the unloading, when viscous tissue catches
+    // up with a retracting tool, is not.
     if (c.begin == 0 || c.end >= n) ev.flags |= kPressTruncated;
 
     // Local tare from the quiet window before the press (FBG baselines drift with temperature).

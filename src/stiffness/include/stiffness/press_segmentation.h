@@ -24,7 +24,7 @@ struct SegmentationOptions {
   double min_contact_n = 0.2;         // floor of the contact threshold (noise-free logs)
   double onset_sigma = 2.0;           // onset/release refined to where the force is within this * sigma of the tare
   double release_hysteresis = 0.5;    // contact ends when the force falls below this * contact threshold
-  double merge_gap_s = 0.15;          // contacts closer than this are one press, flagged double
+  double merge_gap_s = 0.15;          // contacts closer than this are one press (double if both peaks are prominent)
   double double_press_prominence = 0.25;  // a second force peak rising this * peak above the dip = double press
   double tare_window_s = 0.3;         // quiet window before the onset used for the local tare
   double pre_contact_s = 0.15;        // samples kept before the onset (the fit uses them to place the contact)

@@ -1,0 +1,116 @@
+#include "synthetic_palpation.h"
+
+#include <stiffness/press_segmentation.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+using namespace palpation::stiffness;
+namespace syn = palpation::stiffness::synthetic;
+
+TEST(Segmentation, FlatLogHasNoPressesAndSaysSo) {
+  PalpationLog l;
+  std::mt19937 rng(1);
+  std::normal_distribution<double> g(0, 0.05);
+  for (int i = 0; i < 2000; ++i) {
+    l.time_s.push_back(i * 0.001);
+    l.force_n.push_back(0.4 + g(rng));
+    l.tool_mm.emplace_back(0, 0, 50);
+    l.image_px.emplace_back(320, 240);
+  }
+  auto s = segment_presses(l);
+  ASSERT_TRUE(s.ok());
+  EXPECT_TRUE(s->presses.empty());
+  ASSERT_EQ(s->warnings.size(), 1u);
+  EXPECT_NE(s->warnings[0].find("no presses found"), std::string::npos);
+  EXPECT_NEAR(s->baseline_n, 0.4, 0.01);
+  EXPECT_NEAR(s->noise_sigma_n, 0.05, 0.005);
+}
+
+TEST(Segmentation, RejectsUnsortedInputInsteadOfGuessing) {
+  PalpationLog l;
+  for (int i = 0; i < 20; ++i) {
+    l.time_s.push_back(i == 5 ? 0.0 : i * 0.01);
+    l.force_n.push_back(0);
+    l.tool_mm.emplace_back(0, 0, 0);
+    l.image_px.emplace_back(0, 0);
+  }
+  EXPECT_FALSE(segment_presses(l).ok());
+}
+
+TEST(Segmentation, TaresABaselineOffsetAndFindsEveryPress) {
+  syn::Options o;
+  o.cols = 4;
+  o.rows = 2;
+  o.baseline_n = 1.7;
+  const auto s = syn::generate(o);
+  auto seg = segment_presses(s.log);
+  ASSERT_TRUE(seg.ok());
+  ASSERT_EQ(seg->presses.size(), 8u);
+  EXPECT_NEAR(seg->baseline_n, 1.7, 0.02);
+  for (std::size_t i = 0; i < 8; ++i) {
+    EXPECT_NEAR(seg->presses[i].peak_force_n, s.presses[i].peak_force_n, 0.1);
+    // The force onset lags the touch (F ~ x^1.5 is within the noise at first); the analysis
+    // places the contact by the fit. The onset is never before the touch.
+    EXPECT_GE(seg->presses[i].t_contact_s, s.presses[i].t_contact_s - 0.01);
+    EXPECT_LE(seg->presses[i].t_contact_s, s.presses[i].t_contact_s + 0.3);
+    EXPECT_EQ(seg->presses[i].flags, kPressOk) << i << " " << press_flags_to_string(seg->presses[i].flags);
+  }
+}
+
+TEST(Segmentation, FlagsWeakTooHardTooSoftAndDoublePresses) {
+  syn::Options o;
+  o.cols = 5;
+  o.rows = 1;
+  o.peak_override_n = {2.5, 11.0, 5.5, std::nan(""), std::nan("")};
+  o.double_press_index = 3;
+  const auto s = syn::generate(o);
+  auto seg = segment_presses(s.log);
+  ASSERT_TRUE(seg.ok());
+  ASSERT_EQ(seg->presses.size(), 5u);
+  EXPECT_TRUE(seg->presses[0].flags & kPressWeak);
+  EXPECT_TRUE(press_rejected(seg->presses[0].flags));
+  EXPECT_TRUE(seg->presses[1].flags & kPressTooHard);
+  EXPECT_TRUE(seg->presses[2].flags & kPressTooSoft);
+  EXPECT_FALSE(press_rejected(seg->presses[2].flags));
+  EXPECT_TRUE(seg->presses[3].flags & kPressDouble);
+  EXPECT_EQ(seg->presses[4].flags, kPressOk);
+  EXPECT_EQ(press_flags_to_string(kPressTooSoft | kPressDouble), "double_press|too_soft");
+}
+
+TEST(Segmentation, PressCutByTheEndOfTheLogIsTruncated) {
+  syn::Options o;
+  o.cols = 2;
+  o.rows = 1;
+  auto s = syn::generate(o);
+  // cut the log in the middle of the second press's loading
+  const double cut = s.presses[1].t_contact_s + 0.5;
+  PalpationLog l;
+  for (std::size_t i = 0; i < s.log.size() && s.log.time_s[i] < cut; ++i) {
+    l.time_s.push_back(s.log.time_s[i]);
+    l.force_n.push_back(s.log.force_n[i]);
+    l.tool_mm.push_back(s.log.tool_mm[i]);
+    l.image_px.push_back(s.log.image_px[i]);
+  }
+  auto seg = segment_presses(l);
+  ASSERT_TRUE(seg.ok());
+  ASSERT_EQ(seg->presses.size(), 2u);
+  EXPECT_FALSE(seg->presses[0].flags & kPressTruncated);
+  EXPECT_TRUE(seg->presses[1].flags & kPressTruncated);
+}
+
+TEST(Segmentation, PressingDirectionIsThePlaneNormalNotTheCameraAxis) {
+  syn::Options o;
+  o.cols = 3;
+  o.rows = 1;
+  o.plane_tilt_deg = 40;
+  const auto s = syn::generate(o);
+  auto seg = segment_presses(s.log);
+  ASSERT_TRUE(seg.ok());
+  for (const auto& p : seg->presses) {
+    EXPECT_GT(p.direction.dot(s.normal_in), std::cos(2.0 * CV_PI / 180));
+    EXPECT_LT(p.direction.dot(cv::Vec3d(0, 0, 1)), std::cos(35.0 * CV_PI / 180));
+  }
+}
