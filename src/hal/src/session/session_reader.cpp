@@ -2,6 +2,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -108,7 +109,11 @@ Result<std::shared_ptr<const SessionReader>> SessionReader::open(const std::stri
     int segments = 0;
     while (fs::exists(root / segment_file_name(eye, segments), ec)) ++segments;
     std::int64_t frames = 0;
-    if (segments > 0) frames = (segments - 1) * n + count_decodable_frames(reader->segment_path(eye, segments - 1));
+    const std::int64_t full = static_cast<std::int64_t>(std::max(segments - 1, 0)) * n;
+    if (segments > 0 && r.meta_.complete && r.meta_.frames > full && r.meta_.frames <= full + n)
+      frames = r.meta_.frames;  // cleanly closed and consistent: no need to decode the last segment
+    else if (segments > 0)
+      frames = full + count_decodable_frames(reader->segment_path(eye, segments - 1));
     (eye == SourceId::Left ? r.video_left_ : r.video_right_) = frames;
   }
   const std::int64_t replayable =
