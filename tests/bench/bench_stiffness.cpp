@@ -257,7 +257,7 @@ int main(int argc, char** argv) {
         if (!fit.ok()) std::printf("  (fit not converged)\n");
       }
     std::vector<double> total, segm, map;
-    for (int r = 0; r < 7; ++r) {
+    for (int r = 0; r < 15; ++r) {
       auto t0 = Clock::now();
       auto sg = st::segment_presses(log);
       segm.push_back(ms_since(t0));
@@ -271,10 +271,12 @@ int main(int argc, char** argv) {
     }
     std::printf("Speed (%zu samples at 500 Hz, %zu presses of ~%.0f loading samples):\n", log.size(), seg->presses.size(),
                 static_cast<double>(seg->presses[0].peak - seg->presses[0].onset));
-    std::printf("  single HC fit: median %.3f ms (%zu fits)\n", median(fit_ms), fit_ms.size());
-    std::printf("  20-point analysis (segmentation + fits + grouping test + TPS map + regions): median %.1f ms (segmentation %.1f ms)\n",
-                median(total), median(segm));
-    std::printf("  overlay drawing 640x480: median %.2f ms\n\n", median(map));
+    auto mn = [](const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); };
+    std::printf("  single HC fit: median %.3f ms, min %.3f ms (%zu fits)\n", median(fit_ms), mn(fit_ms), fit_ms.size());
+    std::printf("  20-point analysis (segmentation + fits + grouping test + TPS map + regions): median %.1f ms, min %.1f ms "
+                "(segmentation median %.1f ms)\n", median(total), mn(total), median(segm));
+    std::printf("  overlay drawing 640x480: median %.2f ms, min %.2f ms\n", median(map), mn(map));
+    std::printf("  (15 runs; the machine is shared: min is the unloaded cost, median what a busy machine gives)\n\n");
   }
 
   std::printf("%-22s %-9s %4s  %7s  %6s  %-15s   %-15s   %6s  %7s\n", "source", "shape", "runs", "grouping", "contr.",

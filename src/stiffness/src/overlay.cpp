@@ -87,6 +87,29 @@ StiffnessMap make_stiffness_map(const PalpationAnalysis& a) {
   return m;
 }
 
+StiffnessMap warp_stiffness_map(const StiffnessMap& m, const cv::Matx33d& h, cv::Size out_size) {
+  StiffnessMap w = m;
+  w.image_size = out_size;
+  auto move = [&](cv::Point2d p) {
+    const cv::Vec3d q = h * cv::Vec3d(p.x, p.y, 1.0);
+    return cv::Point2d(q[0] / q[2], q[1] / q[2]);
+  };
+  for (auto& p : w.points) p.px = move(p.px);
+  for (auto& r : w.regions) {
+    for (auto& q : r.polygon) q = cv::Point(move(cv::Point2d(q)));
+    r.centroid = move(r.centroid);
+  }
+  if (m.rectangle) {
+    const cv::Point2d a = move(m.rectangle->tl()), b = move(m.rectangle->br());
+    w.rectangle = cv::Rect2d(a, b);
+  }
+  if (!m.stiffness_index.empty())
+    cv::warpPerspective(m.stiffness_index, w.stiffness_index, cv::Mat(h), out_size, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+  if (!m.palpated_mask.empty())
+    cv::warpPerspective(m.palpated_mask, w.palpated_mask, cv::Mat(h), out_size, cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
+  return w;
+}
+
 void draw_stiffness_overlay(cv::Mat& bgr, const StiffnessMap& m, const OverlayOptions& o) {
   if (bgr.empty() || bgr.type() != CV_8UC3 || m.image_size.width <= 0 || m.image_size.height <= 0) return;
   const double sx = static_cast<double>(bgr.cols) / m.image_size.width, sy = static_cast<double>(bgr.rows) / m.image_size.height;

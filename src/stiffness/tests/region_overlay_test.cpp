@@ -169,3 +169,26 @@ TEST(Overlay, DrawsPointsBoundaryAndLegendOnlyWithContrast) {
   draw_stiffness_overlay(none, make_stiffness_map(a));
   EXPECT_EQ(none.at<cv::Vec3b>(200, 200), cv::Vec3b(100, 100, 100));  // no colour field without contrast
 }
+
+TEST(Overlay, WarpToTheRightEyeMovesEverythingByTheDisparity) {
+  StiffnessMap m;
+  m.image_size = {640, 480};
+  m.contrast = true;
+  m.points.push_back({{300, 200}, StiffnessClass::Stiff, false, 1});
+  StiffRegion r;
+  r.polygon = {{280, 180}, {320, 180}, {320, 220}, {280, 220}};
+  r.centroid = {300, 200};
+  m.regions.push_back(r);
+  m.rectangle = cv::Rect2d(290, 190, 20, 20);
+  m.palpated_mask = cv::Mat::zeros(480, 640, CV_8U);
+  m.palpated_mask(cv::Rect(250, 150, 100, 100)) = 255;
+  m.stiffness_index = cv::Mat::zeros(480, 640, CV_32F);
+  const cv::Matx33d shift(1, 0, -40, 0, 1, 0, 0, 0, 1);  // disparity 40 px
+  const StiffnessMap w = warp_stiffness_map(m, shift, {640, 480});
+  EXPECT_NEAR(w.points[0].px.x, 260, 1e-9);
+  EXPECT_NEAR(w.regions[0].centroid.x, 260, 1e-9);
+  EXPECT_EQ(w.regions[0].polygon[0], cv::Point(240, 180));
+  EXPECT_NEAR(w.rectangle->x, 250, 1e-9);
+  EXPECT_EQ(w.palpated_mask.at<uchar>(200, 215), 255);
+  EXPECT_EQ(w.palpated_mask.at<uchar>(200, 330), 0);
+}

@@ -37,6 +37,11 @@ struct StiffnessMap {
 
 StiffnessMap make_stiffness_map(const PalpationAnalysis& analysis);
 
+// The same map seen in another view, e.g. the right-eye frame: points, polygons and fields
+// moved by the homography (left -> right image; for a rectified pair and a roughly planar
+// surface a translation by the mean disparity: [1 0 -d; 0 1 0; 0 0 1]).
+StiffnessMap warp_stiffness_map(const StiffnessMap& map, const cv::Matx33d& homography, cv::Size out_size);
+
 struct OverlayOptions {
   double alpha = 0.45;          // colour-map opacity inside the palpated area
   int colormap = cv::COLORMAP_JET;  // stiff end drawn red, soft end blue
