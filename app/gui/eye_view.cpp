@@ -47,7 +47,8 @@ void EyeView::paintEvent(QPaintEvent*) {
   if (!image_.isNull()) {
     QSize s = image_.size().scaled(size(), Qt::KeepAspectRatio);
     target = QRect(QPoint((width() - s.width()) / 2, (height() - s.height()) / 2), s);
-    p.setRenderHint(QPainter::SmoothPixmapTransform);
+    // Smooth filtering only when shrinking a lot: near 1:1 it costs CPU the grabbers need.
+    p.setRenderHint(QPainter::SmoothPixmapTransform, s.width() * 2 < image_.width());
     p.drawImage(target, image_);
   }
   // Title and frame index / time, top-left on a translucent strip.

@@ -1,17 +1,28 @@
 #include "gui/frame_image.h"
 
+#include <opencv2/imgproc.hpp>
+
 namespace palpation::gui {
 
+// Converted straight into a Format_RGB32 QImage (OpenCV's BGRA byte order on little-endian
+// machines), the format the raster paint engine blits without a further conversion per paint.
 QImage to_qimage(const cv::Mat& image) {
   if (image.empty() || image.depth() != CV_8U) return {};
-  const auto w = image.cols, h = image.rows;
-  const auto stride = static_cast<int>(image.step);
+  int code = -1;
   switch (image.channels()) {
-    case 3: return QImage(image.data, w, h, stride, QImage::Format_BGR888).copy();
-    case 1: return QImage(image.data, w, h, stride, QImage::Format_Grayscale8).copy();
-    case 4: return QImage(image.data, w, h, stride, QImage::Format_ARGB32).copy();
+    case 3: code = cv::COLOR_BGR2BGRA; break;
+    case 1: code = cv::COLOR_GRAY2BGRA; break;
+    case 4: break;
     default: return {};
   }
+  QImage out(image.cols, image.rows, QImage::Format_RGB32);
+  cv::Mat target(image.rows, image.cols, CV_8UC4, out.bits(), static_cast<std::size_t>(out.bytesPerLine()));
+  if (code < 0) {
+    image.copyTo(target);
+  } else {
+    cv::cvtColor(image, target, code);
+  }
+  return out;
 }
 
 }  // namespace palpation::gui
