@@ -233,7 +233,9 @@ Grouping group_points(const std::vector<double>& values, Feature feature, const 
   }
   g.ratio = group_ratio(g.clusters.centers, larger_is_stiffer(feature));
   g.p_value = homogeneous_ratio_p_value(g.ratio, n, larger_is_stiffer(feature), km, co);
-  g.bimodality_p = bimodality_p_value(g.explained, n, km, co);
+  ContrastOptions info = co;  // reported only, not decided on: fewer draws
+  info.null_samples = std::max(100, co.null_samples / 4);
+  g.bimodality_p = bimodality_p_value(g.explained, n, km, info);
   std::ostringstream msg;
   msg.precision(3);
   msg << n << " points, " << k << " groups: ratio " << g.ratio << ", p " << g.p_value << " (H0: one tissue, CV "

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 using namespace palpation::stiffness;
@@ -44,25 +45,77 @@ TEST(Analysis, FindsEveryPressWithItsContactPointAndDirection) {
   }
 }
 
-TEST(Analysis, PrintRecovery) {
+TEST(Analysis, HuntCrossleyRecoveredWithin5PercentNoiselessAnd15PercentWithForceNoise) {
   for (double noise : {0.0, 0.05}) {
     syn::Options o;
     o.seed = 2;
+    o.cols = 5;
+    o.rows = 3;
     o.force_noise_n = noise;
     o.position_noise_mm = 0.0;
     o.pixel_noise_px = 0;
     const auto s = syn::generate(o);
     const auto a = run(s);
-    double ek = 0, en = 0, el = 0;
+    ASSERT_EQ(a.points.size(), s.presses.size());
+    std::vector<double> ek;
     for (std::size_t i = 0; i < a.points.size(); ++i) {
       const auto& p = a.points[i];
-      ek = std::max(ek, rel(p.hc.k, s.presses[i].k));
-      en = std::max(en, rel(p.hc.n, s.presses[i].n));
-      el = std::max(el, rel(p.hc.lambda, s.presses[i].lambda));
-      if (i < 3) std::printf("  K %.4f/%.4f n %.3f/%.3f l %.4f/%.4f off %.3f rmse %.3f it %d %s dmax %.3f/%.3f\n", p.hc.k, s.presses[i].k, p.hc.n,
-                  s.presses[i].n, p.hc.lambda, s.presses[i].lambda, p.hc.contact_offset_mm, p.hc.rmse_n, p.hc.iterations,
-                  to_string(p.hc.status), p.d_max_mm, s.presses[i].d_max_mm);
+      ASSERT_TRUE(p.hc.ok()) << i;
+      const double tol = noise == 0 ? 0.05 : 0.15;
+      EXPECT_LT(rel(p.hc.n, s.presses[i].n), tol) << i;
+      EXPECT_LT(rel(p.hc.lambda, s.presses[i].lambda), tol) << i;
+      ek.push_back(rel(p.hc.k, s.presses[i].k));
+      if (noise == 0) {
+        EXPECT_LT(ek.back(), 0.05) << i;
+      } else {  // the reported standard error covers the actual error
+        EXPECT_LT(std::abs(p.hc.k - s.presses[i].k), 4 * p.hc.se_k) << i;
+      }
     }
-    std::printf("noise %.2f: max rel err K %.3f n %.3f lambda %.3f; %s\n", noise, ek, en, el, a.message.c_str());
+    std::sort(ek.begin(), ek.end());
+    EXPECT_LT(ek[ek.size() / 2], noise == 0 ? 0.01 : 0.10);        // median
+    EXPECT_LT(ek[ek.size() * 9 / 10], noise == 0 ? 0.05 : 0.15);   // 90th percentile
   }
+}
+
+TEST(Analysis, OvalGroupingMatchesTheTruthAndHomogeneousHasNoContrast) {
+  syn::Options o;
+  o.seed = 6;
+  o.cols = 5;
+  o.rows = 4;
+  const auto s = syn::generate(o);
+  const auto a = run(s);
+  ASSERT_TRUE(a.contrast()) << a.message;
+  int correct = 0;
+  for (std::size_t i = 0; i < a.points.size(); ++i) correct += (a.points[i].cls == StiffnessClass::Stiff) == s.presses[i].stiff;
+  EXPECT_GE(correct, 19);
+  EXPECT_GE(a.regions.regions.size(), 1u);
+  ASSERT_TRUE(a.rectangle.has_value());
+  o.shape = syn::Shape::None;
+  const auto none = run(syn::generate(o));
+  EXPECT_EQ(none.status, AnalysisStatus::NoContrast) << none.message;
+  EXPECT_TRUE(none.regions.regions.empty());
+  EXPECT_FALSE(none.rectangle.has_value());
+}
+
+TEST(Analysis, ShortPressIsExtrapolatedToTheTargetAndFlagged) {
+  syn::Options o;
+  o.seed = 8;
+  o.cols = 3;
+  o.rows = 1;
+  o.operator_error_n = 0;
+  o.peak_override_n = {7.0, std::nan(""), 4.5};
+  o.shape = syn::Shape::None;
+  const auto s = syn::generate(o);
+  const auto a = run(s);
+  ASSERT_EQ(a.points.size(), 3u);
+  EXPECT_TRUE(a.points[0].depth_extrapolated);
+  // The same tissue point pressed to the target: its depth at 8 N on the loading curve.
+  o.peak_override_n[0] = 8.3;
+  const auto full = syn::generate(o);
+  ASSERT_NEAR(full.presses[0].k, s.presses[0].k, 1e-12);
+  const double true_depth = full.presses[0].depth_at_target_mm;
+  EXPECT_NEAR(a.points[0].depth_at_target_mm, true_depth, 0.1 * true_depth);
+  EXPECT_FALSE(a.points[1].depth_extrapolated);
+  EXPECT_TRUE(std::isnan(a.points[2].depth_at_target_mm));  // 3.5 N short: no number
+  EXPECT_TRUE(a.points[2].press.flags & kPressTooSoft);
 }
