@@ -1,6 +1,7 @@
 // palpation-workstation: the GUI. Qt's own options (-platform, ...) are taken first.
 #include "gui/control_bar.h"
 #include "gui/main_window.h"
+#include "gui/right_eye_output.h"
 #include "gui/workstation_options.h"
 
 #include <QApplication>
@@ -71,6 +72,11 @@ int main(int argc, char** argv) {
       // An 8-bit palette keeps the documentation PNG small; the UI is mostly flat colour.
       if (scale != 1.0) shot = shot.convertToFormat(QImage::Format_Indexed8, Qt::DiffuseDither);
       if (!shot.save(file)) std::cerr << "palpation-workstation: cannot write screenshot " << file.toStdString() << "\n";
+      if (window.right_eye_output()->isVisible()) {  // FILE.png -> FILE_right_eye.png
+        QString eye_file = file;
+        eye_file.insert(eye_file.endsWith(".png", Qt::CaseInsensitive) ? eye_file.size() - 4 : eye_file.size(), "_right_eye");
+        window.right_eye_output()->grab().save(eye_file);
+      }
       QApplication::quit();
     });
   }

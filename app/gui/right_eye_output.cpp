@@ -74,7 +74,7 @@ void RightEyeOutput::paintEvent(QPaintEvent*) {
   // Force text, bottom-left, colour-coded against the target (+/- 1 N).
   QFont f = font();
   f.setBold(true);
-  f.setPointSizeF(std::max(14.0, target.height() / 18.0));
+  f.setPointSizeF(std::max(14.0, target.height() / 24.0));
   p.setFont(f);
   QColor colour(230, 230, 230);
   if (force_valid_ && force_n_ >= 0.3) {

@@ -5,6 +5,7 @@
 #include "gui/eye_view.h"
 #include "gui/force_panel.h"
 #include "gui/main_window.h"
+#include "gui/right_eye_output.h"
 #include "gui/video_panel.h"
 #include "gui/workstation_options.h"
 
@@ -128,6 +129,36 @@ class MainWindowTest : public QObject {
     QVERIFY(panel.eye(SourceId::Left)->marker_text().startsWith("STALE 0.8"));
     panel.show_pair(pair);
     QCOMPARE(panel.eye(SourceId::Left)->feed_state(), palpation::gui::FeedState::Live);
+  }
+
+  void rightEyeOutputShowsFrameAndForce() {
+    palpation::gui::RightEyeOutput out;
+    auto bad = out.show_on_screen(99);
+    QVERIFY(!bad);
+    QVERIFY2(QString::fromStdString(bad.error()).contains("no such screen"), bad.error().c_str());
+    QVERIFY(out.show_on_screen(0));
+    QVERIFY(out.isFullScreen() || out.isVisible());
+    QVERIFY(out.windowFlags() & Qt::FramelessWindowHint);
+    palpation::hal::StereoPair pair;
+    pair.right.image = cv::Mat(48, 64, CV_8UC3, cv::Scalar(10, 120, 200));
+    int processed = 0;
+    out.set_frame_processor([&processed](cv::Mat& right, const palpation::hal::StereoPair&) {
+      ++processed;
+      right.setTo(cv::Scalar(0, 0, 255));  // an overlay step draws on the copy
+    });
+    out.show_pair(pair);
+    QCOMPARE(processed, 1);
+    QVERIFY(!out.image().isNull());
+    QCOMPARE(out.image().pixelColor(5, 5), QColor(255, 0, 0));
+    QCOMPARE(pair.right.image.at<cv::Vec3b>(5, 5), cv::Vec3b(10, 120, 200));  // the captured frame is untouched
+    palpation::hal::ForceSample f;
+    f.f_n = 7.5;
+    f.force_valid = true;
+    out.set_force(f, 8.0);
+    QCOMPARE(palpation::gui::force_text(f), QString("7.50 N"));
+    f.force_valid = false;
+    QCOMPARE(palpation::gui::force_text(f), QString("--"));
+    QCOMPARE(palpation::gui::force_text(std::nullopt), QString("--"));
   }
 
   void badOptionsAreOneLineErrors() {
