@@ -49,11 +49,17 @@ double LogPolarRegistration::log_base() const {
   return options_.radii / std::log(max_radius);
 }
 
-void LogPolarRegistration::magnitude_spectrum(const cv::Mat& templ, cv::Mat& magnitude) {
+void LogPolarRegistration::magnitude_spectrum(const cv::Mat& templ, cv::Mat& magnitude, const cv::Mat& weight) {
   CV_Assert(templ.rows == options_.template_size && templ.cols == options_.template_size && templ.channels() == 1);
   templ.convertTo(work_, CV_32F);
-  work_ -= cv::mean(work_)[0];
-  cv::multiply(work_, window_, work_);
+  const cv::Mat* w = &window_;
+  if (!weight.empty()) {
+    cv::multiply(window_, weight, weight_);
+    w = &weight_;
+  }
+  const double wsum = cv::sum(*w)[0];
+  work_ -= wsum > 0 ? work_.dot(*w) / wsum : 0.0;
+  cv::multiply(work_, *w, work_);
   cv::dft(work_, spectrum_, cv::DFT_COMPLEX_OUTPUT);
   cv::split(spectrum_, planes_);
   cv::magnitude(planes_[0], planes_[1], magnitude_);
@@ -80,6 +86,13 @@ void LogPolarRegistration::set_reference(const cv::Mat& reference_patch) {
   CV_Assert(reference_patch.rows == reference_patch.cols && reference_patch.rows >= n &&
             reference_patch.channels() == 1 && (reference_patch.rows - n) % 2 == 0);
   reference_patch.convertTo(reference_patch_, CV_32F);
+  mask_patch_.release();
+}
+
+void LogPolarRegistration::set_reference(const cv::Mat& reference_patch, const cv::Mat& mask_patch) {
+  set_reference(reference_patch);
+  CV_Assert(mask_patch.size() == reference_patch.size());
+  mask_patch.convertTo(mask_patch_, CV_32F);
 }
 
 ScaleRotation LogPolarRegistration::estimate(const cv::Mat& current) {
@@ -88,13 +101,16 @@ ScaleRotation LogPolarRegistration::estimate(const cv::Mat& current) {
 
 ScaleRotation LogPolarRegistration::estimate(const cv::Mat& current, const ScaleRotation& prior, int passes) {
   CV_Assert(!reference_patch_.empty());
-  magnitude_spectrum(current, shifted_);
+  const bool masked = !mask_patch_.empty();
+  if (masked) warp_reference(mask_patch_, prior.scale, prior.rotation_deg, options_.template_size, warped_mask_);
+  magnitude_spectrum(current, shifted_, masked ? warped_mask_ : cv::Mat());
   log_polar(shifted_, polar_current_);
   correlator_.set_reference(polar_current_);
   ScaleRotation r = prior;
   for (int i = 0; i < std::max(1, passes); ++i) {
     warp_reference(reference_patch_, r.scale, r.rotation_deg, options_.template_size, warped_);
-    magnitude_spectrum(warped_, shifted_);
+    if (masked) warp_reference(mask_patch_, r.scale, r.rotation_deg, options_.template_size, warped_mask_);
+    magnitude_spectrum(warped_, shifted_, masked ? warped_mask_ : cv::Mat());
     log_polar(shifted_, polar_);
     // Shift of the warped reference's log-polar spectrum relative to the current one, i.e.
     // the inverse of the residual. A template enlarged by s has its spectrum shrunk by 1/s

@@ -47,14 +47,21 @@ PhaseCorrelator::PhaseCorrelator(cv::Size size, const PhaseCorrelationOptions& o
   surface_.create(size, CV_32F);
 }
 
-void PhaseCorrelator::forward(const cv::Mat& in, cv::Mat& spectrum) {
+void PhaseCorrelator::forward(const cv::Mat& in, cv::Mat& spectrum, const cv::Mat& weight) {
   CV_Assert(in.size() == size_ && in.channels() == 1);
   in.convertTo(work_, CV_32F);
-  // Remove the mean before tapering, so the window itself does not become the dominant
-  // (shift-free) structure.
-  const double mean = cv::mean(work_)[0];
+  const cv::Mat* w = &window_;
+  if (!weight.empty()) {
+    CV_Assert(weight.size() == size_ && weight.type() == CV_32F);
+    cv::multiply(window_, weight, weight_work_);
+    w = &weight_work_;
+  }
+  // Remove the (weighted) mean before tapering, so the window itself does not become the
+  // dominant, shift-free structure.
+  const double wsum = cv::sum(*w)[0];
+  const double mean = wsum > 0 ? work_.dot(*w) / wsum : 0.0;
   work_ -= mean;
-  cv::multiply(work_, window_, work_);
+  cv::multiply(work_, *w, work_);
   cv::dft(work_, spectrum, cv::DFT_COMPLEX_OUTPUT);
 }
 
@@ -110,6 +117,13 @@ PhaseShift PhaseCorrelator::correlate_spectra(const cv::Mat& spec_a, const cv::M
 PhaseShift PhaseCorrelator::correlate(const cv::Mat& a, const cv::Mat& b) {
   forward(a, spec_a_);
   forward(b, spec_b_);
+  return correlate_spectra(spec_a_, spec_b_);
+}
+
+PhaseShift PhaseCorrelator::correlate(const cv::Mat& a, const cv::Mat& weight_a, const cv::Mat& b,
+                                      const cv::Mat& weight_b) {
+  forward(a, spec_a_, weight_a);
+  forward(b, spec_b_, weight_b);
   return correlate_spectra(spec_a_, spec_b_);
 }
 

@@ -52,6 +52,7 @@ ToolTipTracker::ToolTipTracker(const ToolTipTrackerOptions& options)
   for (Side* side : {&left_, &right_}) {
     side->log_polar = LogPolarRegistration(options_.log_polar);
     side->template_gradient.create(options.template_size, options.template_size, CV_32F);
+    side->template_mask.create(options.template_size, options.template_size, CV_32F);
     const int w = options.template_size + 2 * std::max(options.search_margin_px, options.reacquire_margin_px);
     side->window_gradient.create(w, w, CV_32F);
     side->surface.create(w, w, CV_32F);
@@ -92,6 +93,7 @@ void ToolTipTracker::set_reference(Side& side, const cv::Mat& grey, cv::Point2d 
   cv::getRectSubPix(init_gradient_, cv::Size(p, p),
                     cv::Point2f(static_cast<float>(centre.x - roi.x), static_cast<float>(centre.y - roi.y)),
                     side.reference_gradient, CV_32F);
+  side.mask_patch = cv::Mat::ones(side.reference_grey.size(), CV_32F);
   side.log_polar.set_reference(side.reference_grey);
   side.transform = ScaleRotation{};
   side.previous = ScaleRotation{};
@@ -106,6 +108,21 @@ ScaleRotation extrapolated(const ScaleRotation& last, const ScaleRotation& befor
   return p;
 }
 }  // namespace
+
+void ToolTipTracker::update_template(Side& side, const ScaleRotation& t) {
+  const int n = options_.template_size;
+  warp_reference(side.reference_gradient, t.scale, t.rotation_deg, n, side.template_gradient);
+  warp_reference(side.mask_patch, t.scale, t.rotation_deg, n, side.template_mask);
+  // Background pixels take the foreground mean: they then add nothing to the zero-mean NCC.
+  const double wsum = cv::sum(side.template_mask)[0];
+  if (!(wsum > 0)) return;
+  const float mean = static_cast<float>(side.template_gradient.dot(side.template_mask) / wsum);
+  for (int y = 0; y < n; ++y) {
+    float* g = side.template_gradient.ptr<float>(y);
+    const float* m = side.template_mask.ptr<float>(y);
+    for (int x = 0; x < n; ++x) g[x] = mean + m[x] * (g[x] - mean);
+  }
+}
 
 NccMatch ToolTipTracker::match_in(Side& side, const cv::Rect& window, cv::Point2d& centre) {
   const NccMatch m = match_ncc(side.window_gradient, side.template_gradient, side.surface, options_.ncc);
@@ -186,21 +203,53 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
   left_.reference_gradient(centre_rect).copyTo(left_.template_gradient);
   if (mean_gradient(left_.template_gradient) < options_.min_mean_gradient)
     return Result<TrackSample>::failure("no texture at click " + where.str());
-  // Right match along the epipolar row, constrained to positive disparity in the plausible range.
-  const double half = (n - 1) / 2.0;
-  const int x0 = static_cast<int>(std::floor(click.x - options_.max_disparity_px - half)) - 1;
-  const int x1 = static_cast<int>(std::ceil(click.x - options_.min_disparity_px + half)) + 2;
-  const int y0 = t.y - options_.row_tolerance_px - 1, y1 = t.br().y + options_.row_tolerance_px + 1;
+  // Right match along the epipolar row, constrained to positive disparity in the plausible
+  // range. Coarse: zero-mean NCC of the whole grey reference patch (2n): a tool jaw is often
+  // periodic along x (serrations) and only its outline (the tip end) fixes the disparity; the
+  // grey outline dominates tissue texture, a gradient template would not. Fine: the masked
+  // gradient template a few pixels around it.
+  const int p = 2 * n;
+  const double phalf = (p - 1) / 2.0;
+  const int x0 = static_cast<int>(std::floor(click.x - options_.max_disparity_px - phalf)) - 1;
+  const int x1 = static_cast<int>(std::ceil(click.x - options_.min_disparity_px + phalf)) + 2;
+  const int y0 = static_cast<int>(std::floor(click.y - phalf)) - options_.row_tolerance_px - 1;
+  const int y1 = static_cast<int>(std::ceil(click.y + phalf)) + options_.row_tolerance_px + 2;
   const cv::Rect search = cv::Rect(x0, y0, x1 - x0, y1 - y0) & image_rect;
-  if (search.width < n + 2 || search.height < n + 2)
+  if (search.width < p + 2 || search.height < p + 2)
     return Result<TrackSample>::failure("no room for the right match of click " + where.str());
-  gradient_.compute(right, search, right_.window_gradient);
-  left_.template_gradient.copyTo(right_.template_gradient);  // the left template is searched for
+  // Coarse disparity and the tool's foreground by SGBM around the click; without a valid
+  // SGBM disparity, zero-mean NCC of the grey reference patch along the row.
+  const InitialDisparity sgbm = initial_disparity(left, right, click, p, options_.min_disparity_px,
+                                                  options_.max_disparity_px, options_.initial);
   cv::Point2d right_centre;
-  const NccMatch rm = match_in(right_, search, right_centre);
+  if (sgbm.found) {
+    right_centre = cv::Point2d(click.x - sgbm.disparity_px, click.y);
+  } else {
+    right(search).convertTo(init_grey_, CV_32F);
+    const NccMatch coarse = match_ncc(init_grey_, left_.reference_grey, init_surface_, options_.ncc);
+    if (!coarse.found || coarse.score < options_.min_score) {
+      std::ostringstream e;
+      e << "no right match for click " << where.str() << " along the epipolar row (best NCC " << coarse.score << ")";
+      return Result<TrackSample>::failure(e.str());
+    }
+    right_centre = cv::Point2d(search.x + coarse.position.x + phalf, search.y + coarse.position.y + phalf);
+  }
+  set_reference(right_, right, right_centre);
+  if (options_.foreground_mask) {
+    const cv::Mat mask = sgbm.found ? sgbm.mask
+                                    : stereo_consistency_mask(left_.reference_grey, right_.reference_grey, options_.mask);
+    mask.copyTo(left_.mask_patch);
+    mask.copyTo(right_.mask_patch);
+  }
+  update_template(left_, ScaleRotation{});
+  const cv::Rect fine = window_around(right_centre, 3, options_.row_tolerance_px + 1, right.size(), true);
+  if (fine.empty()) return Result<TrackSample>::failure("right match of click " + where.str() + " leaves the image");
+  gradient_.compute(right, fine, right_.window_gradient);
+  left_.template_gradient.copyTo(right_.template_gradient);  // the left template is searched for
+  const NccMatch rm = match_in(right_, fine, right_centre);
   if (!rm.found || rm.score < options_.min_score) {
     std::ostringstream e;
-    e << "no right match for click " << where.str() << " along the epipolar row (best NCC " << rm.score << ")";
+    e << "no right match for click " << where.str() << " along the epipolar row (gradient NCC " << rm.score << ")";
     return Result<TrackSample>::failure(e.str());
   }
   const double d_observed = click.x - right_centre.x;
@@ -208,9 +257,13 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
       std::abs(right_centre.y - click.y) > options_.row_tolerance_px)
     return Result<TrackSample>::failure("right match of click " + where.str() + " is outside the disparity range");
   set_reference(right_, right, right_centre);
+  left_.mask_patch.copyTo(right_.mask_patch);
+  for (Side* side : {&left_, &right_}) side->log_polar.set_reference(side->reference_grey, side->mask_patch);
+  update_template(left_, ScaleRotation{});
+  update_template(right_, ScaleRotation{});
   // Apparent disparity of the reference pair (both patches centred on their points).
-  const PhaseShift ps =
-      disparity_correlator_.correlate(left_.reference_grey(centre_rect), right_.reference_grey(centre_rect));
+  const PhaseShift ps = disparity_correlator_.correlate(left_.reference_grey(centre_rect), left_.template_mask,
+                                                        right_.reference_grey(centre_rect), right_.template_mask);
   kalman_.reset(click.x, click.y, d_observed);
   initialised_ = true;
   lost_ = false;
@@ -256,15 +309,16 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
           std::abs(s->rotation_deg) <= options_.max_rotation_deg))
       return lose(LossReason::bad_transform);
 
-  // Apparent disparity: phase correlation of the left and right templates (eq. 2.5-2.8).
-  const PhaseShift ps = disparity_correlator_.correlate(left(tl), right(tr));
+  // Updated templates: the references warped by (s, theta) (eq. 2.9-2.10), no chaining.
+  update_template(left_, sl);
+  update_template(right_, sr);
+  step_done(TrackTimings::warp);
+
+  // Apparent disparity: phase correlation of the left and right templates (eq. 2.5-2.8),
+  // weighted by the tool masks.
+  const PhaseShift ps = disparity_correlator_.correlate(left(tl), left_.template_mask, right(tr), right_.template_mask);
   const double d_apparent = (tl.x - tr.x) - ps.shift.x;
   step_done(TrackTimings::apparent_disparity);
-
-  // Updated templates: the references warped by (s, theta) (eq. 2.9-2.10), no chaining.
-  warp_reference(left_.reference_gradient, sl.scale, sl.rotation_deg, options_.template_size, left_.template_gradient);
-  warp_reference(right_.reference_gradient, sr.scale, sr.rotation_deg, options_.template_size, right_.template_gradient);
-  step_done(TrackTimings::warp);
 
   // Gradient NCC + quadratic subpixel peaks (eq. 2.11-2.16).
   cv::Point2d cl, cr;
@@ -298,8 +352,7 @@ TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right,
   const cv::Rect wl = window_around(last_left_, m, m, left.size(), false);
   if (wl.empty()) return lose(LossReason::left_image);
   gradient_.compute(left, wl, left_.window_gradient);
-  warp_reference(left_.reference_gradient, left_.transform.scale, left_.transform.rotation_deg,
-                 options_.template_size, left_.template_gradient);
+  update_template(left_, left_.transform);
   cv::Point2d cl;
   const NccMatch ml = match_in(left_, wl, cl);
   if (!ml.found || ml.score < options_.reacquire_min_score) return lose(LossReason::low_score);
@@ -313,8 +366,7 @@ TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right,
   const cv::Rect wr = window_around(cv::Point2d(cl.x - d_last, cl.y), m, options_.row_tolerance_px + 1, right.size(), false);
   if (wr.empty()) return lose(LossReason::left_image);
   gradient_.compute(right, wr, right_.window_gradient);
-  warp_reference(right_.reference_gradient, right_.transform.scale, right_.transform.rotation_deg,
-                 options_.template_size, right_.template_gradient);
+  update_template(right_, right_.transform);
   cv::Point2d cr;
   const NccMatch mr = match_in(right_, wr, cr);
   if (!mr.found || mr.score < options_.reacquire_min_score) return lose(LossReason::low_score);
@@ -326,7 +378,7 @@ TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right,
   if (std::abs(cl.y - cr.y) > options_.max_row_difference_px || d_observed < options_.min_disparity_px ||
       d_observed > options_.max_disparity_px)
     return lose(LossReason::stereo_inconsistent);
-  const PhaseShift ps = disparity_correlator_.correlate(left(tl), right(tr));
+  const PhaseShift ps = disparity_correlator_.correlate(left(tl), left_.template_mask, right(tr), right_.template_mask);
   const double d_apparent = (tl.x - tr.x) - ps.shift.x;
   if (std::abs(d_apparent - d_observed) > options_.max_disparity_disagreement_px)
     return lose(LossReason::stereo_inconsistent);

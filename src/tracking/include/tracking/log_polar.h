@@ -45,6 +45,10 @@ class LogPolarRegistration {
   // the refinement passes real texture where a shrunk or rotated template needs it). Its
   // central template's log-polar spectrum is kept.
   void set_reference(const cv::Mat& reference_patch);
+  // With a soft foreground mask of the patch (CV_32F 0..1, same size): the mask is warped
+  // with the reference and weights both templates, so background that does not move with
+  // the tool does not pull the estimate.
+  void set_reference(const cv::Mat& reference_patch, const cv::Mat& mask_patch);
   // Scale and rotation of `current` (template_size square) relative to the reference,
   // options().passes passes from the identity.
   ScaleRotation estimate(const cv::Mat& current);
@@ -53,7 +57,7 @@ class LogPolarRegistration {
   ScaleRotation estimate(const cv::Mat& current, const ScaleRotation& prior, int passes);
 
   // Windowed, high-passed DFT magnitude with the zero frequency at (size/2, size/2).
-  void magnitude_spectrum(const cv::Mat& templ, cv::Mat& magnitude);
+  void magnitude_spectrum(const cv::Mat& templ, cv::Mat& magnitude, const cv::Mat& weight = cv::Mat());
   // Bilinear log-polar resampling of a centred magnitude spectrum (radii x angles).
   void log_polar(const cv::Mat& magnitude, cv::Mat& log_polar_image) const;
   // Columns per unit of ln(radius), i.e. the log-polar scale factor.
@@ -62,7 +66,7 @@ class LogPolarRegistration {
  private:
   LogPolarOptions options_;
   PhaseCorrelator correlator_;
-  cv::Mat reference_patch_, warped_;
+  cv::Mat reference_patch_, mask_patch_, warped_, warped_mask_, weight_;
   cv::Mat window_, high_pass_, work_, spectrum_, planes_[2], magnitude_, shifted_, polar_, polar_current_;
 };
 

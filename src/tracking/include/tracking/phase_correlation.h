@@ -35,12 +35,15 @@ class PhaseCorrelator {
   cv::Size size() const { return size_; }
   // a, b: single-channel, size(), any depth (converted). Inputs are not modified.
   PhaseShift correlate(const cv::Mat& a, const cv::Mat& b);
+  // With per-pixel weights (CV_32F, size(), 0..1) multiplied into the window: pixels of the
+  // background around a tool can be left out (soft foreground masks).
+  PhaseShift correlate(const cv::Mat& a, const cv::Mat& weight_a, const cv::Mat& b, const cv::Mat& weight_b);
   // Spectrum of `a` (windowed) kept for repeated correlate_with_reference() calls.
   void set_reference(const cv::Mat& a);
   PhaseShift correlate_with_reference(const cv::Mat& b);
 
  private:
-  void forward(const cv::Mat& in, cv::Mat& spectrum);
+  void forward(const cv::Mat& in, cv::Mat& spectrum, const cv::Mat& weight = cv::Mat());
   PhaseShift correlate_spectra(const cv::Mat& spec_a, const cv::Mat& spec_b);
 
   cv::Size size_;
@@ -48,6 +51,7 @@ class PhaseCorrelator {
   cv::Mat window_;      // CV_32F Hann (or ones)
   cv::Mat weight_;      // CV_32F Gaussian low-pass per DFT bin
   cv::Mat work_;        // CV_32F windowed input
+  cv::Mat weight_work_; // CV_32F window x weight
   cv::Mat spec_a_, spec_b_, spec_ref_, cross_;  // CV_32FC2
   cv::Mat surface_;     // CV_32F correlation surface
 };

@@ -11,6 +11,7 @@
 // of its own in the steady state.
 
 #include "tracking/disparity_kalman.h"
+#include "tracking/foreground_mask.h"
 #include "tracking/gradient_ncc.h"
 #include "tracking/log_polar.h"
 #include "tracking/phase_correlation.h"
@@ -61,6 +62,10 @@ struct ToolTipTrackerOptions {
   // Start the registration from the constant-rate extrapolation of the last two estimates
   // (ln s and theta), so one pass per frame does not lag behind a steady rotation.
   bool extrapolate_transform = true;
+  // Mask the background out of the templates (stereo consistency at initialisation).
+  bool foreground_mask = true;
+  ForegroundMaskOptions mask;
+  InitialDisparityOptions initial;
   GradientOptions gradient;
   NccOptions ncc;
   LogPolarOptions log_polar;
@@ -114,12 +119,16 @@ class ToolTipTracker {
     LogPolarRegistration log_polar;
     ScaleRotation transform;     // last estimate relative to the reference
     ScaleRotation previous;      // the one before (for the extrapolated prior)
-    cv::Mat template_gradient;   // warped reference gradient, n x n
+    cv::Mat mask_patch;          // CV_32F soft foreground mask of the reference patch (2n x 2n)
+    cv::Mat template_gradient;   // warped reference gradient, n x n, background set to the foreground mean
+    cv::Mat template_mask;       // warped mask, n x n
     cv::Mat window_gradient;     // search window gradient
     cv::Mat surface;             // NCC surface
   };
   // Cuts `centre`'s references on one side.
   void set_reference(Side& side, const cv::Mat& grey, cv::Point2d centre);
+  // The updated template of one side for (s, theta): eq. 2.9-2.10 on the gradient and mask.
+  void update_template(Side& side, const ScaleRotation& transform);
   // Gradient NCC of side's warped template in `window`; template-centre position in image px.
   // (side.window_gradient must hold the gradient of `window`.)
   NccMatch match_in(Side& side, const cv::Rect& window, cv::Point2d& centre);
@@ -140,7 +149,7 @@ class ToolTipTracker {
   PhaseCorrelator disparity_correlator_;
   DisparityKalman kalman_;
   Side left_, right_;
-  cv::Mat init_gradient_;
+  cv::Mat init_gradient_, init_grey_, init_surface_;
   bool initialised_ = false;
   bool lost_ = false;
   cv::Point2d last_left_, last_right_;   // last good positions (reacquisition centre)

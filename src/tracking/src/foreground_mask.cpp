@@ -1,0 +1,95 @@
+#include "tracking/foreground_mask.h"
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+
+#include <algorithm>
+#include <vector>
+
+namespace palpation::tracking {
+
+cv::Mat stereo_consistency_mask(const cv::Mat& left_patch, const cv::Mat& right_patch,
+                                const ForegroundMaskOptions& options) {
+  CV_Assert(left_patch.size() == right_patch.size() && left_patch.type() == CV_32F && right_patch.type() == CV_32F);
+  cv::Mat diff;
+  cv::absdiff(left_patch, right_patch, diff);
+  cv::blur(diff, diff, cv::Size(options.diff_box_px, options.diff_box_px), cv::Point(-1, -1), cv::BORDER_REPLICATE);
+  const int c = std::min(options.core_px, std::min(diff.cols, diff.rows));
+  const cv::Rect core((diff.cols - c) / 2, (diff.rows - c) / 2, c, c);
+  const cv::Mat core_diff = diff(core);
+  std::vector<float> v(core_diff.begin<float>(), core_diff.end<float>());
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+  const double threshold = std::max(options.min_threshold, options.core_factor * v[v.size() / 2]);
+  cv::Mat binary = diff < threshold;  // CV_8U 0/255
+  cv::morphologyEx(binary, binary, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+  // Inner half (the template proper) must be mostly foreground to be trusted.
+  const int n = left_patch.cols / 2;
+  const cv::Rect inner((left_patch.cols - n) / 2, (left_patch.rows - n) / 2, n, n);
+  cv::Mat mask;
+  if (cv::countNonZero(binary(inner)) < options.min_fraction * inner.area()) {
+    mask = cv::Mat::ones(left_patch.size(), CV_32F);
+    return mask;
+  }
+  binary.convertTo(mask, CV_32F, 1.0 / 255.0);
+  cv::GaussianBlur(mask, mask, cv::Size(0, 0), options.soft_sigma_px, options.soft_sigma_px, cv::BORDER_REPLICATE);
+  return mask;
+}
+
+InitialDisparity initial_disparity(const cv::Mat& left_grey, const cv::Mat& right_grey, cv::Point2d click, int patch_px,
+                                   double min_disparity_px, double max_disparity_px,
+                                   const InitialDisparityOptions& options) {
+  InitialDisparity r;
+  const int min_d = std::max(0, static_cast<int>(std::floor(min_disparity_px)));
+  const int half = patch_px / 2 + options.block_px;
+  const cv::Rect image(0, 0, left_grey.cols, left_grey.rows);
+  const int cx = cvRound(click.x), cy = cvRound(click.y);
+  // SGBM leaves columns x < min_d + num_d invalid: the range stops at the image's left edge.
+  const int wanted = ((static_cast<int>(std::ceil(max_disparity_px)) - min_d + 1 + 15) / 16) * 16;
+  const int num_d = std::min(wanted, ((cx - half - min_d) / 16) * 16);
+  if (num_d < 16) return r;
+  // The ROI reaches num_d + min_d columns further left so that the patch has the full range.
+  const cv::Rect roi = cv::Rect(cx - half - min_d - num_d, cy - half, 2 * half + min_d + num_d + 1, 2 * half + 1) & image;
+  if (roi.width < 2 * options.block_px + 1 || roi.height < 2 * options.block_px + 1) return r;
+  const int b = options.block_px;
+  cv::Ptr<cv::StereoSGBM> sgbm = cv::StereoSGBM::create(min_d, num_d, b, 8 * b * b, 32 * b * b, 1, 0, 5, 0, 0,
+                                                         cv::StereoSGBM::MODE_SGBM);
+  cv::Mat disp16;
+  sgbm->compute(left_grey(roi), right_grey(roi), disp16);
+  cv::Mat disp;
+  disp16.convertTo(disp, CV_32F, 1.0 / 16.0);
+  const float invalid = static_cast<float>(min_d) - 0.5f;
+  const cv::Point c(cx - roi.x, cy - roi.y);
+  std::vector<float> v;
+  const int k = options.core_px / 2;
+  for (int y = std::max(0, c.y - k); y <= std::min(disp.rows - 1, c.y + k); ++y)
+    for (int x = std::max(0, c.x - k); x <= std::min(disp.cols - 1, c.x + k); ++x)
+      if (disp.at<float>(y, x) > invalid) v.push_back(disp.at<float>(y, x));
+  if (v.size() < 5) return r;
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+  r.found = true;
+  r.disparity_px = v[v.size() / 2];
+  // Foreground: pixels whose disparity is the tool's (invalid pixels are not).
+  cv::Mat binary(patch_px, patch_px, CV_8U, cv::Scalar(0));
+  const double p0x = click.x - (patch_px - 1) / 2.0 - roi.x, p0y = click.y - (patch_px - 1) / 2.0 - roi.y;
+  for (int y = 0; y < patch_px; ++y)
+    for (int x = 0; x < patch_px; ++x) {
+      const int sx = cvRound(p0x + x), sy = cvRound(p0y + y);
+      if (sx < 0 || sy < 0 || sx >= disp.cols || sy >= disp.rows) continue;
+      const float d = disp.at<float>(sy, sx);
+      if (d > invalid && std::abs(d - r.disparity_px) <= options.foreground_tolerance_px) binary.at<uchar>(y, x) = 255;
+    }
+  cv::morphologyEx(binary, binary, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+  const int n = patch_px / 2;
+  const cv::Rect inner((patch_px - n) / 2, (patch_px - n) / 2, n, n);
+  if (cv::countNonZero(binary(inner)) < options.min_fraction * inner.area()) {
+    r.mask = cv::Mat::ones(patch_px, patch_px, CV_32F);
+    return r;
+  }
+  binary.convertTo(r.mask, CV_32F, 1.0 / 255.0);
+  cv::GaussianBlur(r.mask, r.mask, cv::Size(0, 0), options.soft_sigma_px, options.soft_sigma_px, cv::BORDER_REPLICATE);
+  return r;
+}
+
+}  // namespace palpation::tracking
