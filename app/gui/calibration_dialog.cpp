@@ -91,10 +91,13 @@ CalibrationDialog::CalibrationDialog(QString output_dir, QWidget* parent)
   form->addRow("", refine_);
 
   count_label_ = new QLabel(this);
+  count_label_->setObjectName("view_count");
   corners_view_ = new QLabel("no view yet", this);
+  corners_view_->setObjectName("corners_view");
   corners_view_->setMinimumSize(320, 120);
   corners_view_->setAlignment(Qt::AlignCenter);
   rectified_view_ = new QLabel("not calibrated", this);
+  rectified_view_->setObjectName("rectified_view");
   rectified_view_->setMinimumSize(320, 120);
   rectified_view_->setAlignment(Qt::AlignCenter);
   progress_ = new QProgressBar(this);
