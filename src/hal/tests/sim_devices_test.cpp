@@ -145,3 +145,26 @@ TEST(SimForceSensor, EverySampleExactlyOnce) {
   const auto loop = static_cast<std::uint64_t>(std::llround(rig->duration_s() * 1000.0));
   EXPECT_EQ(r->back().wavelength_nm, rig->force_sample(r->back().serial % loop).wavelength_nm);
 }
+
+TEST(SimCamera, TwoCamerasOnTwoThreadsSeeTheSamePixelsAsOneThread) {
+  // The acquisition layer runs one grabber thread per eye on one rig: the first frames build
+  // the textures concurrently (call_once) and later ones share them.
+  SimRigOptions o;
+  o.seconds = 2.0;
+  const auto rig = SimRig::create(o).value();
+  std::vector<cv::Mat> left(2), right(2);
+  std::thread a([&] {
+    for (int k = 0; k < 2; ++k) rig->render_eye(k * 3, SourceId::Left, left[static_cast<std::size_t>(k)]);
+  });
+  std::thread b([&] {
+    for (int k = 0; k < 2; ++k) rig->render_eye(k * 3, SourceId::Right, right[static_cast<std::size_t>(k)]);
+  });
+  a.join();
+  b.join();
+  for (int k = 0; k < 2; ++k) {
+    cv::Mat l, r;
+    rig->render(k * 3, l, r);
+    EXPECT_EQ(cv::norm(l, left[static_cast<std::size_t>(k)], cv::NORM_INF), 0.0) << k;
+    EXPECT_EQ(cv::norm(r, right[static_cast<std::size_t>(k)], cv::NORM_INF), 0.0) << k;
+  }
+}

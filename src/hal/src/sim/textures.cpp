@@ -115,7 +115,7 @@ cv::Mat lung_texture(const cv::Size& size, double texels_per_mm, std::uint64_t k
       double k = 1.0 + 0.10 * l[x];
       const double ridge = std::exp(-lo[x] * lo[x] / 0.02);  // thin lines where the lobular field crosses 0
       k *= 1.0 - 0.22 * ridge;
-      double bb = 150.0 + 12.0 * p[x], gg = 140.0 - 6.0 * p[x], rr = 205.0 - 4.0 * p[x];
+      double bb = 136.0 + 8.0 * p[x], gg = 138.0 - 5.0 * p[x], rr = 208.0 - 3.0 * p[x];  // pink, bluish-purple where p > 0
       if (d[x] > 2.2f) {  // anthracotic pigment: grey-black dots
         const double w = std::min(1.0, (d[x] - 2.2) * 2.0);
         bb = bb * (1 - w) + 60 * w;
