@@ -325,5 +325,22 @@ int main(int argc, char** argv) {
     std::printf("Homogeneous (synthetic 5x4, %d seeds): no contrast in %.1f%%; the thesis rectangle would mark a tumour in 100%%\n",
                 homo.sessions, 100.0 - 100.0 * homo.contrast / homo.sessions);
   }
+
+  // 7. The other grouping features on the same kind of sessions (synthetic 5x4).
+  for (auto f : {st::Feature::DMax, st::Feature::HcK}) {
+    st::AnalysisOptions opt;
+    opt.feature = f;
+    opt.contrast.homogeneous_cv = -1;  // per-feature default
+    ShapeStats homo, two, oval;
+    for (int seed = 1; seed <= 5 * seeds; ++seed)
+      score(from_synthetic(syn::Shape::None, static_cast<unsigned>(seed) + 1000, 5, 4, 0.72), opt, homo);
+    for (int seed = 1; seed <= seeds; ++seed) {
+      score(from_synthetic(syn::Shape::Oval, static_cast<unsigned>(seed) + 100, 5, 4, 0.50), opt, two);
+      score(from_synthetic(syn::Shape::Oval, static_cast<unsigned>(seed), 5, 4, 0.72), opt, oval);
+    }
+    std::printf("Feature %-5s: homogeneous no contrast %.1f%% (%d); ratio 2 detected %d/%d; oval grouping %.1f%%, Dice %.3f\n",
+                st::to_string(f), 100.0 - 100.0 * homo.contrast / homo.sessions, homo.sessions, two.contrast_with_stiff,
+                two.with_stiff, 100.0 * oval.correct / std::max(oval.points, 1), median(oval.dice));
+  }
   return 0;
 }

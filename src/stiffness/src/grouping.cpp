@@ -162,12 +162,10 @@ double bimodality_p_value(double explained, int n, const KMeansOptions& km, cons
 }
 
 namespace {
-// Softest cluster mean vs the next stiffer one, >= 1 (clusters ascending by centre).
-double group_ratio(const std::vector<double>& centers, bool larger_is_stiffer_feature) {
-  const std::size_t k = centers.size();
-  if (k < 2) return 1.0;
-  const double a = larger_is_stiffer_feature ? centers[0] : centers[k - 1];
-  const double b = larger_is_stiffer_feature ? centers[1] : centers[k - 2];
+// Softest vs stiffest cluster mean, >= 1 (the same whichever way the feature runs).
+double group_ratio(const std::vector<double>& centers, bool) {
+  if (centers.size() < 2) return 1.0;
+  const double a = centers.front(), b = centers.back();
   return std::max(a, b) / std::min(a, b);
 }
 }  // namespace
@@ -250,10 +248,19 @@ Grouping group_points(const std::vector<double>& values, Feature feature, const 
   g.status = GroupingStatus::Contrast;
   msg << ": contrast";
   g.message = msg.str();
-  const int softest = g.groups.back().cluster;
-  for (auto& s : g.groups) s.cls = s.cluster == softest ? StiffnessClass::Soft : StiffnessClass::Stiff;
+  const double softest_mean = g.groups.back().mean;
+  std::vector<StiffnessClass> cls_of(static_cast<std::size_t>(k), StiffnessClass::Soft);
+  bool first_soft = true;
+  for (std::size_t j = g.groups.size(); j-- > 0;) {  // from the softest towards the stiffest
+    auto& s = g.groups[j];
+    const double r = std::max(s.mean, softest_mean) / std::min(s.mean, softest_mean);
+    s.cls = (j + 1 == g.groups.size() || r < co.min_ratio) ? StiffnessClass::Soft : StiffnessClass::Stiff;
+    cls_of[static_cast<std::size_t>(s.cluster)] = s.cls;
+    if (s.cls == StiffnessClass::Soft) g.soft_level = s.mean;
+    if (s.cls == StiffnessClass::Stiff && first_soft) { g.stiff_level = s.mean; first_soft = false; }
+  }
   for (std::size_t i = 0; i < values.size(); ++i)
-    if (g.cluster_of[i] >= 0) g.cls[i] = g.cluster_of[i] == softest ? StiffnessClass::Soft : StiffnessClass::Stiff;
+    if (g.cluster_of[i] >= 0) g.cls[i] = cls_of[static_cast<std::size_t>(g.cluster_of[i])];
   return g;
 }
 

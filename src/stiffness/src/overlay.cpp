@@ -62,8 +62,8 @@ StiffnessMap make_stiffness_map(const PalpationAnalysis& a) {
     m.stiffness_index = a.regions.stiffness_index;
     m.regions = a.regions.regions;
     m.rectangle = a.rectangle;
-    m.soft_value = a.grouping.groups.back().mean;
-    m.stiff_value = a.grouping.groups[a.grouping.groups.size() - 2].mean;
+    m.soft_value = a.grouping.soft_level;
+    m.stiff_value = a.grouping.stiff_level;
   }
   for (const auto& p : a.points)
     m.points.push_back({p.press.contact_px, p.cls, !p.used(), p.press.index});

@@ -149,9 +149,9 @@ RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const
   est.stiff_mask = cv::Mat::zeros(size, CV_8U);
   if (!grouping.contrast() || grouping.groups.size() < 2 || p.size() < 2) return est;
 
-  // Iso-contour half-way between the soft group and the nearest stiffer group.
-  const double soft_mean = grouping.groups.back().mean;
-  const double stiff_mean = grouping.groups[grouping.groups.size() - 2].mean;
+  // Iso-contour half-way between the soft tissue and the nearest stiff group.
+  const double soft_mean = grouping.soft_level;
+  const double stiff_mean = grouping.stiff_level;
   est.threshold_value = 0.5 * (soft_mean + stiff_mean);
   cv::Mat field = interpolate_field(p, v, size, o);
   // Index: 0 at the soft mean, 1 at the stiff mean, whichever direction the feature runs.

@@ -58,22 +58,21 @@ SmoothedSignal smooth_local_polynomial(const std::vector<double>& t, const std::
     // Normal equations of y ~ c0 + c1 (t - t_i) + c2 (t - t_i)^2, time scaled by the window
     // so the 3x3 system stays well conditioned.
     const double scale = std::max(options.half_window_s, 1e-9);
-    Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
-    Eigen::Vector3d r = Eigen::Vector3d::Zero();
+    // Power sums (plain scalars: this loop is the hot path of the segmentation).
+    double s[5] = {0, 0, 0, 0, 0}, r[3] = {0, 0, 0};
     for (std::size_t j = a; j < b; ++j) {
-      const double u = (t[j] - t[i]) / scale;
-      const double p[3] = {1.0, u, u * u};
-      for (int q = 0; q <= deg; ++q) {
-        r(q) += p[q] * y[j];
-        for (int s = 0; s <= deg; ++s) A(q, s) += p[q] * p[s];
-      }
+      const double u = (t[j] - t[i]) / scale, u2 = u * u;
+      s[0] += 1; s[1] += u; s[2] += u2; s[3] += u2 * u; s[4] += u2 * u2;
+      r[0] += y[j]; r[1] += u * y[j]; r[2] += u2 * y[j];
     }
     if (deg == 1) {
-      Eigen::Vector2d c = A.topLeftCorner<2, 2>().ldlt().solve(r.head<2>());
-      out.value[i] = c(0);
-      out.derivative[i] = c(1) / scale;
+      const double det = s[0] * s[2] - s[1] * s[1];
+      out.value[i] = (r[0] * s[2] - r[1] * s[1]) / det;
+      out.derivative[i] = (s[0] * r[1] - s[1] * r[0]) / det / scale;
     } else {
-      Eigen::Vector3d c = A.ldlt().solve(r);
+      Eigen::Matrix3d A;
+      A << s[0], s[1], s[2], s[1], s[2], s[3], s[2], s[3], s[4];
+      const Eigen::Vector3d c = A.ldlt().solve(Eigen::Vector3d(r[0], r[1], r[2]));
       out.value[i] = c(0);
       out.derivative[i] = c(1) / scale;
     }

@@ -27,6 +27,8 @@ double rel(double a, double b) { return std::abs(a - b) / std::abs(b); }
 TEST(Analysis, FindsEveryPressWithItsContactPointAndDirection) {
   syn::Options o;
   o.seed = 3;
+  o.cols = 4;
+  o.rows = 4;
   const auto s = syn::generate(o);
   const auto a = run(s);
   ASSERT_EQ(a.points.size(), s.presses.size());

@@ -125,3 +125,19 @@ TEST(Grouping, PriorKOfThreeKeepsTwoStiffLevels) {
   EXPECT_EQ(g.cls[6], StiffnessClass::Soft);
   EXPECT_NE(g.cluster_of[0], g.cluster_of[3]);
 }
+
+TEST(Grouping, PriorKAboveTheNumberOfLevelsKeepsTheSplitHealthyTissueSoft) {
+  // Two stiffness levels, k = 3: k-means also splits the scattered healthy group.
+  std::mt19937_64 rng(9);
+  std::normal_distribution<double> noise(0.0, 0.05);
+  std::vector<double> x;
+  for (int i = 0; i < 24; ++i) x.push_back(8.0 * (1 + noise(rng)));
+  for (int i = 0; i < 6; ++i) x.push_back(4.5 * (1 + noise(rng)));
+  KMeansOptions km;
+  km.k = 3;
+  const auto g = group_points(x, Feature::DepthAtTarget, km);
+  ASSERT_TRUE(g.contrast()) << g.message;
+  for (int i = 0; i < 24; ++i) EXPECT_EQ(g.cls[static_cast<std::size_t>(i)], StiffnessClass::Soft) << i;
+  for (int i = 24; i < 30; ++i) EXPECT_EQ(g.cls[static_cast<std::size_t>(i)], StiffnessClass::Stiff) << i;
+  EXPECT_NEAR(g.stiff_level, 4.5, 0.3);
+}

@@ -69,7 +69,9 @@ struct Grouping {
   std::vector<StiffnessClass> cls;    // per input value; None unless status == Contrast
   std::vector<GroupStats> groups;     // per cluster, stiffest first
   double explained = 0.0;             // R^2 of the split
-  double ratio = 1.0;                 // softest vs next-stiffer group mean, >= 1
+  double ratio = 1.0;                 // softest vs stiffest group mean, >= 1
+  double soft_level = 0.0;            // with contrast: mean of the stiffest cluster labelled soft
+  double stiff_level = 0.0;           // ... and of the softest cluster labelled stiff (the boundary lies half-way)
   double p_value = 1.0;               // P(ratio >= observed | H0 homogeneous tissue), the decision
   double bimodality_p = 1.0;          // P(R^2 >= observed | one Gaussian of any spread): scale-free, reported only
   bool contrast() const { return status == GroupingStatus::Contrast; }
@@ -82,8 +84,10 @@ double homogeneous_ratio_p_value(double ratio, int n, bool larger_is_stiffer, co
                                  const ContrastOptions& options);
 
 // Groups the values (NaN = unusable point). Direction: for depth features the smaller mean is
-// the stiffer group (Algorithm 3); for hc_k the larger. With k > 2 the softest cluster is the
-// healthy tissue and every other cluster is stiff.
+// the stiffer group (Algorithm 3); for hc_k the larger. The test statistic is the ratio of the
+// softest to the stiffest cluster mean. With k > 2 the softest cluster is healthy tissue, and so
+// is every cluster within min_ratio of it (k larger than the number of stiffness levels splits
+// the healthy tissue); the other clusters are stiff.
 Grouping group_points(const std::vector<double>& values, Feature feature, const KMeansOptions& km = {},
                       const ContrastOptions& contrast = {});
 
