@@ -176,7 +176,7 @@ int CalibrationDialog::usable_count() const {
 }
 
 bool CalibrationDialog::busy() const {
-  return !pending_.empty() || detect_watcher_.isRunning() || calib_watcher_.isRunning();
+  return !pending_.empty() || detecting_ || calibrating_;
 }
 
 QString CalibrationDialog::status_text() const { return status_label_->text(); }
@@ -207,7 +207,7 @@ void CalibrationDialog::update_counts() {
                             .arg(usable_count())
                             .arg(pair_count())
                             .arg(pending_.empty() ? QString() : QString(" (%1 being detected)").arg(pending_.size())));
-  calibrate_button_->setEnabled(!calib_watcher_.isRunning());
+  calibrate_button_->setEnabled(!calibrating_);
   emit viewCountChanged(usable_count(), pair_count());
 }
 
@@ -264,23 +264,24 @@ void CalibrationDialog::clearPairs() {
 }
 
 void CalibrationDialog::start_next_detection() {
-  if (detect_watcher_.isRunning() || pending_.empty()) return;
+  if (detecting_ || pending_.empty()) return;
+  detecting_ = true;
   View v = std::move(pending_.front());
   pending_.pop_front();
   const CalibrationOptions opt = current_options();
   detect_watcher_.setFuture(QtConcurrent::run([v = std::move(v), opt]() mutable {
     v.detection = detect_pair({v.name, v.left, v.right}, opt.board, opt.detection);
+    v.detected_pattern = opt.board.pattern_size();
     return v;
   }));
 }
 
 void CalibrationDialog::on_detection_done() {
+  detecting_ = false;
   View v = detect_watcher_.result();
   // A board-size change while this ran: the result is stale, detect it again.
   const CalibrationOptions opt = current_options();
-  const bool stale = (v.detection.left.status != DetectionStatus::not_found &&
-                      static_cast<int>(v.detection.left.corners.size()) != opt.board.corner_count());
-  if (stale) {
+  if (v.detected_pattern != opt.board.pattern_size()) {
     pending_.push_front(std::move(v));
   } else {
     show_corners(v);
@@ -307,8 +308,8 @@ void CalibrationDialog::show_corners(const View& v) {
 }
 
 void CalibrationDialog::startCalibration() {
-  if (calib_watcher_.isRunning()) return;
-  if (!pending_.empty() || detect_watcher_.isRunning()) {
+  if (calibrating_) return;
+  if (!pending_.empty() || detecting_) {
     set_status("still detecting boards; calibrate when the view count is final");
     return;
   }
@@ -339,6 +340,7 @@ void CalibrationDialog::startCalibration() {
       }
     }, Qt::QueuedConnection);
   };
+  calibrating_ = true;
   calib_watcher_.setFuture(QtConcurrent::run([detections, images, opt, progress] {
     CalibrationJob job;
     auto r = calibrate_stereo_from_detections(detections, opt, progress);
@@ -365,6 +367,7 @@ void CalibrationDialog::startCalibration() {
 }
 
 void CalibrationDialog::on_calibration_done() {
+  calibrating_ = false;
   const CalibrationJob job = calib_watcher_.result();
   calibrate_button_->setEnabled(true);
   if (!job.outcome) {

@@ -71,6 +71,7 @@ class CalibrationDialog final : public QDialog {
     std::string name;
     cv::Mat left, right;  // grey
     tracking::PairDetection detection;
+    cv::Size detected_pattern;  // board size the detection used
   };
   struct CalibrationJob {
     std::optional<tracking::CalibrationOutcome> outcome;
@@ -90,6 +91,10 @@ class CalibrationDialog final : public QDialog {
   std::vector<View> views_;
   std::deque<View> pending_;
   std::optional<tracking::CalibrationOutcome> outcome_;
+  // In flight until its result is collected (the watcher stops "running" before its
+  // finished() signal reaches us).
+  bool detecting_ = false;
+  bool calibrating_ = false;
   QFutureWatcher<View> detect_watcher_;
   QFutureWatcher<CalibrationJob> calib_watcher_;
 

@@ -84,7 +84,7 @@ void ControlBar::refresh() {
   }
   const auto c = session_.counters();
   counters_->setText(QStringLiteral("rounds %1 · pairs %2 · dropped L/R %3/%4 · late %5 · incomplete %6 · "
-                                    "skew %7 (max %8) · jitter rms %9")
+                                    "unpaired L/R %10/%11 · skew %7 (max %8) · jitter rms %9")
                          .arg(c.rounds)
                          .arg(c.pairs)
                          .arg(c.dropped_left)
@@ -92,7 +92,9 @@ void ControlBar::refresh() {
                          .arg(c.late_rounds)
                          .arg(c.incomplete_rounds)
                          .arg(milliseconds_text(c.skew_last_s), milliseconds_text(c.skew_max_abs_s),
-                              milliseconds_text(c.period_jitter_rms_s)));
+                              milliseconds_text(c.period_jitter_rms_s))
+                         .arg(c.unpaired_left)
+                         .arg(c.unpaired_right));
 }
 
 }  // namespace palpation::gui

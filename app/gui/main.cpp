@@ -87,7 +87,8 @@ int main(int argc, char** argv) {
     const auto c = window.session().counters();
     auto ms = [](double s) { return std::isfinite(s) ? s * 1000.0 : std::nan(""); };
     std::cout << "rounds=" << c.rounds << "\npairs=" << c.pairs << "\nlate_rounds=" << c.late_rounds
-              << "\nincomplete_rounds=" << c.incomplete_rounds << "\ndropped_left=" << c.dropped_left
+              << "\nincomplete_rounds=" << c.incomplete_rounds << "\nunpaired_left=" << c.unpaired_left
+              << "\nunpaired_right=" << c.unpaired_right << "\ndropped_left=" << c.dropped_left
               << "\ndropped_right=" << c.dropped_right << "\nforce_samples=" << c.force_samples
               << "\nforce_serial_gaps=" << c.force_serial_gaps << "\npairs_without_force=" << c.pairs_without_force
               << "\nperiod_mean_ms=" << ms(c.period_mean_s) << "\nperiod_jitter_rms_ms=" << ms(c.period_jitter_rms_s)

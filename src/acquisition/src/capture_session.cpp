@@ -462,6 +462,8 @@ CaptureCounters CaptureSession::counters() const {
     c.pairs = b.pairs;
     c.late_rounds = b.late_rounds;
     c.incomplete_rounds = b.incomplete_rounds;
+    c.unpaired_left = b.unpaired_left;
+    c.unpaired_right = b.unpaired_right;
     c.dropped_left = b.dropped_left;
     c.dropped_right = b.dropped_right;
     c.pairs_without_force = b.pairs_without_force;

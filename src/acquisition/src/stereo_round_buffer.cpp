@@ -11,7 +11,9 @@ std::int64_t FrameIndexGaps::observe(std::int64_t index) {
 }
 
 void StereoRoundBuffer::reset() {
-  slots_.clear();
+  rounds_.clear();
+  left_.clear();
+  right_.clear();
   queued_.clear();
   gaps_left_.reset();
   gaps_right_.reset();
@@ -20,53 +22,90 @@ void StereoRoundBuffer::reset() {
 
 void StereoRoundBuffer::open_round(std::int64_t round, double trigger_time_s) {
   const double give_up_before_s = trigger_time_s - options_.grab_timeout_s - 2.0 * options_.round_period_s;
-  while (!slots_.empty() && slots_.begin()->second.trigger_time_s < give_up_before_s) {
-    slots_.erase(slots_.begin());
+  while (!rounds_.empty() && rounds_.begin()->second.trigger_time_s < give_up_before_s) {
+    rounds_.erase(rounds_.begin());
     ++counters_.incomplete_rounds;
   }
-  slots_[round].trigger_time_s = trigger_time_s;
-  while (slots_.size() > kMaxOpenRounds) {
-    slots_.erase(slots_.begin());
+  rounds_[round].trigger_time_s = trigger_time_s;
+  while (rounds_.size() > kMaxOpenRounds) {
+    rounds_.erase(rounds_.begin());
     ++counters_.incomplete_rounds;
+  }
+  // A frame waiting that long has no partner coming (the other eye is stuck or dead).
+  for (auto* q : {&left_, &right_}) {
+    while (!q->empty() && q->front().stored_s < give_up_before_s) {
+      q->pop_front();
+      ++(q == &left_ ? counters_.unpaired_left : counters_.unpaired_right);
+    }
   }
 }
 
 void StereoRoundBuffer::close_open_rounds() {
-  counters_.incomplete_rounds += static_cast<std::int64_t>(slots_.size());
-  slots_.clear();
+  counters_.incomplete_rounds += static_cast<std::int64_t>(rounds_.size());
+  counters_.unpaired_left += static_cast<std::int64_t>(left_.size());
+  counters_.unpaired_right += static_cast<std::int64_t>(right_.size());
+  rounds_.clear();
+  left_.clear();
+  right_.clear();
 }
 
 void StereoRoundBuffer::put(hal::SourceId eye, std::int64_t round, hal::Frame frame, double now_s) {
-  const bool left = eye == hal::SourceId::Left;
-  if (left) {
+  const bool is_left = eye == hal::SourceId::Left;
+  if (is_left) {
     counters_.dropped_left += gaps_left_.observe(frame.index);
   } else {
     counters_.dropped_right += gaps_right_.observe(frame.index);
   }
-  auto it = slots_.find(round);
-  if (it == slots_.end()) return;  // round already given up: the other eye moved on without it
-  (left ? it->second.left : it->second.right) = std::move(frame);
-  Slot& slot = it->second;
-  if (!slot.left || !slot.right) return;
-
-  QueuedPair q;
-  q.pair.index = round;
-  q.pair.left = std::move(*slot.left);
-  q.pair.right = std::move(*slot.right);
-  q.completed_s = now_s;
-  const double skew_s = q.pair.skew_s();
-  counters_.skew_last_s = skew_s;
-  counters_.skew_max_abs_s =
-      std::isnan(counters_.skew_max_abs_s) ? std::abs(skew_s) : std::max(counters_.skew_max_abs_s, std::abs(skew_s));
-  if (options_.round_period_s > 0.0 && now_s - slot.trigger_time_s > options_.round_period_s) ++counters_.late_rounds;
-  queued_.push_back(std::move(q));
-
-  // Rounds before this one can no longer complete: both eyes work through rounds in order.
-  for (auto old = slots_.begin(); old != it;) {
-    old = slots_.erase(old);
-    ++counters_.incomplete_rounds;
+  WaitingFrame w{std::move(frame), round, now_s, now_s};
+  auto it = rounds_.find(round);
+  if (it != rounds_.end()) {
+    w.trigger_time_s = it->second.trigger_time_s;
+    (is_left ? it->second.left : it->second.right) = true;
+    if (it->second.left && it->second.right) {
+      // Rounds before a complete one can no longer complete: both eyes work through rounds in order.
+      for (auto old = rounds_.begin(); old != it;) {
+        old = rounds_.erase(old);
+        ++counters_.incomplete_rounds;
+      }
+      rounds_.erase(it);
+    }
   }
-  slots_.erase(it);
+  (is_left ? left_ : right_).push_back(std::move(w));
+  match(now_s);
+}
+
+void StereoRoundBuffer::match(double now_s) {
+  // Both queues are in time order, so greedy matching of the fronts is optimal: a front
+  // frame more than max_pair_skew_s older than the other eye's front can never find a partner.
+  while (!left_.empty() && !right_.empty()) {
+    WaitingFrame& l = left_.front();
+    WaitingFrame& r = right_.front();
+    const double skew_s = r.frame.time_s - l.frame.time_s;
+    if (skew_s > options_.max_pair_skew_s) {
+      left_.pop_front();
+      ++counters_.unpaired_left;
+      continue;
+    }
+    if (-skew_s > options_.max_pair_skew_s) {
+      right_.pop_front();
+      ++counters_.unpaired_right;
+      continue;
+    }
+    QueuedPair q;
+    const bool right_later = r.round >= l.round;
+    q.pair.index = right_later ? r.round : l.round;  // the round that completed the pair
+    const double trigger_s = right_later ? r.trigger_time_s : l.trigger_time_s;
+    q.pair.left = std::move(l.frame);
+    q.pair.right = std::move(r.frame);
+    q.completed_s = now_s;
+    left_.pop_front();
+    right_.pop_front();
+    counters_.skew_last_s = skew_s;
+    counters_.skew_max_abs_s = std::isnan(counters_.skew_max_abs_s) ? std::abs(skew_s)
+                                                                      : std::max(counters_.skew_max_abs_s, std::abs(skew_s));
+    if (options_.round_period_s > 0.0 && now_s - trigger_s > options_.round_period_s) ++counters_.late_rounds;
+    queued_.push_back(std::move(q));
+  }
 }
 
 std::vector<hal::StereoPair> StereoRoundBuffer::take_ready(const ForceHistory& force, bool force_live, double now_s,
@@ -77,7 +116,7 @@ std::vector<hal::StereoPair> StereoRoundBuffer::take_ready(const ForceHistory& f
     const double t_s = q.pair.time_s();
     const bool decided = flush || !force_live || force.covers(t_s) ||
                          now_s - q.completed_s >= options_.force_pairing_wait_s;
-    if (!decided) break;  // keep round order: later pairs wait behind this one
+    if (!decided) break;  // keep order: later pairs wait behind this one
     q.pair.force = force.nearest(t_s, options_.max_force_distance_s);
     if (!q.pair.force) ++counters_.pairs_without_force;
     ++counters_.pairs;

@@ -247,7 +247,10 @@ TEST(CaptureSession, CountsForceSerialGapsAndDroppedFrames) {
   EXPECT_EQ(counters.dropped_left, 2);
   EXPECT_EQ(counters.dropped_right, 0);
   EXPECT_EQ(counters.rounds, 4);
-  EXPECT_EQ(counters.pairs, 4);
+  // Frames 4, 5 (left) and 2, 3 (right) are 33-67 ms apart: never paired, all counted.
+  EXPECT_EQ(counters.pairs, 2);
+  EXPECT_EQ(counters.unpaired_right, 2);
+  EXPECT_EQ(counters.unpaired_left, 2);
 }
 
 TEST(CaptureSession, UnpluggedCameraTerminatesItsThreadWithAMessage) {

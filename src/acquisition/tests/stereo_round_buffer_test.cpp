@@ -154,7 +154,49 @@ TEST(StereoRoundBuffer, CountsDropsLateAndIncompleteRounds) {
   EXPECT_EQ(c.dropped_left, 0);
   EXPECT_EQ(c.dropped_right, 2);
   EXPECT_NEAR(c.skew_last_s, 0.005, 1e-12);
+  EXPECT_EQ(c.unpaired_left, 1);  // round 2's left frame never had a partner
   EXPECT_EQ(buf.open_rounds(), 0u);
+  EXPECT_EQ(buf.waiting_frames(), 0u);
+}
+
+TEST(StereoRoundBuffer, GrabbersStraddlingAFrameBoundaryArePairedByTime) {
+  // Each round the right grabber gets the frame after the left one (it ran a few ms later,
+  // across a frame boundary). Pairing by round would give a 30 ms skew for ever; pairing by
+  // time discards one left frame and then pairs equal frames, one round later.
+  CaptureOptions opt;
+  opt.round_period_s = 0.030;
+  StereoRoundBuffer buf(opt);
+  ForceHistory force;
+  for (int r = 1; r <= 4; ++r) {
+    const double t = 0.03 * (r - 1);
+    buf.open_round(r, t);
+    buf.put(SourceId::Left, r, frame(r - 1, t), t + 0.005);
+    buf.put(SourceId::Right, r, frame(r, t + 0.03), t + 0.006);
+  }
+  auto pairs = buf.take_ready(force, false, 0.2);
+  ASSERT_EQ(pairs.size(), 3u);
+  for (std::size_t i = 0; i < pairs.size(); ++i) {
+    EXPECT_EQ(pairs[i].left.index, pairs[i].right.index);
+    EXPECT_EQ(pairs[i].skew_s(), 0.0);
+    EXPECT_EQ(pairs[i].index, static_cast<std::int64_t>(i) + 2);  // completed in the next round
+  }
+  EXPECT_EQ(buf.counters().unpaired_left, 1);  // frame 0 had no right partner
+  EXPECT_EQ(buf.counters().skew_max_abs_s, 0.0);
+  buf.close_open_rounds();
+  EXPECT_EQ(buf.counters().unpaired_right, 1);  // frame 4 was still waiting at stop
+  EXPECT_EQ(buf.waiting_frames(), 0u);
+}
+
+TEST(StereoRoundBuffer, FramesTooFarApartAreNeverPaired) {
+  CaptureOptions opt;
+  opt.max_pair_skew_s = 0.015;
+  StereoRoundBuffer buf(opt);
+  ForceHistory force;
+  buf.open_round(1, 0.0);
+  buf.put(SourceId::Left, 1, frame(0, 0.000), 0.0);
+  buf.put(SourceId::Right, 1, frame(0, 0.016), 0.0);
+  EXPECT_TRUE(buf.take_ready(force, false, 0.1).empty());
+  EXPECT_EQ(buf.counters().unpaired_left, 1);
 }
 
 TEST(StereoRoundBuffer, AStuckEyeDoesNotGrowTheBuffer) {
@@ -164,6 +206,7 @@ TEST(StereoRoundBuffer, AStuckEyeDoesNotGrowTheBuffer) {
     buf.put(SourceId::Left, r, frame(r, r * 0.03), r * 0.03);
   }
   EXPECT_LE(buf.open_rounds(), 16u);
+  EXPECT_LE(buf.waiting_frames(), 16u);  // the left frames waiting for a partner are given up too
   EXPECT_EQ(buf.counters().incomplete_rounds, 100 - static_cast<std::int64_t>(buf.open_rounds()));
 }
 

@@ -59,6 +59,8 @@ int main(int argc, char** argv) {
               c.rounds ? 100.0 * c.pairs / c.rounds : 0.0, static_cast<long long>(c.late_rounds),
               static_cast<long long>(c.incomplete_rounds), static_cast<long long>(c.dropped_left),
               static_cast<long long>(c.dropped_right));
+  std::printf("unpaired_left=%lld unpaired_right=%lld\n", static_cast<long long>(c.unpaired_left),
+              static_cast<long long>(c.unpaired_right));
   std::printf("round period mean=%.3f ms jitter rms=%.3f ms max=%.3f ms\n", c.period_mean_s * 1e3,
               c.period_jitter_rms_s * 1e3, c.period_jitter_max_s * 1e3);
   std::printf("skew |right-left| median=%.1f ms p95=%.1f ms max=%.1f ms\n", pct(skews_ms, 0.5), pct(skews_ms, 0.95),

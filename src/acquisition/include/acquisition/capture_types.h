@@ -28,6 +28,7 @@ struct CaptureOptions {
   bool timer_enabled = true;            // false: rounds only through trigger_round() (tests, stepping)
   double grab_timeout_s = 0.25;         // longest wait for one frame; longer is a (transient) device error
   double force_read_timeout_s = 0.10;   // longest wait for at least one interrogator sample
+  double max_pair_skew_s = 0.015;       // left and right frames further apart in time than this are not a pair (half a round)
   double force_pairing_wait_s = 0.10;   // a complete pair waits at most this long for force samples past its time
   double max_force_distance_s = 0.05;   // nearest force sample farther than this from the pair: pair carries no force
   double force_history_s = 5.0;         // force samples kept for pairing
@@ -39,6 +40,8 @@ struct CaptureCounters {
   std::int64_t pairs = 0;               // stereo pairs delivered
   std::int64_t late_rounds = 0;         // pairs completed more than one period after their round was triggered
   std::int64_t incomplete_rounds = 0;   // rounds that never got both eyes (an eye was still busy or failed)
+  std::int64_t unpaired_left = 0;       // frames discarded: no right frame within max_pair_skew_s
+  std::int64_t unpaired_right = 0;
   std::int64_t dropped_left = 0;        // frames the left device produced that we never saw (index gaps)
   std::int64_t dropped_right = 0;
   std::int64_t force_samples = 0;       // interrogator samples received (every one is kept and emitted)

@@ -1,11 +1,16 @@
 #pragma once
-// The shared frame buffer of the two frame-grabber threads (thesis fig. 2.9-2.10): each timer
-// round opens a slot, each eye puts the frame it grabbed for that round, and a slot holding
-// both eyes becomes a stereo pair. Complete pairs wait here until the force stream has
-// passed their time, so the force attached is really the nearest sample, not merely the
-// newest one read so far. Not thread-safe: CaptureSession guards it with its
-// frame-buffer mutex. Pure bookkeeping, so the pairing and the counters are tested
-// without threads.
+// The shared frame buffer of the two frame-grabber threads (thesis fig. 2.9-2.10). Each
+// timer round opens a slot; each eye puts the frame it grabbed for that round. Frames are
+// paired by TIME, not blindly by round: the left and right frames nearest in time (within
+// max_pair_skew_s, half a round by default) form a stereo pair, normally the two of one
+// round. Why: two free-running grabbers woken by the same tick can straddle a frame
+// boundary, one grabbing frame k and the other k+1, for a whole run (measured on the
+// simulated rig: median skew 30 ms when pairing by round only); a 30 ms skew turns tool
+// motion into false disparity. A frame whose partner cannot come any more (the other eye's
+// frames are already later) is discarded and counted, never paired with a stale frame.
+// Complete pairs then wait here until the force stream has passed their time, so the force
+// attached is really the nearest sample. Not thread-safe: CaptureSession guards it with its
+// frame-buffer mutex. Pure bookkeeping, so pairing and counters are tested without threads.
 
 #include <acquisition/capture_types.h>
 #include <acquisition/force_history.h>
@@ -14,8 +19,8 @@
 #include <cstdint>
 #include <deque>
 #include <limits>
-#include <optional>
 #include <map>
+#include <optional>
 #include <vector>
 
 namespace palpation::acquisition {
@@ -38,6 +43,8 @@ struct RoundBufferCounters {
   std::int64_t incomplete_rounds = 0;
   std::int64_t dropped_left = 0;
   std::int64_t dropped_right = 0;
+  std::int64_t unpaired_left = 0;
+  std::int64_t unpaired_right = 0;
   std::int64_t pairs_without_force = 0;
   double skew_last_s = std::numeric_limits<double>::quiet_NaN();
   double skew_max_abs_s = std::numeric_limits<double>::quiet_NaN();
@@ -48,29 +55,36 @@ class StereoRoundBuffer {
   explicit StereoRoundBuffer(const CaptureOptions& options) : options_(options) {}
 
   void reset();
-  // A timer round was triggered at trigger_time_s. Rounds that can no longer complete (older
-  // than grab_timeout_s + 2 periods: no grab for them can still be running) are given up.
+  // A timer round was triggered at trigger_time_s. Rounds and waiting frames that can no
+  // longer complete (older than grab_timeout_s + 2 periods: no grab for them can still be
+  // running) are given up and counted.
   void open_round(std::int64_t round, double trigger_time_s);
-  // Capture stopped: every open round is given up (incomplete).
+  // Capture stopped: every open round is incomplete, every waiting frame unpaired.
   void close_open_rounds();
-  // An eye's frame for `round`, stored at now_s. Completing a round queues its pair and
-  // gives up the older rounds that are still missing an eye (incomplete rounds).
+  // An eye's frame grabbed in `round`, stored at now_s; pairs it if its partner is here.
   void put(hal::SourceId eye, std::int64_t round, hal::Frame frame, double now_s);
-  // The queued pairs whose force can be decided now, in round order, with the nearest
-  // force sample attached. A pair is decided once the force stream covers its time, once it
+  // The queued pairs whose force can be decided now, in order, with the nearest force
+  // sample attached. A pair is decided once the force stream covers its time, once it
   // waited force_pairing_wait_s, at once when there is no live force stream, or on `flush`.
   std::vector<hal::StereoPair> take_ready(const ForceHistory& force, bool force_live, double now_s,
                                           bool flush = false);
 
   const RoundBufferCounters& counters() const { return counters_; }
-  std::size_t open_rounds() const { return slots_.size(); }
+  std::size_t open_rounds() const { return rounds_.size(); }
+  std::size_t waiting_frames() const { return left_.size() + right_.size(); }
   std::size_t queued_pairs() const { return queued_.size(); }
 
  private:
-  struct Slot {
+  struct RoundSlot {
     double trigger_time_s = 0.0;
-    std::optional<hal::Frame> left;
-    std::optional<hal::Frame> right;
+    bool left = false;
+    bool right = false;
+  };
+  struct WaitingFrame {
+    hal::Frame frame;
+    std::int64_t round = 0;
+    double trigger_time_s = 0.0;
+    double stored_s = 0.0;
   };
   struct QueuedPair {
     hal::StereoPair pair;
@@ -78,8 +92,12 @@ class StereoRoundBuffer {
   };
   static constexpr std::size_t kMaxOpenRounds = 16;  // a stuck eye must not grow the buffer
 
+  void match(double now_s);
+
   CaptureOptions options_;
-  std::map<std::int64_t, Slot> slots_;
+  std::map<std::int64_t, RoundSlot> rounds_;
+  std::deque<WaitingFrame> left_;
+  std::deque<WaitingFrame> right_;
   std::deque<QueuedPair> queued_;
   FrameIndexGaps gaps_left_;
   FrameIndexGaps gaps_right_;
