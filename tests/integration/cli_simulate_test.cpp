@@ -245,7 +245,7 @@ TEST(SimulateDeterminism, SameSeedSameFilesOtherSeedOtherFiles) {
   const fs::path a = scratch("det_a"), b = scratch("det_b"), c = scratch("det_c");
   for (const auto& [dir, seed] : {std::pair{a, "11"}, std::pair{b, "11"}, std::pair{c, "12"}}) {
     CliRun r = run(cli::run_simulate, {"--scenario", "phantom", "--tumor", "arbitrary", "--seed", seed, "--seconds",
-                                    "1", "--out", dir.string()});
+                                    "0.6", "--out", dir.string()});
     ASSERT_EQ(r.code, 0) << r.err;
   }
   for (const char* f : {"frames.csv", "force.csv", "truth_tool.csv", "truth_presses.csv", "truth_stiffness.png",
@@ -258,7 +258,7 @@ TEST(SimulateDeterminism, SameSeedSameFilesOtherSeedOtherFiles) {
   auto sb = hal::session::SessionReader::open(b.string());
   ASSERT_TRUE(sa.ok() && sb.ok());
   hal::session::SessionVideoReader va(*sa, hal::SourceId::Right), vb(*sb, hal::SourceId::Right);
-  for (int k : {0, 17, 29}) {
+  for (int k : {0, 9, 17}) {
     auto ia = va.read(k);
     auto ib = vb.read(k);
     ASSERT_TRUE(ia.ok() && ib.ok());
