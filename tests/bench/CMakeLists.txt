@@ -13,3 +13,13 @@ foreach(b ${benches})
   target_compile_definitions(${n} PRIVATE PALPATION_SHARED_DATA_DIR="${PALPATION_SHARED_DATA_DIR}"
                                           PALPATION_SOURCE_DIR="${PALPATION_SOURCE_DIR}")
 endforeach()
+
+# bench_tracking compares against OpenCV's own trackers (contrib `tracking` module:
+# TrackerKCF, TrackerCSRT, legacy MOSSE) when the module is installed.
+if(TARGET bench_tracking)
+  find_package(OpenCV QUIET COMPONENTS tracking)
+  if(OpenCV_FOUND AND TARGET opencv_tracking)
+    target_link_libraries(bench_tracking PRIVATE opencv_tracking)
+    target_compile_definitions(bench_tracking PRIVATE PALPATION_HAVE_OPENCV_TRACKING=1)
+  endif()
+endif()

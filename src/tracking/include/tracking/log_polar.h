@@ -15,7 +15,7 @@ namespace palpation::tracking {
 struct LogPolarOptions {
   int template_size = 64;   // side of the (square) templates compared, px
   int radii = 64;           // log-radius samples (columns of the log-polar image)
-  int angles = 256;         // angle samples over 360 degrees (rows); the magnitude repeats every 180
+  int angles = 128;         // angle samples over 360 degrees (rows); the magnitude repeats every 180
   // Outer radius of the log-polar map as a fraction of the Nyquist radius (size / 2): the
   // outermost frequencies are mostly noise and aliasing.
   double max_radius_fraction = 0.9;
