@@ -8,6 +8,7 @@
 #include <fcntl.h>
 #include <filesystem>
 #include <future>
+#include <system_error>
 #include <unistd.h>
 
 namespace palpation::hal::session {
@@ -241,8 +242,14 @@ Status SessionWriter::write_pair(const StereoPair& pair) {
   if (!m.failed.empty()) return Status::failure(m.failed);
 
   Status left_status, right_status;
+  std::future<Status> right_job;
   if (m.options.parallel_encode) {
-    auto right_job = std::async(std::launch::async, [&] { return m.right->write(pair.right.image); });
+    try {
+      right_job = std::async(std::launch::async, [&] { return m.right->write(pair.right.image); });
+    } catch (const std::system_error&) {  // no thread available: encode serially
+    }
+  }
+  if (right_job.valid()) {
     left_status = m.left->write(pair.left.image);
     right_status = right_job.get();
   } else {
