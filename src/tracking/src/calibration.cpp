@@ -98,6 +98,30 @@ std::string rejection_summary(const std::vector<PairReport>& pairs) {
   return s.str();
 }
 
+// A pair is used only when both sides hold a sharp board.
+PairVerdict classify_pair(const PairDetection& d) {
+  const bool nl = d.left.status == DetectionStatus::not_found, nr = d.right.status == DetectionStatus::not_found;
+  if (nl && nr) return PairVerdict::board_missing_both;
+  if (nl) return PairVerdict::board_missing_left;
+  if (nr) return PairVerdict::board_missing_right;
+  if (d.left.status == DetectionStatus::blurred) return PairVerdict::blurred_left;
+  if (d.right.status == DetectionStatus::blurred) return PairVerdict::blurred_right;
+  return PairVerdict::used;
+}
+
+// Headline figures of the report, copied from the calibration.
+void summarise(const StereoCalibration& c, CalibrationReport& rep) {
+  rep.rms_left_px = c.rms_left_px;
+  rep.rms_right_px = c.rms_right_px;
+  rep.rms_stereo_px = c.rms_stereo_px;
+  rep.baseline = c.baseline();
+  rep.fx_left_px = c.K1.at<double>(0, 0);
+  rep.fy_left_px = c.K1.at<double>(1, 1);
+  rep.fx_right_px = c.K2.at<double>(0, 0);
+  rep.fy_right_px = c.K2.at<double>(1, 1);
+  rep.rectified_focal_px = c.rectified_focal_px();
+}
+
 int mono_flags(const CalibrationOptions& o) {
   int flags = 0;
   if (o.fix_aspect_ratio) flags |= cv::CALIB_FIX_ASPECT_RATIO;
@@ -306,13 +330,7 @@ Result<CalibrationOutcome> calibrate_stereo_from_detections(const std::vector<Pa
     pr.name = d.name;
     pr.edge_width_left_px = d.left.edge_width_px;
     pr.edge_width_right_px = d.right.edge_width_px;
-    const bool nl = d.left.status == DetectionStatus::not_found, nr = d.right.status == DetectionStatus::not_found;
-    if (nl && nr) pr.verdict = PairVerdict::board_missing_both;
-    else if (nl) pr.verdict = PairVerdict::board_missing_left;
-    else if (nr) pr.verdict = PairVerdict::board_missing_right;
-    else if (d.left.status == DetectionStatus::blurred) pr.verdict = PairVerdict::blurred_left;
-    else if (d.right.status == DetectionStatus::blurred) pr.verdict = PairVerdict::blurred_right;
-    else pr.verdict = PairVerdict::used;
+    pr.verdict = classify_pair(d);
     if (pr.verdict == PairVerdict::used) {
       pts_l.push_back(d.left.corners);
       pts_r.push_back(d.right.corners);
@@ -374,15 +392,7 @@ Result<CalibrationOutcome> calibrate_stereo_from_detections(const std::vector<Pa
 
   rep.epipolar = rectified_epipolar_error(c, pts_l, pts_r);
   c.epipolar_rms_px = rep.epipolar.rms_px;
-  rep.rms_left_px = c.rms_left_px;
-  rep.rms_right_px = c.rms_right_px;
-  rep.rms_stereo_px = c.rms_stereo_px;
-  rep.baseline = c.baseline();
-  rep.fx_left_px = c.K1.at<double>(0, 0);
-  rep.fy_left_px = c.K1.at<double>(1, 1);
-  rep.fx_right_px = c.K2.at<double>(0, 0);
-  rep.fy_right_px = c.K2.at<double>(1, 1);
-  rep.rectified_focal_px = c.rectified_focal_px();
+  summarise(c, rep);
   rep.coverage_left = coverage_picture(size, pts_l, board, &rep.coverage_left_fraction);
   rep.coverage_right = coverage_picture(size, pts_r, board, &rep.coverage_right_fraction);
   if (progress) progress(total, total, "done");
