@@ -2,6 +2,7 @@
 // read back against the rig's own truth; bad input fails with one line and leaves nothing.
 #include "cli/commands.h"
 
+#include <hal/replay.h>
 #include <hal/session/json.h>
 #include <hal/session/session_reader.h>
 #include <hal/sim/sim_rig.h>
@@ -200,6 +201,39 @@ TEST_F(SimulatePhantom, CsvMatchesTheRig) {
   k16.convertTo(k, CV_32F, 1e-4);
   EXPECT_LT(cv::norm(k, (*rig)->stiffness_map_left(), cv::NORM_INF), 1e-4);
   EXPECT_TRUE(fs::exists(*dir_ / "truth_presses.csv"));
+}
+
+// The simulated session through the replay devices, as the pipeline would consume it.
+TEST_F(SimulatePhantom, ReplaysThroughTheDeviceInterfaces) {
+  auto rig = hal::sim::SimRig::create(phantom_options());
+  ASSERT_TRUE(rig.ok()) << rig.error();
+  auto tl = hal::open_replay(dir_->string(), {hal::ReplayMode::AsFastAsPossible, 1.0, false},
+                             std::make_shared<ManualClock>());
+  ASSERT_TRUE(tl.ok()) << tl.error();
+  hal::ReplayCamera left(*tl, hal::SourceId::Left), right(*tl, hal::SourceId::Right);
+  hal::ReplayForceSensor force(*tl);
+  ASSERT_TRUE(left.open().ok() && right.open().ok() && force.open().ok());
+  std::uint64_t next_serial = 0;
+  for (int k = 0; k < 60; ++k) {
+    auto l = left.grab(1.0);
+    auto r = right.grab(1.0);
+    ASSERT_TRUE(l.ok() && r.ok()) << "frame " << k;
+    EXPECT_EQ(l->index, k);
+    EXPECT_DOUBLE_EQ(l->time_s, k / 30.0);
+    EXPECT_DOUBLE_EQ(r->time_s, k / 30.0);
+    if (k % 20 == 7) {
+      cv::Mat expected;
+      (*rig)->render_eye(k, hal::SourceId::Right, expected);
+      EXPECT_EQ(cv::norm(r->image, expected, cv::NORM_INF), 0.0) << "frame " << k;
+    }
+    auto samples = force.read(1.0);
+    ASSERT_TRUE(samples.ok()) << samples.error();
+    for (const auto& s : *samples) EXPECT_EQ(s.serial, next_serial++);
+  }
+  EXPECT_EQ(next_serial, 2000u);
+  auto end = left.grab(1.0);
+  ASSERT_FALSE(end.ok());
+  EXPECT_TRUE(hal::is_end_of_session(end.error())) << end.error();
 }
 
 TEST_F(SimulatePhantom, CalibrationIsTheRigs) {
