@@ -31,6 +31,7 @@ class CalibrationDialogTest : public QObject {
     if (!std::filesystem::exists((kSet + "/left01.jpg").toStdString())) QSKIP("real chessboard set absent");
     QTemporaryDir dir;
     palpation::gui::CalibrationDialog dialog(dir.path());
+    dialog.resize(1000, 900);
     dialog.show();
     QVERIFY(QTest::qWaitForWindowExposed(&dialog));
     dialog.set_board(9, 6, 30.0);
@@ -60,6 +61,9 @@ class CalibrationDialogTest : public QObject {
     QVERIFY(corners && !corners->pixmap(Qt::ReturnByValue).isNull());
     auto* count = dialog.findChild<QLabel*>("view_count");
     QVERIFY(count && count->text().contains("13 usable of 13"));
+    // For a look at the layout: CALIBRATION_DIALOG_SCREENSHOT=/tmp/x.png
+    if (qEnvironmentVariableIsSet("CALIBRATION_DIALOG_SCREENSHOT"))
+      dialog.grab().save(qEnvironmentVariable("CALIBRATION_DIALOG_SCREENSHOT"));
     QVERIFY2(dialog.saveCalibration(), qPrintable(dialog.status_text()));
     auto loaded = palpation::tracking::load_calibration(dialog.default_output_path().toStdString(), 4);
     QVERIFY2(loaded.ok(), loaded.ok() ? "" : loaded.error().c_str());
