@@ -20,6 +20,9 @@
 #include <fstream>
 #include <functional>
 #include <string>
+#include <csignal>
+#include <sys/wait.h>
+#include <thread>
 #include <unistd.h>
 #include <vector>
 
@@ -119,6 +122,37 @@ Figures raw_frames(const std::vector<cv::Mat>& frames, bool png, const fs::path&
   return f;
 }
 
+// Why sessions use closed segments: one Matroska file written by a child that is SIGKILLed
+// after `written` frames; returns how many frames a reader still decodes.
+int frames_readable_after_kill(const std::vector<cv::Mat>& frames, int written, const fs::path& dir) {
+  const fs::path path = dir / "killed.mkv";
+  fs::remove(path);
+  int fds[2];
+  if (::pipe(fds) != 0) return -1;
+  pid_t pid = ::fork();
+  if (pid == 0) {
+    ::close(fds[0]);
+    cv::VideoWriter w(path.string(), cv::CAP_FFMPEG, cv::VideoWriter::fourcc('F', 'F', 'V', '1'), 30.0,
+                      frames[0].size(), true);
+    for (int k = 0; k < written; ++k) w.write(frames[static_cast<std::size_t>(k) % frames.size()]);
+    char done = 1;
+    if (::write(fds[1], &done, 1) != 1) _exit(1);
+    for (;;) ::pause();
+  }
+  ::close(fds[1]);
+  char done = 0;
+  if (::read(fds[0], &done, 1) != 1) done = 0;
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  ::kill(pid, SIGKILL);
+  ::waitpid(pid, nullptr, 0);
+  ::close(fds[0]);
+  cv::VideoCapture cap(path.string(), cv::CAP_FFMPEG);
+  int n = 0;
+  cv::Mat img;
+  while (cap.isOpened() && cap.read(img)) ++n;
+  return n;
+}
+
 void print(const char* name, const Figures& f) {
   std::printf("%-34s %9.2f %9.2f %12.0f %8s\n", name, f.encode_ms, f.decode_ms, f.bytes_per_frame,
               f.exact ? "yes" : "NO");
@@ -163,6 +197,7 @@ int main(int argc, char** argv) {
   print("HuffYUV BGR (HFYU)", video_codec(bgr, "HFYU", true, dir));
   print("raw BGR + PNG level 1 per frame", raw_frames(bgr, true, dir));
   print("raw BGR bytes per frame", raw_frames(bgr, false, dir));
+  std::printf("\n");
 
   // The session writer: both eyes, FFV1 BGR, one pair per call.
   for (bool parallel : {false, true}) {
@@ -192,9 +227,13 @@ int main(int argc, char** argv) {
       runs.push_back((now_ms() - t0) / n);
       bytes = folder_bytes(sdir);
     }
-    std::printf("\nSessionWriter FFV1 BGR stereo, %s encode: %.2f ms/pair (median), %.0f bytes/pair, %.1f MB/s at 30 fps\n",
+    std::printf("SessionWriter FFV1 BGR stereo, %s encode: %.2f ms/pair (median), %.0f bytes/pair, %.1f MB/s at 30 fps\n",
                 parallel ? "parallel" : "serial", median(runs), static_cast<double>(bytes) / n,
                 static_cast<double>(bytes) / n * 30.0 / 1e6);
+  }
+  for (int written : {10, 30, 60}) {
+    std::printf("single FFV1 .mkv SIGKILLed after %d frames written: %d frames decodable\n", written,
+                frames_readable_after_kill(bgr, written, dir));
   }
   fs::remove_all(dir);
   return 0;
