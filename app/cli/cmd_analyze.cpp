@@ -254,10 +254,15 @@ int run_analyze(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   st::OverlayOptions ov;
   ov.draw_rectangle = true;
   st::draw_stiffness_overlay(map, st::make_stiffness_map(*analysis), ov);
-  const bool ok = write_file(dir / "points.csv", st::points_csv(*analysis)) &&
-                  write_file(dir / "summary.json", st::summary_json(*analysis, prepared->warnings)) &&
-                  cv::imwrite((dir / "map.png").string(), map) &&
-                  cv::imwrite((dir / "force_depth.png").string(), st::render_force_depth_plot(*analysis));
+  bool ok = false;
+  try {  // imwrite reports some failures by exception
+    ok = write_file(dir / "points.csv", st::points_csv(*analysis)) &&
+         write_file(dir / "summary.json", st::summary_json(*analysis, prepared->warnings)) &&
+         cv::imwrite((dir / "map.png").string(), map) &&
+         cv::imwrite((dir / "force_depth.png").string(), st::render_force_depth_plot(*analysis));
+  } catch (const cv::Exception&) {
+    ok = false;
+  }
   if (!ok) { err << "palpation analyze: --out " << dir.string() << ": cannot write the results\n"; return 1; }
 
   for (const auto& w : prepared->warnings) err << "palpation analyze: warning: " << w << "\n";

@@ -159,7 +159,7 @@ void draw_stiffness_overlay(cv::Mat& bgr, const StiffnessMap& m, const OverlayOp
 void draw_force_cue(cv::Mat& bgr, double force_n, double target_n, bool valid, const ForceCueOptions& o) {
   if (bgr.empty() || bgr.type() != CV_8UC3) return;
   valid = valid && std::isfinite(force_n);
-  const cv::Rect box(o.origin.x, o.origin.y, 230, 54);
+  const cv::Rect box(o.origin.x, o.origin.y, 250, 54);
   cv::Mat roi = bgr(box & cv::Rect(0, 0, bgr.cols, bgr.rows));
   roi *= 0.4;  // darken behind the text so it reads on any tissue
   cv::Scalar colour = kNone;
@@ -174,7 +174,7 @@ void draw_force_cue(cv::Mat& bgr, double force_n, double target_n, bool valid, c
     }
   }
   outlined_text(bgr, text, {box.x + 8, box.y + 20}, 0.55, colour, 1);
-  if (std::isfinite(target_n)) outlined_text(bgr, fmt("target %.1f N", target_n), {box.x + 130, box.y + 20}, 0.42, kWhite);
+  if (std::isfinite(target_n)) outlined_text(bgr, fmt("target %.1f N", target_n), {box.x + 148, box.y + 20}, 0.42, kWhite);
   const cv::Rect bar(box.x + 8, box.y + 30, box.width - 16, 14);
   cv::rectangle(bgr, bar, kWhite, 1);
   const double full = std::isfinite(target_n) && target_n > 0 ? o.full_scale_fraction * target_n : 12.0;
