@@ -294,9 +294,32 @@ void PhantomScene::render_clean(double t_s, SourceId eye, cv::Mat& bgr) const {
   plane.step_v_mm = e2_ / texels_per_mm_;
   draw_opaque_layer(texture(), texel_to_image(model_, eye, plane), cv::Scalar(38, 40, 44), bgr);
   const Motion m = motion(t_s);
+  if (m.press >= 0 && m.x_mm > 0) shade_indentation(plan_[static_cast<std::size_t>(m.press)], m.x_mm, eye, bgr);
   draw_tool(model_, eye, needle_driver_sprites(), m.pose, bgr);
   ToolPose occ;
   if (occluder_.pose(t_s, model_, m.pose.tip_mm, occ)) occluder_.draw(model_, eye, occ, bgr);
+}
+
+void PhantomScene::shade_indentation(const PlannedPress& p, double x_mm, SourceId eye, cv::Mat& bgr) const {
+  // The silicone around the tool sinks into a dimple: its walls turn away from the light. The
+  // geometry is not re-rendered (the truth refers to the undeformed surface); only the shading
+  // darkens, by up to 22 % at 8 mm, over a Gaussian of 5 mm on the plane.
+  const double sigma_mm = 5.0, depth = std::min(1.0, x_mm / 8.0) * 0.22;
+  const cv::Vec3d c = plane_point(p.u, p.v);
+  const cv::Point2d cp = project(model_, eye, c);
+  const double r_px = 3.2 * sigma_mm * model_.fx / c[2];
+  const cv::Rect roi = cv::Rect(cvFloor(cp.x - r_px), cvFloor(cp.y - r_px), cvCeil(2 * r_px) + 1, cvCeil(2 * r_px) + 1) &
+                       cv::Rect(0, 0, bgr.cols, bgr.rows);
+  for (int y = roi.y; y < roi.y + roi.height; ++y) {
+    cv::Vec3b* row = bgr.ptr<cv::Vec3b>(y);
+    for (int xx = roi.x; xx < roi.x + roi.width; ++xx) {
+      cv::Vec3d hit;
+      if (!intersect_ray_plane(model_, eye, {static_cast<double>(xx), static_cast<double>(y)}, centre_, normal_, hit)) continue;
+      const double r2 = cv::norm(hit - c, cv::NORM_L2SQR);
+      const double k = 1.0 - depth * std::exp(-0.5 * r2 / (sigma_mm * sigma_mm));
+      for (int ch = 0; ch < 3; ++ch) row[xx][ch] = cv::saturate_cast<uchar>(row[xx][ch] * k);
+    }
+  }
 }
 
 ToolTruth PhantomScene::tool_truth(double t_s) const {

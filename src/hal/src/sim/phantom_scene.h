@@ -75,6 +75,7 @@ class PhantomScene final : public Scene {
   PhantomScene(const SimRigOptions& options, const StereoModel& model);
   Motion motion(double t_s) const;
   ToolPose pose_at(double u, double v, double theta, double height_mm) const;
+  void shade_indentation(const PlannedPress& p, double x_mm, SourceId eye, cv::Mat& bgr) const;
   double plane_angle_for_image_rotation(double u, double v, double image_rot_rad, const PlannedPress& first) const;
 
   SimRigOptions options_;

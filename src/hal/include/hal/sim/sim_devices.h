@@ -30,8 +30,7 @@ class SimCamera final : public CameraDevice {
   SourceId eye_;
   std::shared_ptr<const Clock> clock_;
   bool open_ = false;
-  std::int64_t last_index_ = -1;
-  cv::Mat scratch_other_eye_;
+  std::int64_t last_index_ = -1;  // newest index delivered (each camera renders only its own eye)
 };
 
 // read() returns every sample with time in (last read, clock.now_s()].
@@ -48,7 +47,7 @@ class SimForceSensor final : public ForceSensor {
   std::shared_ptr<const SimRig> rig_;
   std::shared_ptr<const Clock> clock_;
   bool open_ = false;
-  double last_time_s_ = 0.0;
+  double last_time_s_ = 0.0;       // time of the newest sample delivered
   std::uint64_t next_serial_ = 0;  // first serial not yet delivered
 };
 
