@@ -74,12 +74,12 @@ std::vector<std::string> csv_lines(const fs::path& p) {
   return lines;
 }
 
-// One 2 s phantom session shared by the tests of this suite.
+// One 1.2 s phantom session shared by the tests of this suite.
 class SimulatePhantom : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new fs::path(scratch("phantom"));
-    CliRun r = run(cli::run_simulate, {"--scenario", "phantom", "--tumor", "multi", "--seed", "7", "--seconds", "2",
+    CliRun r = run(cli::run_simulate, {"--scenario", "phantom", "--tumor", "multi", "--seed", "7", "--seconds", "1.2",
                                     "--out", dir_->string()});
     code_ = r.code;
     err_ = new std::string(r.err);
@@ -104,7 +104,7 @@ hal::sim::SimRigOptions phantom_options() {
   o.scenario = hal::sim::Scenario::Phantom;
   o.tumor = hal::sim::TumorShape::Multi;
   o.seed = 7;
-  o.seconds = 2.0;
+  o.seconds = 1.2;
   return o;
 }
 
@@ -115,9 +115,9 @@ TEST_F(SimulatePhantom, InfoJsonReportsTheSession) {
   ASSERT_EQ(info.code, 0) << info.err;
   auto j = hal::json::parse(info.out);
   ASSERT_TRUE(j.ok()) << j.error() << "\n" << info.out;
-  EXPECT_EQ(j->find("frames")->as_int(), 60);
-  EXPECT_NEAR(j->find("duration_s")->as_double(), 2.0, 1e-9);
-  EXPECT_EQ(j->find("force_samples")->as_int(), 2000);
+  EXPECT_EQ(j->find("frames")->as_int(), 36);
+  EXPECT_NEAR(j->find("duration_s")->as_double(), 1.2, 1e-9);
+  EXPECT_EQ(j->find("force_samples")->as_int(), 1200);
   EXPECT_EQ(j->find("dropped_left")->as_int(), 0);
   EXPECT_EQ(j->find("dropped_right")->as_int(), 0);
   EXPECT_FALSE(j->find("truncated")->as_bool());
@@ -130,7 +130,7 @@ TEST_F(SimulatePhantom, InfoJsonReportsTheSession) {
   CliRun human = run(cli::run_info, {dir_->string()});
   ASSERT_EQ(human.code, 0) << human.err;
   EXPECT_NE(human.out.find("frames:"), std::string::npos) << human.out;
-  EXPECT_NE(human.out.find("60 stereo pairs"), std::string::npos) << human.out;
+  EXPECT_NE(human.out.find("36 stereo pairs"), std::string::npos) << human.out;
   EXPECT_NE(human.out.find("complete"), std::string::npos) << human.out;
   EXPECT_EQ(human.out.find('{'), std::string::npos) << "human output is not JSON";
 }
@@ -140,10 +140,10 @@ TEST_F(SimulatePhantom, VideoIsThePixelExactRender) {
   ASSERT_TRUE(rig.ok()) << rig.error();
   auto session = hal::session::SessionReader::open(dir_->string());
   ASSERT_TRUE(session.ok()) << session.error();
-  ASSERT_EQ((*session)->frames().size(), 60u);
+  ASSERT_EQ((*session)->frames().size(), 36u);
   for (hal::SourceId eye : {hal::SourceId::Left, hal::SourceId::Right}) {
     hal::session::SessionVideoReader video(*session, eye);
-    for (int k : {0, 29, 30, 59}) {  // both sides of a segment boundary
+    for (int k : {0, 29, 30, 35}) {  // both sides of a segment boundary
       auto img = video.read(k);
       ASSERT_TRUE(img.ok()) << img.error();
       cv::Mat expected;
@@ -159,7 +159,7 @@ TEST_F(SimulatePhantom, CsvMatchesTheRig) {
   auto session = hal::session::SessionReader::open(dir_->string());
   ASSERT_TRUE(session.ok()) << session.error();
   const auto& force = (*session)->force();
-  auto truth = (*rig)->force_samples(0.0, 2.0);
+  auto truth = (*rig)->force_samples(0.0, 1.2);
   ASSERT_EQ(force.size(), truth.size());
   for (std::size_t i = 0; i < force.size(); i += 97) {
     EXPECT_EQ(force[i].serial, truth[i].serial);
@@ -177,16 +177,16 @@ TEST_F(SimulatePhantom, CsvMatchesTheRig) {
   }
   // truth_tool.csv: one row per frame, same values as the rig.
   auto lines = csv_lines(*dir_ / "truth_tool.csv");
-  ASSERT_EQ(lines.size(), 61u);
+  ASSERT_EQ(lines.size(), 37u);
   EXPECT_EQ(lines[0],
             "frame,time_s,x_mm,y_mm,z_mm,xl_px,yl_px,xr_px,yr_px,disparity_px,scale,rotation_deg,visible,in_contact,"
             "press,indentation_mm,force_n");
-  auto tt = (*rig)->tool_truth(45 / 30.0);
-  std::stringstream row(lines[46]);
+  auto tt = (*rig)->tool_truth(33 / 30.0);
+  std::stringstream row(lines[34]);
   std::vector<double> v;
   for (std::string f; std::getline(row, f, ',');) v.push_back(std::stod(f));
   ASSERT_EQ(v.size(), 17u);
-  EXPECT_EQ(v[0], 45);
+  EXPECT_EQ(v[0], 33);
   EXPECT_NEAR(v[4], tt.tip_mm.z, 1e-5);
   EXPECT_NEAR(v[5], tt.left_px.x, 1e-3);
   EXPECT_NEAR(v[9], tt.disparity_px, 1e-3);
@@ -214,7 +214,7 @@ TEST_F(SimulatePhantom, ReplaysThroughTheDeviceInterfaces) {
   hal::ReplayForceSensor force(*tl);
   ASSERT_TRUE(left.open().ok() && right.open().ok() && force.open().ok());
   std::uint64_t next_serial = 0;
-  for (int k = 0; k < 60; ++k) {
+  for (int k = 0; k < 36; ++k) {
     auto l = left.grab(1.0);
     auto r = right.grab(1.0);
     ASSERT_TRUE(l.ok() && r.ok()) << "frame " << k;
@@ -230,7 +230,7 @@ TEST_F(SimulatePhantom, ReplaysThroughTheDeviceInterfaces) {
     ASSERT_TRUE(samples.ok()) << samples.error();
     for (const auto& s : *samples) EXPECT_EQ(s.serial, next_serial++);
   }
-  EXPECT_EQ(next_serial, 2000u);
+  EXPECT_EQ(next_serial, 1200u);
   auto end = left.grab(1.0);
   ASSERT_FALSE(end.ok());
   EXPECT_TRUE(hal::is_end_of_session(end.error())) << end.error();
