@@ -203,6 +203,11 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
   left_.reference_gradient(centre_rect).copyTo(left_.template_gradient);
   if (mean_gradient(left_.template_gradient) < options_.min_mean_gradient)
     return Result<TrackSample>::failure("no texture at click " + where.str());
+  int saturated = 0;
+  for (int y = t.y; y < t.br().y; ++y)
+    for (int x = t.x; x < t.br().x; ++x) saturated += left.at<uchar>(y, x) >= options_.saturation_level;
+  if (saturated > options_.max_saturated_fraction * t.area())
+    return Result<TrackSample>::failure("specular highlight at click " + where.str());
   // Right match along the epipolar row, constrained to positive disparity in the plausible
   // range. Coarse: zero-mean NCC of the whole grey reference patch (2n): a tool jaw is often
   // periodic along x (serrations) and only its outline (the tip end) fixes the disparity; the
