@@ -37,13 +37,16 @@ class SyntheticCalibration : public ::testing::Test {
     }
     CalibrationOptions opt;
     opt.board = thesis_board();
-    auto r = calibrate_stereo(*pairs_, opt);
+    detections_ = std::make_unique<std::vector<PairDetection>>();
+    for (const auto& p : *pairs_) detections_->push_back(detect_pair(p, opt.board, opt.detection));
+    auto r = calibrate_stereo(*pairs_, opt);  // the full pipeline from images
     ASSERT_TRUE(r.ok()) << r.error();
     outcome_ = std::make_unique<CalibrationOutcome>(*r);
   }
   static void TearDownTestSuite() {
     renderer_.reset();
     pairs_.reset();
+    detections_.reset();
     outcome_.reset();
   }
   // Largest pixel displacement between the true and the estimated undistortion over the part
@@ -66,10 +69,12 @@ class SyntheticCalibration : public ::testing::Test {
 
   static std::unique_ptr<RigRenderer> renderer_;
   static std::unique_ptr<std::vector<StereoImagePair>> pairs_;
+  static std::unique_ptr<std::vector<PairDetection>> detections_;  // reused to keep the tests fast
   static std::unique_ptr<CalibrationOutcome> outcome_;
 };
 std::unique_ptr<RigRenderer> SyntheticCalibration::renderer_;
 std::unique_ptr<std::vector<StereoImagePair>> SyntheticCalibration::pairs_;
+std::unique_ptr<std::vector<PairDetection>> SyntheticCalibration::detections_;
 std::unique_ptr<CalibrationOutcome> SyntheticCalibration::outcome_;
 
 TEST_F(SyntheticCalibration, UsesEveryViewAndFitsTightly) {
@@ -164,7 +169,7 @@ TEST_F(SyntheticCalibration, ForcingSquarePixelsIsOptInAndWorse) {
   CalibrationOptions opt;
   opt.board = thesis_board();
   opt.fix_aspect_ratio = true;
-  auto r = calibrate_stereo(*pairs_, opt);
+  auto r = calibrate_stereo_from_detections(*detections_, opt);
   ASSERT_TRUE(r.ok()) << r.error();
   EXPECT_DOUBLE_EQ(r->calibration.K1.at<double>(0, 0), r->calibration.K1.at<double>(1, 1));
   // The true fx/fy = 1.019 cannot be fitted with fx = fy: the reprojection error grows.
@@ -173,11 +178,14 @@ TEST_F(SyntheticCalibration, ForcingSquarePixelsIsOptInAndWorse) {
 
 TEST_F(SyntheticCalibration, RejectsABlurredPairButCalibratesWithTheRest) {
   ASSERT_TRUE(outcome_);
-  std::vector<StereoImagePair> pairs = *pairs_;
-  cv::GaussianBlur(pairs[2].right, pairs[2].right, cv::Size(0, 0), 3.0);
+  StereoImagePair blurred = (*pairs_)[2];
+  blurred.right = blurred.right.clone();
+  cv::GaussianBlur(blurred.right, blurred.right, cv::Size(0, 0), 3.0);
   CalibrationOptions opt;
   opt.board = thesis_board();
-  auto r = calibrate_stereo(pairs, opt);
+  std::vector<PairDetection> detections = *detections_;
+  detections[2] = detect_pair(blurred, opt.board, opt.detection);
+  auto r = calibrate_stereo_from_detections(detections, opt);
   ASSERT_TRUE(r.ok()) << r.error();
   EXPECT_EQ(r->report.pairs_used, 11);
   EXPECT_EQ(r->report.pairs[2].verdict, PairVerdict::blurred_right);
