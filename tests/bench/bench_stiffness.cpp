@@ -12,6 +12,8 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -26,6 +28,12 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+// CPU time of this thread: less disturbed than wall time on a shared, overloaded machine.
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
 
 double median(std::vector<double> v) {
   if (v.empty()) return std::nan("");
@@ -276,7 +284,40 @@ int main(int argc, char** argv) {
     std::printf("  20-point analysis (segmentation + fits + grouping test + TPS map + regions): median %.1f ms, min %.1f ms "
                 "(segmentation median %.1f ms)\n", median(total), mn(total), median(segm));
     std::printf("  overlay drawing 640x480: median %.2f ms, min %.2f ms\n", median(map), mn(map));
-    std::printf("  (15 runs; the machine is shared: min is the unloaded cost, median what a busy machine gives)\n\n");
+    std::printf("  (15 runs; the machine is shared: min is the unloaded cost, median what a busy machine gives)\n");
+    // Stage costs in thread CPU time (medians of 15).
+    std::vector<double> c_seg, c_fit, c_group, c_region, c_total, c_draw;
+    st::AnalysisOptions ao;
+    for (int r = 0; r < 15; ++r) {
+      double t = thread_cpu_ms();
+      auto sg = st::segment_presses(log);
+      double t1 = thread_cpu_ms();
+      c_seg.push_back(t1 - t);
+      std::vector<double> values;
+      std::vector<cv::Point2d> px;
+      for (const auto& e : sg->presses) {
+        auto pa = st::analyze_press(e, ao);
+        values.push_back(pa.feature);
+        px.push_back(pa.press.contact_px);
+      }
+      double t2 = thread_cpu_ms();
+      c_fit.push_back(t2 - t1);
+      auto g = st::group_points(values, st::Feature::DepthAtTarget);
+      double t3 = thread_cpu_ms();
+      c_group.push_back(t3 - t2);
+      auto reg = st::estimate_regions(px, values, g, st::Feature::DepthAtTarget, cv::Size(640, 480));
+      double t4 = thread_cpu_ms();
+      c_region.push_back(t4 - t3);
+      c_total.push_back(t4 - t);
+      auto a = st::analyze_palpation(log, cv::Size(640, 480));
+      cv::Mat img(480, 640, CV_8UC3, cv::Scalar(90, 100, 140));
+      double t5 = thread_cpu_ms();
+      st::draw_stiffness_overlay(img, st::make_stiffness_map(*a));
+      c_draw.push_back(thread_cpu_ms() - t5);
+    }
+    std::printf("  thread CPU time, median: total %.1f ms = segmentation %.1f + per-point depths and fits %.1f + grouping "
+                "with contrast test %.1f + TPS field and regions %.1f; overlay drawing %.2f ms\n\n",
+                median(c_total), median(c_seg), median(c_fit), median(c_group), median(c_region), median(c_draw));
   }
 
   std::printf("%-22s %-9s %4s  %7s  %6s  %-15s   %-15s   %6s  %7s\n", "source", "shape", "runs", "grouping", "contr.",

@@ -115,18 +115,20 @@ void draw_stiffness_overlay(cv::Mat& bgr, const StiffnessMap& m, const OverlayOp
   const double sx = static_cast<double>(bgr.cols) / m.image_size.width, sy = static_cast<double>(bgr.rows) / m.image_size.height;
   auto to_img = [&](cv::Point2d p) { return cv::Point(cvRound(p.x * sx), cvRound(p.y * sy)); };
   if (o.draw_field && m.contrast && !m.stiffness_index.empty()) {
-    cv::Mat idx8, colour, mask;
-    cv::Mat clamped = cv::max(cv::min(m.stiffness_index, 1.0), 0.0);
-    clamped.convertTo(idx8, CV_8U, 255.0);
-    cv::applyColorMap(idx8, colour, o.colormap);
-    mask = m.palpated_mask;
-    if (colour.size() != bgr.size()) {
-      cv::resize(colour, colour, bgr.size(), 0, 0, cv::INTER_LINEAR);
+    cv::Mat index = m.stiffness_index, mask = m.palpated_mask;
+    if (index.size() != bgr.size()) {
+      cv::resize(index, index, bgr.size(), 0, 0, cv::INTER_LINEAR);
       cv::resize(mask, mask, bgr.size(), 0, 0, cv::INTER_NEAREST);
     }
-    cv::Mat blended;
-    cv::addWeighted(bgr, 1.0 - o.alpha, colour, o.alpha, 0.0, blended);
-    blended.copyTo(bgr, mask);
+    // Only the palpated area's bounding box is coloured and blended.
+    const cv::Rect roi = cv::boundingRect(mask) & cv::Rect(0, 0, bgr.cols, bgr.rows);
+    if (roi.area() > 0) {
+      cv::Mat idx8, colour, blended;
+      index(roi).convertTo(idx8, CV_8U, 255.0);  // saturates: below 0 -> soft end, above 1 -> stiff end
+      cv::applyColorMap(idx8, colour, o.colormap);
+      cv::addWeighted(bgr(roi), 1.0 - o.alpha, colour, o.alpha, 0.0, blended);
+      blended.copyTo(bgr(roi), mask(roi));
+    }
   }
   if (o.draw_rectangle && m.rectangle) {
     const cv::Rect2d& r = *m.rectangle;

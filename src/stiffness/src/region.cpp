@@ -76,9 +76,10 @@ cv::Mat palpated_area_mask(const std::vector<cv::Point2d>& points_px, cv::Size s
   // Degenerate hulls (1-2 points, collinear) still get the margin band around them.
   for (std::size_t i = 0; i + 1 < poly.size(); ++i) cv::line(mask, poly[i], poly[i + 1], 255, 1);
   for (const auto& q : poly) cv::circle(mask, q, 0, 255, -1);
-  if (margin > 0) {
-    cv::Mat k = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * margin + 1, 2 * margin + 1));
-    cv::dilate(mask, mask, k);
+  if (margin > 0) {  // dilation by a disc of radius `margin`, via the distance to the hull
+    cv::Mat dist;
+    cv::distanceTransform(mask == 0, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    mask = dist <= margin;
   }
   return mask;
 }
