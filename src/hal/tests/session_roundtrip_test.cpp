@@ -279,3 +279,35 @@ TEST(SessionRoundTrip, HuffYuvBgrPixelExact) {
   }
   fs::remove_all(dir);
 }
+
+// Rows reach the files on the Clock's flush interval (and on flush()), not only at close.
+TEST(SessionWriterFlush, RowsReachTheFileOnTheClock) {
+  const std::string dir = scratch_dir("flush");
+  auto clock = std::make_shared<ManualClock>(5.0);
+  auto w = SessionWriter::create(dir, small_options(), clock);
+  ASSERT_TRUE(w.ok()) << w.error();
+  auto rows = [&](const char* file) {
+    std::ifstream in(fs::path(dir) / file);
+    int n = 0;
+    for (std::string l; std::getline(in, l);) ++n;
+    return n - 1;  // header
+  };
+  ASSERT_TRUE((*w)->write_force({synthetic_force(0)}).ok());
+  ASSERT_TRUE((*w)->write_pair(synthetic_pair(0)).ok());
+  EXPECT_EQ(rows("force.csv"), 0);  // buffered
+  clock->advance_s(0.6);
+  ASSERT_TRUE((*w)->write_force({synthetic_force(1)}).ok());
+  EXPECT_EQ(rows("force.csv"), 2);
+  EXPECT_EQ(rows("frames.csv"), 1);
+  ASSERT_TRUE((*w)->write_force({synthetic_force(2)}).ok());
+  EXPECT_EQ(rows("force.csv"), 2);
+  ASSERT_TRUE((*w)->flush().ok());
+  EXPECT_EQ(rows("force.csv"), 3);
+  auto r = SessionReader::open(dir);  // readable mid-recording, counts checkpointed
+  ASSERT_TRUE(r.ok()) << r.error();
+  EXPECT_TRUE((*r)->truncated());
+  EXPECT_EQ((*r)->metadata().force_samples, 3);
+  EXPECT_EQ((*r)->force().size(), 3u);
+  ASSERT_TRUE((*w)->close().ok());
+  fs::remove_all(dir);
+}

@@ -286,6 +286,15 @@ Status SessionWriter::write_force(const std::vector<ForceSample>& samples) {
   return m.fail(m.maybe_flush());
 }
 
+Status SessionWriter::flush() {
+  Impl& m = *impl_;
+  if (m.closed) return Status::failure("session writer: already closed");
+  m.last_flush_s = m.last_checkpoint_s = m.clock->now_s();
+  if (Status s = m.frames_csv.flush(); !s) return m.fail(s);
+  if (Status s = m.force_csv.flush(); !s) return m.fail(s);
+  return m.fail(m.write_json());
+}
+
 void SessionWriter::add_template(const TemplateAnnotation& t) { impl_->meta.templates.push_back(t); }
 void SessionWriter::add_palpated_point(const PalpatedPointAnnotation& p) { impl_->meta.palpated_points.push_back(p); }
 

@@ -50,6 +50,11 @@ class SessionWriter {
   // Interrogator samples, in order, one force.csv row each.
   Status write_force(const std::vector<ForceSample>& samples);
 
+  // Writes the buffered CSV rows and checkpoints session.json now. Writes flush on their
+  // own; a recorder that may sit idle (no frames arriving) calls this from its timer so
+  // the rows it already has never wait longer than flush_interval_s.
+  Status flush();
+
   void add_template(const TemplateAnnotation& t);
   void add_palpated_point(const PalpatedPointAnnotation& p);
 
