@@ -184,12 +184,16 @@ double PhantomScene::plane_angle_for_image_rotation(double u, double v, double i
 const cv::Mat& PhantomScene::texture() const {
   // Texture over the plane, generated once from the seed (the inclusion tinted very faintly).
   std::call_once(texture_once_, [this] {
-    const InclusionField* field = &field_;
-    texture_ = phantom_texture(texture_size_, texels_per_mm_, u0_mm_, v0_mm_,
-                               [field](double u, double v) { return field->membership(u, v); },
-                               stream_key(options_.seed, RngStream::PhantomTexture));
+    // The texture depends on the seed (pattern) and the inclusion shape (its faint tint) only.
+    const std::uint64_t noise_key = stream_key(options_.seed, RngStream::PhantomTexture);
+    const std::uint64_t cache_key = hash_key(noise_key, static_cast<std::uint64_t>(options_.tumor));
+    texture_ = cached_texture(cache_key, [this, noise_key] {
+      const InclusionField* field = &field_;
+      return phantom_texture(texture_size_, texels_per_mm_, u0_mm_, v0_mm_,
+                             [field](double u, double v) { return field->membership(u, v); }, noise_key);
+    });
   });
-  return texture_;
+  return *texture_;
 }
 
 void PhantomScene::build_truth_maps() const {

@@ -96,7 +96,7 @@ class PhantomScene final : public Scene {
   const cv::Mat& texture() const;
   void build_truth_maps() const;
   mutable std::once_flag texture_once_, maps_once_;
-  mutable cv::Mat texture_;
+  mutable std::shared_ptr<const cv::Mat> texture_;
   mutable cv::Mat stiffness_left_, mask_left_;
 };
 

@@ -6,6 +6,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <deque>
+#include <mutex>
+#include <utility>
 
 namespace palpation::hal::sim {
 
@@ -72,25 +75,21 @@ cv::Mat phantom_texture(const cv::Size& size, double texels_per_mm, double u0_mm
   cv::resize(coarse, tint_full, cv::Size(coarse.cols * step, coarse.rows * step), 0, 0, cv::INTER_LINEAR);
   tint_full = tint_full(cv::Rect(0, 0, size.width, size.height));
 
-  cv::Mat b(size, CV_32F), g(size, CV_32F), r(size, CV_32F);
-  for (int y = 0; y < size.height; ++y) {
-    const float* l = lum.ptr<float>(y);
-    const float* h = hue.ptr<float>(y);
-    const float* s = speck.ptr<float>(y);
-    const float* t = tint_full.ptr<float>(y);
-    float* pb = b.ptr<float>(y);
-    float* pg = g.ptr<float>(y);
-    float* pr = r.ptr<float>(y);
-    for (int x = 0; x < size.width; ++x) {
-      double k = 1.0 + 0.11 * l[x];
-      if (s[x] > 2.1f) k *= 0.78;        // dark pigment specks
-      else if (s[x] < -2.3f) k *= 1.12;  // trapped micro-bubbles catch the light
-      const double tone = 1.0 - 0.035 * t[x];  // inclusion: a barely browner silicone
-      pb[x] = static_cast<float>(std::clamp(k * (122.0 - 5.0 * h[x]) * tone * (1.0 - 0.03 * t[x]), 0.0, 255.0));
-      pg[x] = static_cast<float>(std::clamp(k * (142.0 - 2.0 * h[x]) * tone, 0.0, 255.0));
-      pr[x] = static_cast<float>(std::clamp(k * (190.0 + 6.0 * h[x]) * tone, 0.0, 255.0));
-    }
-  }
+  // Whole-image arithmetic (OpenCV's vectorised kernels: cheap in Debug and sanitizer builds too).
+  cv::Mat k = 1.0 + 0.11 * lum;
+  cv::Mat dark = speck > 2.1f, bright = speck < -2.3f;  // pigment specks / micro-bubbles
+  cv::Mat k_dark = k * 0.78, k_bright = k * 1.12;
+  k_dark.copyTo(k, dark);
+  k_bright.copyTo(k, bright);
+  const cv::Mat tone = 1.0 - 0.035 * tint_full;  // inclusion: a barely browner silicone
+  cv::Mat kt;
+  cv::multiply(k, tone, kt);
+  cv::Mat b, g, r, tb;
+  cv::multiply(kt, 122.0 - 5.0 * hue, b);
+  cv::multiply(b, 1.0 - 0.03 * tint_full, tb);
+  cv::multiply(kt, 142.0 - 2.0 * hue, g);
+  cv::multiply(kt, 190.0 + 6.0 * hue, r);
+  b = tb;
   return to_bgr(b, g, r);
 }
 
@@ -165,6 +164,26 @@ cv::Mat bench_texture(const cv::Size& size, double texels_per_mm, std::uint64_t 
   cv::Mat grey;
   lum.convertTo(grey, CV_32F, 12.0, 70.0);
   return to_bgr(grey * 1.05, grey, grey * 0.92);
+}
+
+std::shared_ptr<const cv::Mat> cached_texture(std::uint64_t key, const std::function<cv::Mat()>& build) {
+  static std::mutex mutex;
+  static std::deque<std::pair<std::uint64_t, std::shared_ptr<const cv::Mat>>> cache;  // most recent first
+  constexpr std::size_t kKeep = 4;
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    for (const auto& e : cache) {
+      if (e.first == key) return e.second;
+    }
+  }
+  auto made = std::make_shared<const cv::Mat>(build());
+  std::lock_guard<std::mutex> lock(mutex);
+  for (const auto& e : cache) {
+    if (e.first == key) return e.second;  // built concurrently by another rig: keep one copy
+  }
+  cache.emplace_front(key, made);
+  if (cache.size() > kKeep) cache.pop_back();
+  return made;
 }
 
 }  // namespace palpation::hal::sim

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 
 namespace palpation::hal::sim {
 
@@ -25,5 +26,9 @@ cv::Mat lung_texture(const cv::Size& size, double texels_per_mm, std::uint64_t k
 // Printed random-speckle plate of the linear stage target and the grey bench behind it.
 cv::Mat plate_texture(const cv::Size& size, double texels_per_mm, std::uint64_t key);
 cv::Mat bench_texture(const cv::Size& size, double texels_per_mm, std::uint64_t key);
+
+// Process-wide cache of recently built textures by key (a few rigs with the same seed, e.g. the
+// GUI re-creating its rig or tests, share one copy). `build` runs outside the lock.
+std::shared_ptr<const cv::Mat> cached_texture(std::uint64_t key, const std::function<cv::Mat()>& build);
 
 }  // namespace palpation::hal::sim

@@ -112,14 +112,14 @@ class SimRig {
   // All interrogator samples with time in [t0_s, t1_s), serials counting from 0 at t = 0.
   virtual std::vector<ForceSample> force_samples(double t0_s, double t1_s) const = 0;
 
-  virtual ToolTruth tool_truth(double t_s) const = 0;                    // phantom, stage
+  virtual ToolTruth tool_truth(double t_s) const = 0;                    // phantom, stage (lung: visible = false)
   virtual std::vector<PressTruth> presses() const = 0;                   // phantom
   virtual std::vector<LandmarkTruth> landmarks(double t_s) const = 0;    // lung
   // Stiffness map over the left image (CV_32F, HC K per pixel where the phantom is seen) and
   // the inclusion mask (CV_8U, 255 inside); empty for other scenarios.
   virtual cv::Mat stiffness_map_left() const = 0;
   virtual cv::Mat inclusion_mask_left() const = 0;
-  // Stage scenario: true displacement of the target along the depth axis (mm, 0..16).
+  // Stage scenario: true displacement of the target along the depth axis (mm, 0..16; NaN otherwise).
   virtual double stage_displacement_mm(double t_s) const = 0;
 
   // Scene time of the whole run: frame_count() / fps.
