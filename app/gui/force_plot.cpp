@@ -1,7 +1,7 @@
 #include "gui/force_plot.h"
 
 #include <QPainter>
-#include <QPainterPath>
+#include <QPolygonF>
 
 #include <algorithm>
 #include <cmath>
@@ -63,42 +63,43 @@ void ForcePlot::paintEvent(QPaintEvent*) {
   const double t0 = t1 - window_s_;
   const int columns = std::max(1, plot.width());
   p.setClipRect(plot);
-  p.setPen(QPen(QColor(30, 90, 200), 1.5));
-  // One vertical min..max segment per column, joined to the previous column.
+  // Per pixel column the min..max of its samples, drawn as one thin polyline that runs down
+  // and up each column: one draw call, no wide-pen stroking (which cost the grabbers CPU).
+  // An invalid sample breaks the line: a gap, never a zero.
+  p.setPen(QPen(QColor(30, 90, 200), 0));
+  QPolygonF line;
+  line.reserve(2 * columns + 2);
+  auto flush_line = [&] {
+    if (line.size() >= 2) p.drawPolyline(line);
+    line.clear();
+  };
   int col = -1;
   float lo = 0, hi = 0;
   bool have = false;
-  QPointF prev;
-  bool prev_ok = false;
-  auto flush = [&]() {
-    if (!have) {
-      prev_ok = false;
-      return;
-    }
+  auto close_column = [&] {
+    if (!have) return;
     const double x = plot.left() + col + 0.5;
-    const QPointF top(x, y_of(hi)), bottom(x, y_of(lo));
-    if (prev_ok) p.drawLine(prev, QPointF(x, y_of((lo + hi) / 2.0)));
-    p.drawLine(top, bottom);
-    prev = QPointF(x, y_of((lo + hi) / 2.0));
-    prev_ok = true;
+    line << QPointF(x, y_of(hi)) << QPointF(x, y_of(lo));
   };
   for (const Point& s : samples_) {
     const int c = std::clamp(static_cast<int>((s.time_s - t0) / window_s_ * columns), 0, columns - 1);
     if (c != col) {
-      flush();
+      close_column();
       col = c;
       have = false;
     }
     if (!s.valid) {
+      close_column();
       have = false;
-      prev_ok = false;
+      flush_line();
       continue;
     }
     lo = have ? std::min(lo, s.f_n) : s.f_n;
     hi = have ? std::max(hi, s.f_n) : s.f_n;
     have = true;
   }
-  flush();
+  close_column();
+  flush_line();
 }
 
 }  // namespace palpation::gui

@@ -1,5 +1,6 @@
 #include "gui/main_window.h"
 
+#include "gui/calibration_dialog.h"
 #include "gui/control_bar.h"
 #include "gui/eye_view.h"
 #include "gui/force_panel.h"
@@ -94,6 +95,10 @@ void MainWindow::build_menus() {
   };
   connect(session_.get(), &CaptureSession::capturingChanged, this, sync);
   sync();
+  QMenu* tools = menuBar()->addMenu(tr("&Tools"));
+  tools->addAction(tr("Stereo &calibration..."), this, &MainWindow::open_calibration);
+  tools->addAction(tr("&Add current pair to calibration"), this, &MainWindow::add_pair_to_calibration,
+                   QKeySequence(Qt::Key_F5));
   QMenu* view = menuBar()->addMenu(tr("&View"));
   QAction* eye = view->addAction(tr("&Right-eye output"));
   eye->setCheckable(true);
@@ -121,7 +126,24 @@ void MainWindow::show_latest_pair() {
   if (!latest_pair_) return;
   video_->show_pair(*latest_pair_);
   if (right_eye_->isVisible()) right_eye_->show_pair(*latest_pair_);
+  last_shown_pair_ = std::move(latest_pair_);
   latest_pair_.reset();
+}
+
+void MainWindow::open_calibration() {
+  if (!calibration_) calibration_ = new CalibrationDialog(QString(), this);
+  calibration_->show();
+  calibration_->raise();
+}
+
+void MainWindow::add_pair_to_calibration() {
+  // The pair the user is looking at goes to the chessboard set (F5 while the board is held still).
+  if (!last_shown_pair_) {
+    statusBar()->showMessage(tr("no frame to add: start capturing first"), 3000);
+    return;
+  }
+  open_calibration();
+  calibration_->addPair(last_shown_pair_->left.image, last_shown_pair_->right.image);
 }
 
 void MainWindow::on_device_status(CaptureThread, const QString&) {

@@ -18,6 +18,7 @@ class QLabel;
 
 namespace palpation::gui {
 
+class CalibrationDialog;
 class ControlBar;
 class ForcePanel;
 class RightEyeOutput;
@@ -62,7 +63,12 @@ class MainWindow final : public QMainWindow {
   RightEyeOutput* right_eye_ = nullptr;
   QLabel* source_label_ = nullptr;
   QLabel* error_label_ = nullptr;
+  void open_calibration();
+  void add_pair_to_calibration();
+
   std::optional<hal::StereoPair> latest_pair_;
+  std::optional<hal::StereoPair> last_shown_pair_;
+  CalibrationDialog* calibration_ = nullptr;  // created on first use
   bool pair_scheduled_ = false;
   QTimer right_eye_timer_;
 };
