@@ -42,20 +42,24 @@ inline cv::Mat sample_rays(const cv::Mat& K, const cv::Mat& D, cv::Size size, in
   std::vector<cv::Point2f> grid;
   cv::undistortPoints(pts, grid, K, D, cv::noArray(), cv::noArray(),
                       cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 1e-10));
+  // Plain float arithmetic: this runs for millions of samples, also in Debug/ASan builds.
   cv::Mat rays(fh, fw, CV_32FC2);
+  const float* g = reinterpret_cast<const float*>(grid.data());
   for (int y = 0; y < fh; ++y) {
     const int gy = y / kStep;
     const float ty = static_cast<float>(y - gy * kStep) / kStep;
-    cv::Vec2f* out = rays.ptr<cv::Vec2f>(y);
+    float* out = rays.ptr<float>(y);
+    const float* r0 = g + 2 * gy * gw;
+    const float* r1 = r0 + 2 * gw;
     for (int x = 0; x < fw; ++x) {
       const int gx = x / kStep;
       const float tx = static_cast<float>(x - gx * kStep) / kStep;
-      const cv::Point2f& a = grid[static_cast<std::size_t>(gy * gw + gx)];
-      const cv::Point2f& b = grid[static_cast<std::size_t>(gy * gw + gx + 1)];
-      const cv::Point2f& c = grid[static_cast<std::size_t>((gy + 1) * gw + gx)];
-      const cv::Point2f& d = grid[static_cast<std::size_t>((gy + 1) * gw + gx + 1)];
-      const cv::Point2f p = (a * (1 - tx) + b * tx) * (1 - ty) + (c * (1 - tx) + d * tx) * ty;
-      out[x] = cv::Vec2f(p.x, p.y);
+      const float* a = r0 + 2 * gx;
+      const float* c = r1 + 2 * gx;
+      for (int k = 0; k < 2; ++k) {
+        const float top = a[k] * (1 - tx) + a[k + 2] * tx, bottom = c[k] * (1 - tx) + c[k + 2] * tx;
+        out[2 * x + k] = top * (1 - ty) + bottom * ty;
+      }
     }
   }
   return rays;
@@ -69,27 +73,29 @@ inline cv::Mat render_board(const cv::Mat& rays, cv::Size size, int s, const cv:
   Rb.col(0).copyTo(H.col(0));
   Rb.col(1).copyTo(H.col(1));
   tb.reshape(1, 3).copyTo(H.col(2));
-  const cv::Matx33d Hi(cv::Mat(H.inv()));
+  const cv::Mat Hm = H.inv();
+  const double* h = Hm.ptr<double>(0);  // row-major 3x3, read as plain doubles (fast in Debug too)
   const double sq = board.square_size;
   const double u_lo = -2 * sq, u_hi = (board.cols + 1) * sq, v_lo = -2 * sq, v_hi = (board.rows + 1) * sq;
+  const double s_lo = -sq, su_hi = board.cols * sq, sv_hi = board.rows * sq;
   cv::Mat fine(size.height * s, size.width * s, CV_32F);
   for (int y = 0; y < fine.rows; ++y) {
-    const cv::Vec2f* r = rays.ptr<cv::Vec2f>(y);
+    const float* r = rays.ptr<float>(y);
     float* o = fine.ptr<float>(y);
     for (int x = 0; x < fine.cols; ++x) {
-      const double nx = r[x][0], ny = r[x][1];
-      const double w = Hi(2, 0) * nx + Hi(2, 1) * ny + Hi(2, 2);
-      const double u = (Hi(0, 0) * nx + Hi(0, 1) * ny + Hi(0, 2)) / w;
-      const double v = (Hi(1, 0) * nx + Hi(1, 1) * ny + Hi(1, 2)) / w;
-      float g = 90.f;
+      const double nx = r[2 * x], ny = r[2 * x + 1];
+      const double w = h[6] * nx + h[7] * ny + h[8];
+      const double u = (h[0] * nx + h[1] * ny + h[2]) / w;
+      const double v = (h[3] * nx + h[4] * ny + h[5]) / w;
+      float gval = 90.f;
       if (w > 0 && u > u_lo && u < u_hi && v > v_lo && v < v_hi) {
-        g = 220.f;  // white margin around the squares
-        if (u > -sq && u < board.cols * sq && v > -sq && v < board.rows * sq) {
+        gval = 220.f;  // white margin around the squares
+        if (u > s_lo && u < su_hi && v > s_lo && v < sv_hi) {
           const long i = static_cast<long>(std::floor(u / sq)), j = static_cast<long>(std::floor(v / sq));
-          g = ((i + j) % 2 == 0) ? 30.f : 220.f;
+          gval = ((i + j) % 2 == 0) ? 30.f : 220.f;
         }
       }
-      o[x] = g;
+      o[x] = gval;
     }
   }
   // Lens blur of about 0.4 px before the pixel box filter: removes the staircase that a few

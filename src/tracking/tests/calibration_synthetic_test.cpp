@@ -77,59 +77,76 @@ std::unique_ptr<std::vector<StereoImagePair>> SyntheticCalibration::pairs_;
 std::unique_ptr<std::vector<PairDetection>> SyntheticCalibration::detections_;
 std::unique_ptr<CalibrationOutcome> SyntheticCalibration::outcome_;
 
-TEST_F(SyntheticCalibration, UsesEveryViewAndFitsTightly) {
+
+
+
+
+TEST_F(SyntheticCalibration, RoundTripRecoversTheRig) {
   ASSERT_TRUE(outcome_);
-  const auto& rep = outcome_->report;
-  EXPECT_EQ(rep.pairs_found, 12);
-  EXPECT_EQ(rep.pairs_used, 12);
-  // Rendered corners with 1.5 grey-level noise: subpixel corners are good to ~0.05 px.
-  EXPECT_LT(rep.rms_left_px, 0.1);
-  EXPECT_LT(rep.rms_right_px, 0.1);
-  EXPECT_LT(rep.rms_stereo_px, 0.1);
-  ASSERT_EQ(rep.pairs.size(), 12u);
-  for (const auto& p : rep.pairs) {
-    EXPECT_EQ(p.verdict, PairVerdict::used) << p.name;
-    EXPECT_LT(p.rms_stereo_px, 0.15) << p.name;
+  // One test for the read-only checks: ctest runs every test in its own process, which
+  // renders and calibrates again.
+  {
+    SCOPED_TRACE("uses every view and fits tightly");
+    const auto& rep = outcome_->report;
+    EXPECT_EQ(rep.pairs_found, 12);
+    EXPECT_EQ(rep.pairs_used, 12);
+    // Rendered corners with 1.5 grey-level noise: subpixel corners are good to ~0.05 px.
+    EXPECT_LT(rep.rms_left_px, 0.1);
+    EXPECT_LT(rep.rms_right_px, 0.1);
+    EXPECT_LT(rep.rms_stereo_px, 0.1);
+    ASSERT_EQ(rep.pairs.size(), 12u);
+    for (const auto& p : rep.pairs) {
+      EXPECT_EQ(p.verdict, PairVerdict::used) << p.name;
+      EXPECT_LT(p.rms_stereo_px, 0.15) << p.name;
+    }
   }
-}
-
-TEST_F(SyntheticCalibration, RecoversIntrinsicsWithNonSquarePixels) {
-  ASSERT_TRUE(outcome_);
-  const auto& c = outcome_->calibration;
-  const auto& rig = renderer_->rig;
-  for (int k = 0; k < 2; ++k) {
-    const cv::Mat& Kt = k == 0 ? rig.K1 : rig.K2;
-    const cv::Mat& Ke = k == 0 ? c.K1 : c.K2;
-    // 0.5 % of f is ~2.6 px: what ten views of a small board pin down (Zhang's method).
-    EXPECT_NEAR(Ke.at<double>(0, 0), Kt.at<double>(0, 0), 0.005 * Kt.at<double>(0, 0)) << "camera " << k;
-    EXPECT_NEAR(Ke.at<double>(1, 1), Kt.at<double>(1, 1), 0.005 * Kt.at<double>(1, 1)) << "camera " << k;
-    // fx != fy is kept, not averaged away: the aspect ratio is much better determined than f.
-    EXPECT_NEAR(Ke.at<double>(0, 0) / Ke.at<double>(1, 1), Kt.at<double>(0, 0) / Kt.at<double>(1, 1), 0.001);
+  {
+    SCOPED_TRACE("recovers the intrinsics, non-square pixels kept");
+    const auto& c = outcome_->calibration;
+    const auto& rig = renderer_->rig;
+    for (int k = 0; k < 2; ++k) {
+      const cv::Mat& Kt = k == 0 ? rig.K1 : rig.K2;
+      const cv::Mat& Ke = k == 0 ? c.K1 : c.K2;
+      // 0.5 % of f is ~2.6 px: what twelve views of a small board pin down (Zhang's method).
+      EXPECT_NEAR(Ke.at<double>(0, 0), Kt.at<double>(0, 0), 0.005 * Kt.at<double>(0, 0)) << "camera " << k;
+      EXPECT_NEAR(Ke.at<double>(1, 1), Kt.at<double>(1, 1), 0.005 * Kt.at<double>(1, 1)) << "camera " << k;
+      // fx != fy is kept, not averaged away: the aspect ratio is much better determined than f.
+      EXPECT_NEAR(Ke.at<double>(0, 0) / Ke.at<double>(1, 1), Kt.at<double>(0, 0) / Kt.at<double>(1, 1), 0.001);
+    }
+    // Within 1 px over the covered area: includes the principal-point uncertainty (~1 px for
+    // twelve views); the stereo geometry that depends on it is checked directly below.
+    EXPECT_LT(undistortion_difference_px(rig.K1, rig.D1, c.K1, c.D1, outcome_->report.coverage_left), 1.0);
+    EXPECT_LT(undistortion_difference_px(rig.K2, rig.D2, c.K2, c.D2, outcome_->report.coverage_right), 1.0);
   }
-  // Within 1 px over the covered area: includes the principal-point uncertainty (~1 px for
-  // twelve views); the stereo geometry that depends on it is checked directly below.
-  EXPECT_LT(undistortion_difference_px(rig.K1, rig.D1, c.K1, c.D1, outcome_->report.coverage_left), 1.0);
-  EXPECT_LT(undistortion_difference_px(rig.K2, rig.D2, c.K2, c.D2, outcome_->report.coverage_right), 1.0);
-}
-
-TEST_F(SyntheticCalibration, RecoversBaselineAndRotation) {
-  ASSERT_TRUE(outcome_);
-  const auto& c = outcome_->calibration;
-  const auto& rig = renderer_->rig;
-  EXPECT_NEAR(c.baseline(), cv::norm(rig.T), 0.02 * cv::norm(rig.T));  // 2 % of 5 mm
-  EXPECT_LT(c.T.at<double>(0), 0.0);                                    // right camera on the right
-  cv::Mat dR = c.R * rig.R.t();
-  cv::Vec3d rv;
-  cv::Rodrigues(dR, rv);
-  EXPECT_LT(cv::norm(rv), 0.003);  // < 0.2 degree
-  EXPECT_EQ(outcome_->report.image_size, rig.size);
-}
-
-TEST_F(SyntheticCalibration, CalibrationCornersLieOnRowsAfterRectification) {
-  ASSERT_TRUE(outcome_);
-  EXPECT_LT(outcome_->report.epipolar.rms_px, 0.1);
-  EXPECT_LT(outcome_->report.epipolar.max_px, 0.6);  // worst of ~840 noisy corners
-  EXPECT_GT(outcome_->report.epipolar.points, 300);
+  {
+    SCOPED_TRACE("recovers baseline and rotation");
+    const auto& c = outcome_->calibration;
+    const auto& rig = renderer_->rig;
+    EXPECT_NEAR(c.baseline(), cv::norm(rig.T), 0.02 * cv::norm(rig.T));  // 2 % of 5 mm
+    EXPECT_LT(c.T.at<double>(0), 0.0);                                    // right camera on the right
+    cv::Mat dR = c.R * rig.R.t();
+    cv::Vec3d rv;
+    cv::Rodrigues(dR, rv);
+    EXPECT_LT(cv::norm(rv), 0.003);  // < 0.2 degree
+    EXPECT_EQ(outcome_->report.image_size, rig.size);
+  }
+  {
+    SCOPED_TRACE("calibration corners lie on rows after rectification");
+    EXPECT_LT(outcome_->report.epipolar.rms_px, 0.1);
+    EXPECT_LT(outcome_->report.epipolar.max_px, 0.6);  // worst of ~840 noisy corners
+    EXPECT_GT(outcome_->report.epipolar.points, 300);
+  }
+  {
+    SCOPED_TRACE("coverage picture");
+    const auto& rep = outcome_->report;
+    ASSERT_EQ(rep.coverage_left.size(), renderer_->rig.size);
+    EXPECT_EQ(rep.coverage_left.type(), CV_8UC3);
+    EXPECT_GT(rep.coverage_left_fraction, 0.2);
+    EXPECT_LT(rep.coverage_left_fraction, 1.0);  // boards never reached the image corners
+    // A pixel at a board centre is shaded (covered), the extreme image corner is not.
+    const cv::Vec3b far = rep.coverage_left.at<cv::Vec3b>(0, 0);
+    EXPECT_EQ(far, cv::Vec3b(255, 255, 255));
+  }
 }
 
 TEST_F(SyntheticCalibration, RectifiedFreshViewsLineUpToATenthOfAPixel) {
@@ -164,46 +181,38 @@ TEST_F(SyntheticCalibration, RectifiedFreshViewsLineUpToATenthOfAPixel) {
   EXPECT_LT(worst, 0.3);
 }
 
-TEST_F(SyntheticCalibration, ForcingSquarePixelsIsOptInAndWorse) {
+TEST_F(SyntheticCalibration, OptInSquarePixelsAndBlurRejection) {
   ASSERT_TRUE(outcome_);
-  CalibrationOptions opt;
-  opt.board = thesis_board();
-  opt.fix_aspect_ratio = true;
-  auto r = calibrate_stereo_from_detections(*detections_, opt);
-  ASSERT_TRUE(r.ok()) << r.error();
-  EXPECT_DOUBLE_EQ(r->calibration.K1.at<double>(0, 0), r->calibration.K1.at<double>(1, 1));
-  // The true fx/fy = 1.019 cannot be fitted with fx = fy: the reprojection error grows.
-  EXPECT_GT(r->report.rms_left_px, 2 * outcome_->report.rms_left_px);
+  {
+    SCOPED_TRACE("forcing fx = fy is opt-in and worse");
+    CalibrationOptions opt;
+    opt.board = thesis_board();
+    opt.fix_aspect_ratio = true;
+    auto r = calibrate_stereo_from_detections(*detections_, opt);
+    ASSERT_TRUE(r.ok()) << r.error();
+    EXPECT_DOUBLE_EQ(r->calibration.K1.at<double>(0, 0), r->calibration.K1.at<double>(1, 1));
+    // The true fx/fy = 1.019 cannot be fitted with fx = fy: the reprojection error grows.
+    EXPECT_GT(r->report.rms_left_px, 2 * outcome_->report.rms_left_px);
+  }
+  {
+    SCOPED_TRACE("a blurred pair is rejected, the rest calibrate");
+    StereoImagePair blurred = (*pairs_)[2];
+    blurred.right = blurred.right.clone();
+    cv::GaussianBlur(blurred.right, blurred.right, cv::Size(0, 0), 3.0);
+    CalibrationOptions opt;
+    opt.board = thesis_board();
+    std::vector<PairDetection> detections = *detections_;
+    detections[2] = detect_pair(blurred, opt.board, opt.detection);
+    auto r = calibrate_stereo_from_detections(detections, opt);
+    ASSERT_TRUE(r.ok()) << r.error();
+    EXPECT_EQ(r->report.pairs_used, 11);
+    EXPECT_EQ(r->report.pairs[2].verdict, PairVerdict::blurred_right);
+    EXPECT_GT(r->report.pairs[2].edge_width_right_px, opt.detection.max_edge_width_px);
+    EXPECT_LT(r->report.pairs[3].edge_width_right_px, opt.detection.max_edge_width_px);
+  }
 }
 
-TEST_F(SyntheticCalibration, RejectsABlurredPairButCalibratesWithTheRest) {
-  ASSERT_TRUE(outcome_);
-  StereoImagePair blurred = (*pairs_)[2];
-  blurred.right = blurred.right.clone();
-  cv::GaussianBlur(blurred.right, blurred.right, cv::Size(0, 0), 3.0);
-  CalibrationOptions opt;
-  opt.board = thesis_board();
-  std::vector<PairDetection> detections = *detections_;
-  detections[2] = detect_pair(blurred, opt.board, opt.detection);
-  auto r = calibrate_stereo_from_detections(detections, opt);
-  ASSERT_TRUE(r.ok()) << r.error();
-  EXPECT_EQ(r->report.pairs_used, 11);
-  EXPECT_EQ(r->report.pairs[2].verdict, PairVerdict::blurred_right);
-  EXPECT_GT(r->report.pairs[2].edge_width_right_px, opt.detection.max_edge_width_px);
-  EXPECT_LT(r->report.pairs[3].edge_width_right_px, opt.detection.max_edge_width_px);
-}
 
-TEST_F(SyntheticCalibration, CoveragePictureShowsWhereCornersFell) {
-  ASSERT_TRUE(outcome_);
-  const auto& rep = outcome_->report;
-  ASSERT_EQ(rep.coverage_left.size(), renderer_->rig.size);
-  EXPECT_EQ(rep.coverage_left.type(), CV_8UC3);
-  EXPECT_GT(rep.coverage_left_fraction, 0.2);
-  EXPECT_LT(rep.coverage_left_fraction, 1.0);  // boards never reached the image corners
-  // A pixel at a board centre is shaded (covered), the extreme image corner is not.
-  const cv::Vec3b far = rep.coverage_left.at<cv::Vec3b>(0, 0);
-  EXPECT_EQ(far, cv::Vec3b(255, 255, 255));
-}
 
 }  // namespace
 }  // namespace palpation::tracking
