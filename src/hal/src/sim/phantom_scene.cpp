@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <vector>
 
 namespace palpation::hal::sim {
 
@@ -314,13 +315,26 @@ void PhantomScene::shade_indentation(const PlannedPress& p, double x_mm, SourceI
   const double r_px = 3.2 * sigma_mm * model_.fx / c[2];
   const cv::Rect roi = cv::Rect(cvFloor(cp.x - r_px), cvFloor(cp.y - r_px), cvCeil(2 * r_px) + 1, cvCeil(2 * r_px) + 1) &
                        cv::Rect(0, 0, bgr.cols, bgr.rows);
+  // Gain as a function of (r / sigma)^2 from a table: exp per pixel is the expensive part.
+  constexpr int kLut = 1024;
+  constexpr double kR2Max = 3.2 * 3.2;
+  static const std::vector<float> gauss = [] {
+    std::vector<float> g(kLut + 1);
+    for (int i = 0; i <= kLut; ++i) g[static_cast<std::size_t>(i)] = static_cast<float>(std::exp(-0.5 * kR2Max * i / kLut));
+    return g;
+  }();
+  const cv::Vec3d eye_c = eye_centre_mm(model_, eye);
+  const double plane_d = normal_.dot(centre_ - eye_c);
+  const double inv_s2 = 1.0 / (sigma_mm * sigma_mm);
   for (int y = roi.y; y < roi.y + roi.height; ++y) {
     cv::Vec3b* row = bgr.ptr<cv::Vec3b>(y);
+    const double dy = (y - model_.cy) / model_.fy;
     for (int xx = roi.x; xx < roi.x + roi.width; ++xx) {
-      cv::Vec3d hit;
-      if (!intersect_ray_plane(model_, eye, {static_cast<double>(xx), static_cast<double>(y)}, centre_, normal_, hit)) continue;
-      const double r2 = cv::norm(hit - c, cv::NORM_L2SQR);
-      const double k = 1.0 - depth * std::exp(-0.5 * r2 / (sigma_mm * sigma_mm));
+      const cv::Vec3d dir((xx - model_.cx) / model_.fx, dy, 1.0);
+      const cv::Vec3d hit = eye_c + (plane_d / normal_.dot(dir)) * dir;  // ray meets the phantom plane
+      const double q = cv::norm(hit - c, cv::NORM_L2SQR) * inv_s2;
+      if (q >= kR2Max) continue;
+      const float k = 1.0f - static_cast<float>(depth) * gauss[static_cast<std::size_t>(q * (kLut / kR2Max))];
       for (int ch = 0; ch < 3; ++ch) row[xx][ch] = cv::saturate_cast<uchar>(row[xx][ch] * k);
     }
   }
