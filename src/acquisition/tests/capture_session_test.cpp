@@ -272,7 +272,10 @@ TEST(CaptureSession, UnpluggedCameraTerminatesItsThreadWithAMessage) {
   EXPECT_TRUE(status.contains("unplugged")) << status.toStdString();
   EXPECT_FALSE(status.contains('\n'));
   EXPECT_TRUE(s.device_status(CaptureThread::Left).isEmpty());
-  ASSERT_TRUE(wait_until([&] { return s.state(CaptureThread::Left) == ThreadState::Waiting; }));
+  // The left grabber finished round 2 (else round 3 would find it busy and it would skip 2).
+  ASSERT_TRUE(wait_until([&] {
+    return rig.left->grabs_done.load() >= 2 && s.state(CaptureThread::Left) == ThreadState::Waiting;
+  }));
   // Later rounds cannot pair: no stale right frame is reused.
   rig.clock->set_s(0.09);
   s.trigger_round();
@@ -288,6 +291,7 @@ TEST(CaptureSession, TransientTimeoutBlocksThenRecovers) {
   rig.left->push({0, 0.00});
   rig.left->push({1, 0.03, "timeout after 0.2 s"});
   rig.left->push({2, 0.06});
+  for (int k = 0; k < 3; ++k) rig.right->push({k, 0.03 * k});
   CaptureSession s(rig.devices(false), rig.clock, manual_rounds());
   Collector c(s);
   s.start_capturing();
@@ -295,7 +299,10 @@ TEST(CaptureSession, TransientTimeoutBlocksThenRecovers) {
   round_at(rig, s, 0.03, false);
   rig.clock->set_s(0.06);
   s.trigger_round();
-  ASSERT_TRUE(wait_until([&] { return s.state(CaptureThread::Left) == ThreadState::Blocked; }));
+  ASSERT_TRUE(wait_until([&] {
+    return s.state(CaptureThread::Left) == ThreadState::Blocked && rig.right->grabs_done.load() >= 2 &&
+           s.state(CaptureThread::Right) == ThreadState::Waiting;
+  }));
   EXPECT_TRUE(s.device_status(CaptureThread::Left).contains("timeout"));
   round_at(rig, s, 0.09, false);  // recovers: waiting again, message cleared
   EXPECT_TRUE(s.device_status(CaptureThread::Left).isEmpty());
