@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <utility>
 #include <vector>
@@ -78,11 +79,26 @@ inline cv::Mat render_board(const cv::Mat& rays, cv::Size size, int s, const cv:
   const double sq = board.square_size;
   const double u_lo = -2 * sq, u_hi = (board.cols + 1) * sq, v_lo = -2 * sq, v_hi = (board.rows + 1) * sq;
   const double s_lo = -sq, su_hi = board.cols * sq, sv_hi = board.rows * sq;
-  cv::Mat fine(size.height * s, size.width * s, CV_32F);
-  for (int y = 0; y < fine.rows; ++y) {
+  auto on_board = [&](const float* r) {
+    const double nx = r[0], ny = r[1];
+    const double w = h[6] * nx + h[7] * ny + h[8];
+    const double u = (h[0] * nx + h[1] * ny + h[2]) / w, v = (h[3] * nx + h[4] * ny + h[5]) / w;
+    return w > 0 && u > u_lo && u < u_hi && v > v_lo && v < v_hi;
+  };
+  // Coarse pass for the board's bounding box (grown by two steps: the mapping is smooth),
+  // so the fine pass skips the background.
+  constexpr int kCoarse = 8;
+  cv::Mat fine(size.height * s, size.width * s, CV_32F, cv::Scalar(90));
+  int x0 = fine.cols, x1 = -1, y0 = fine.rows, y1 = -1;
+  for (int y = 0; y < fine.rows; y += kCoarse)
+    for (int x = 0; x < fine.cols; x += kCoarse)
+      if (on_board(rays.ptr<float>(y) + 2 * x)) x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+  x0 = std::max(0, x0 - 2 * kCoarse), y0 = std::max(0, y0 - 2 * kCoarse);
+  x1 = std::min(fine.cols - 1, x1 + 2 * kCoarse), y1 = std::min(fine.rows - 1, y1 + 2 * kCoarse);
+  for (int y = y0; y <= y1; ++y) {
     const float* r = rays.ptr<float>(y);
     float* o = fine.ptr<float>(y);
-    for (int x = 0; x < fine.cols; ++x) {
+    for (int x = x0; x <= x1; ++x) {
       const double nx = r[2 * x], ny = r[2 * x + 1];
       const double w = h[6] * nx + h[7] * ny + h[8];
       const double u = (h[0] * nx + h[1] * ny + h[2]) / w;
