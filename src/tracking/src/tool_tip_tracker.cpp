@@ -173,7 +173,7 @@ TrackSample ToolTipTracker::finish(TrackStatus status, cv::Point2d left, cv::Poi
   s.disparity_observed_px = left.x - right.x;
   s.position = p.position;
   s.scale = 0.5 * (left_.transform.scale + right_.transform.scale);
-  s.rotation_deg = 0.5 * (left_.transform.rotation_deg + right_.transform.rotation_deg);
+  s.rotation_deg = -0.5 * (left_.transform.rotation_deg + right_.transform.rotation_deg);
   s.score = score;
   lost_ = false;
   last_left_ = left;
@@ -247,7 +247,7 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
     mask.copyTo(right_.mask_patch);
   }
   update_template(left_, ScaleRotation{});
-  const cv::Rect fine = window_around(right_centre, 3, options_.row_tolerance_px + 1, right.size(), true);
+  const cv::Rect fine = window_around(right_centre, 9, options_.row_tolerance_px + 1, right.size(), true);
   if (fine.empty()) return Result<TrackSample>::failure("right match of click " + where.str() + " leaves the image");
   gradient_.compute(right, fine, right_.window_gradient);
   left_.template_gradient.copyTo(right_.template_gradient);  // the left template is searched for
@@ -338,8 +338,9 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   const double d_observed = cl.x - cr.x;
   const bool has_apparent = std::abs(ps.shift.y) <= options_.max_row_difference_px + 0.5 &&
                             std::abs(d_apparent - d_observed) <= options_.max_disparity_disagreement_px;
-  if (std::abs(cl.y - cr.y) > options_.max_row_difference_px || !has_apparent)
-    return lose(LossReason::stereo_inconsistent);
+  // A disagreeing apparent disparity (e.g. phase correlation locking one period off on a
+  // periodic jaw) is left out of the fusion; the matches themselves must share the row.
+  if (std::abs(cl.y - cr.y) > options_.max_row_difference_px) return lose(LossReason::stereo_inconsistent);
   left_.previous = left_.transform;
   left_.transform = sl;
   right_.previous = right_.transform;
@@ -385,12 +386,11 @@ TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right,
     return lose(LossReason::stereo_inconsistent);
   const PhaseShift ps = disparity_correlator_.correlate(left(tl), left_.template_mask, right(tr), right_.template_mask);
   const double d_apparent = (tl.x - tr.x) - ps.shift.x;
-  if (std::abs(d_apparent - d_observed) > options_.max_disparity_disagreement_px)
-    return lose(LossReason::stereo_inconsistent);
+  const bool has_apparent = std::abs(d_apparent - d_observed) <= options_.max_disparity_disagreement_px;
   left_.previous = left_.transform;
   right_.previous = right_.transform;
   kalman_.reset(cl.x, cl.y, d_observed);
-  const DisparityState post = kalman_.correct({cl.x, cl.y, d_observed, d_apparent, true});
+  const DisparityState post = kalman_.correct({cl.x, cl.y, d_observed, d_apparent, has_apparent});
   return finish(TrackStatus::reacquired, cl, cr, d_apparent, post.disparity, std::min(ml.score, mr.score));
 }
 

@@ -105,7 +105,7 @@ TEST(ToolTipTracker, TracksScalingRotatingMovingTargetOnRealTexture) {
     ed += std::pow(s.disparity_px - p.disparity_px, 2);
     ez += std::pow(s.position.z - z_true, 2);
     es += std::pow(s.scale / p.scale - 1.0, 2);
-    er += std::pow(s.rotation_deg - p.rotation_deg, 2);
+    er += std::pow(s.rotation_deg + p.rotation_deg, 2);  // p: counter-clockwise (OpenCV), s: clockwise
     ++n;
   }
   ASSERT_GT(n, 0);

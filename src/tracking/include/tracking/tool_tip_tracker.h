@@ -52,7 +52,7 @@ struct ToolTipTrackerOptions {
   double reacquire_min_score = 0.85;      // stricter, since the widened window holds more distractors
   double max_jump_px = 6.0;               // |match - prediction| beyond this is implausible
   double max_row_difference_px = 1.0;     // |y_left - y_right| on rectified images
-  double max_disparity_disagreement_px = 1.5;  // |apparent - observed disparity|
+  double max_disparity_disagreement_px = 1.5;  // |apparent - observed| beyond this: apparent not fused
   double min_mean_gradient = 3.0;         // texture energy (mean smoothed |grad|, grey levels/px) of the template area
   double saturation_level = 250.0;        // grey level counted as specular
   double max_saturated_fraction = 0.25;   // more saturated pixels than this in the template: specular
@@ -83,7 +83,10 @@ struct TrackSample {
   double disparity_observed_px = 0.0;     // x_left - x_right of the matches
   cv::Point3d position;                   // through Q, calibration length unit, rectified left frame
   double scale = 0.0;                     // apparent size relative to the reference (mean of left and right)
-  double rotation_deg = 0.0;              // counter-clockwise on screen relative to the reference
+  // In image coordinates (x right, y down), relative to the reference: positive turns +x
+  // towards +y, i.e. clockwise on screen (the simulated rig's convention; the inverse of
+  // cv::getRotationMatrix2D's angle).
+  double rotation_deg = 0.0;
   double score = 0.0;                     // min of the left and right NCC peaks (NaN when never matched)
   bool has_values() const { return status != TrackStatus::lost; }
 };

@@ -1,0 +1,121 @@
+// `palpation track` end to end: a simulated stage sequence written as PNG files (unpadded
+// numbers, so natural ordering matters), the rig's rectified calibration, track.csv checked
+// against the ground truth; and the one-line errors of bad input.
+#include "cli/commands.h"
+
+#include <hal/sim/sim_rig.h>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <unistd.h>
+#include <vector>
+
+namespace palpation {
+namespace {
+
+namespace fs = std::filesystem;
+using hal::sim::Scenario;
+using hal::sim::SimRig;
+using hal::sim::SimRigOptions;
+
+std::vector<std::string> split(const std::string& line) {
+  std::vector<std::string> out;
+  std::string cell;
+  std::istringstream is(line);
+  while (std::getline(is, cell, ',')) out.push_back(cell);
+  if (!line.empty() && line.back() == ',') out.emplace_back();
+  return out;
+}
+
+class TrackCli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("palpation_track_cli_" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+};
+
+TEST_F(TrackCli, StageSequenceFromImageGlobsMatchesTruth) {
+  SimRigOptions o;
+  o.scenario = Scenario::Stage;
+  o.seconds = 2.0;
+  auto rig = SimRig::create(o);
+  ASSERT_TRUE(rig.ok()) << rig.error();
+  const int frames = 40;
+  cv::Mat l, r;
+  for (int k = 0; k < frames; ++k) {
+    (*rig)->render(k, l, r);
+    cv::imwrite((dir_ / ("left_" + std::to_string(k) + ".png")).string(), l);
+    cv::imwrite((dir_ / ("right_" + std::to_string(k) + ".png")).string(), r);
+  }
+  const std::string calib = (dir_ / "rig.yaml").string();
+  {
+    cv::FileStorage fsw(calib, cv::FileStorage::WRITE);
+    fsw << "image_width" << (*rig)->model().width << "image_height" << (*rig)->model().height;
+    fsw << "P1" << (*rig)->model().P1() << "P2" << (*rig)->model().P2() << "Q" << (*rig)->model().Q();
+  }
+  const auto t0 = (*rig)->tool_truth(0.0);
+  char click[64];
+  std::snprintf(click, sizeof click, "%.4f,%.4f", t0.left_px.x, t0.left_px.y);
+  const std::string csv = (dir_ / "track.csv").string();
+  std::ostringstream out, err;
+  const int rc = cli::run_track({"--left", (dir_ / "left_*.png").string(), "--right", (dir_ / "right_*.png").string(),
+                                 "--calib", calib, "--rectified", "--click", click, "--out", csv},
+                                out, err);
+  ASSERT_EQ(rc, 0) << err.str();
+  std::ifstream in(csv);
+  std::string line;
+  ASSERT_TRUE(std::getline(in, line));
+  EXPECT_EQ(line, "frame,time_s,xl,yl,xr,yr,disparity,X,Y,Z,scale,rotation_deg,score,status");
+  int rows = 0, ok = 0;
+  double ez = 0;
+  while (std::getline(in, line)) {
+    const auto c = split(line);
+    ASSERT_EQ(c.size(), 14u) << line;
+    EXPECT_EQ(std::stoi(c[0]), rows);  // natural order: frame 2 before frame 10
+    EXPECT_NEAR(std::stod(c[1]), rows / 30.0, 1e-6);
+    if (c[13] == "ok") {
+      ++ok;
+      const auto truth = (*rig)->tool_truth(rows / o.fps);
+      ez += std::pow(std::stod(c[9]) - truth.tip_mm.z, 2);
+      EXPECT_NEAR(std::stod(c[2]), truth.left_px.x, 0.3);
+    } else {
+      for (int i = 2; i < 13; ++i) EXPECT_TRUE(c[i].empty()) << line;
+    }
+    ++rows;
+  }
+  EXPECT_EQ(rows, frames);
+  EXPECT_EQ(ok, frames);
+  EXPECT_LT(std::sqrt(ez / std::max(1, ok)), 0.1);
+}
+
+TEST_F(TrackCli, BadInputIsAOneLineErrorWithExitCode2) {
+  std::ostringstream out, err;
+  EXPECT_EQ(cli::run_track({"--click", "1,2", "--out", (dir_ / "t.csv").string()}, out, err), 2);
+  EXPECT_NE(err.str().find("--session"), std::string::npos);
+  err.str("");
+  EXPECT_EQ(cli::run_track({"--left", "nope.mkv", "--right", "nope.mkv", "--calib", "x.yaml", "--click", "1,2", "--out",
+                            (dir_ / "t.csv").string()},
+                           out, err),
+            2);
+  const std::string message = err.str();
+  EXPECT_NE(message.find("nope.mkv"), std::string::npos);
+  EXPECT_EQ(std::count(message.begin(), message.end(), '\n'), 1);
+  err.str("");
+  EXPECT_EQ(cli::run_track({"--session", (dir_ / "none").string(), "--click", "1;2", "--out", "t.csv"}, out, err), 2);
+  EXPECT_NE(err.str().find("--click"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace palpation
