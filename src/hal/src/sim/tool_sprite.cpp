@@ -57,15 +57,11 @@ Rgba jaw_texel(double sx, double sy, double texel) {
     const double w = jaw_half_width(sx);
     const double t = std::clamp(sy / w, -1.0, 1.0);
     col = steel(t, 205.0);
-    // Herringbone serrations along the jaw, strongest off the centre line. Their pitch grows from
-    // 0.45 mm at the tip to ~0.85 mm at the pivot (chirp): along the epipolar rows a template
-    // shifted by one groove no longer fits, so stereo matching is not ambiguous by one period.
-    const double p0 = 0.45, chirp = 0.036;  // pitch(sx) = p0 + chirp * sx
-    const double s_eff = sx + 0.35 * std::abs(sy);
-    const double phase = 6.283185307179586 / chirp * std::log1p(chirp * std::max(0.0, s_eff) / p0);
+    // Herringbone serrations along the jaw (period 0.6 mm), strongest off the centre line.
+    const double phase = 6.283185307179586 * (sx + 0.35 * std::abs(sy)) / 0.6;
     const double groove = std::pow(0.5 + 0.5 * std::cos(phase), 3.0);
     const double fade = std::clamp((std::abs(t) - 0.12) / 0.2, 0.0, 1.0) * std::clamp((0.92 - std::abs(t)) / 0.15, 0.0, 1.0);
-    col *= 1.0 - 0.35 * groove * fade;
+    col *= 1.0 - 0.45 * groove * fade;
     // The closing line between the two jaws: a dark anti-aliased gap.
     const double gap = coverage(std::abs(sy) - 0.09, texel);
     col *= 1.0 - 0.8 * gap;
