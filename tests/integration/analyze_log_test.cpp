@@ -220,3 +220,34 @@ TEST(AnalyzeLog, BadOptionsAreUsageErrors) {
   EXPECT_EQ(r.code, 2);
   EXPECT_EQ(analyze({"--help"}).code, 0);
 }
+
+TEST(AnalyzeLog, IdenticalPressesGiveNoContrast) {
+  const fs::path dir = temp_dir("same");
+  syn::Options o;
+  o.cols = 1;
+  o.rows = 1;
+  o.force_noise_n = 0;
+  o.position_noise_mm = 0;
+  o.pixel_noise_px = 0;
+  o.operator_error_n = 0;
+  o.tissue_cv = 0;
+  const auto one = syn::generate(o);
+  // The same press five times over (the image position moves so the points are distinct).
+  syn::Session s;
+  const double period = one.log.time_s.back() + 0.002;
+  for (int r = 0; r < 5; ++r)
+    for (std::size_t i = 0; i < one.log.size(); ++i) {
+      s.log.time_s.push_back(one.log.time_s[i] + r * period);
+      s.log.force_n.push_back(one.log.force_n[i]);
+      s.log.tool_mm.push_back(one.log.tool_mm[i]);
+      s.log.image_px.push_back(one.log.image_px[i] + cv::Point2d(60.0 * r, 0));
+    }
+  const auto r = analyze({"--log", write_log(dir, s).string(), "--out", (dir / "out").string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("5 presses"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("no contrast"), std::string::npos) << r.out;
+  const std::string summary = read(dir / "out" / "summary.json");
+  EXPECT_NE(summary.find("\"contrast\": false"), std::string::npos);
+  EXPECT_NE(summary.find("\"regions\": []"), std::string::npos);
+  fs::remove_all(dir);
+}
