@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 namespace palpation::tracking {
 namespace {
@@ -40,6 +41,7 @@ TEST(PhaseCorrelation, RecoversSubpixelShiftOfRealTexture) {
   }
   const double rms = std::sqrt(sq / n);
   RecordProperty("shift_rms_px", std::to_string(rms));
+  std::printf("phase correlation on real texture: shift error %.4f px RMS per axis (%d values)\n", rms, n);
   EXPECT_LT(rms, 0.04);
 }
 
