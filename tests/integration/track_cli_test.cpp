@@ -100,6 +100,45 @@ TEST_F(TrackCli, StageSequenceFromImageGlobsMatchesTruth) {
   EXPECT_LT(std::sqrt(ez / std::max(1, ok)), 0.1);
 }
 
+// A recorded (simulated) session: `palpation simulate` writes it, `palpation track --session`
+// reads its FFV1 videos, calibration and frame times; depth against truth_tool.csv.
+TEST_F(TrackCli, SimulatedStageSessionMeetsDepthTarget) {
+  const std::string sess = (dir_ / "stage").string();
+  std::ostringstream out, err;
+  ASSERT_EQ(cli::run_simulate({"--scenario", "stage", "--seconds", "2", "--out", sess}, out, err), 0) << err.str();
+  std::ifstream truth(sess + "/truth_tool.csv");
+  std::string line;
+  ASSERT_TRUE(std::getline(truth, line)) << "no truth_tool.csv";
+  const auto header = split(line);
+  const auto col = [&](const std::string& name) {
+    return static_cast<size_t>(std::find(header.begin(), header.end(), name) - header.begin());
+  };
+  std::vector<std::vector<std::string>> truth_rows;
+  while (std::getline(truth, line)) truth_rows.push_back(split(line));
+  ASSERT_FALSE(truth_rows.empty());
+  const std::string click = truth_rows[0][col("xl_px")] + "," + truth_rows[0][col("yl_px")];
+  const std::string csv = (dir_ / "stage.csv").string();
+  ASSERT_EQ(cli::run_track({"--session", sess, "--click", click, "--out", csv}, out, err), 0) << err.str();
+  std::ifstream in(csv);
+  ASSERT_TRUE(std::getline(in, line));
+  size_t k = 0;
+  int ok = 0;
+  double ez = 0;
+  while (std::getline(in, line) && k < truth_rows.size()) {
+    const auto c = split(line);
+    if (c[13] == "ok") {
+      ez += std::pow(std::stod(c[9]) - std::stod(truth_rows[k][col("z_mm")]), 2);
+      ++ok;
+    }
+    ++k;
+  }
+  EXPECT_EQ(k, truth_rows.size());
+  EXPECT_EQ(ok, static_cast<int>(truth_rows.size()));
+  const double rmsz = std::sqrt(ez / std::max(1, ok));
+  std::printf("track --session (stage, %d frames): depth RMS %.4f mm\n", ok, rmsz);
+  EXPECT_LT(rmsz, 0.1);
+}
+
 TEST_F(TrackCli, BadInputIsAOneLineErrorWithExitCode2) {
   std::ostringstream out, err;
   EXPECT_EQ(cli::run_track({"--click", "1,2", "--out", (dir_ / "t.csv").string()}, out, err), 2);
