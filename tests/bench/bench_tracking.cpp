@@ -71,6 +71,11 @@ struct Stats {
     std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
     return v[v.size() / 2];
   }
+  double q25() {
+    std::vector<double> v = ms;
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 4];
+  }
   double p95() {
     std::vector<double> v = ms;
     std::sort(v.begin(), v.end());
@@ -126,7 +131,7 @@ int main() {
   MonotonicClock clock;
 
   // Ours: tracking step only (pre-rectified pairs), and the whole pair incl. remap.
-  Stats step, whole, remap_only;
+  Stats step, whole, remap_only, track_in_whole;
   std::vector<double> share(TrackTimings::count, 0.0);
   double share_total = 0;
   for (int run = 0; run < 2; ++run) {
@@ -149,6 +154,7 @@ int main() {
         const double t1 = clock.now_s();
         remap_only.ms.push_back(1e3 * (t1 - t0));
         s = tracker.track(rl, rr, 1.0 / 30);
+        track_in_whole.ms.push_back(1e3 * (clock.now_s() - t1));
       }
       const double ms = 1e3 * (clock.now_s() - t0);
       Stats& st = run == 0 ? step : whole;
@@ -240,12 +246,16 @@ int main() {
 #endif
 
   std::printf("\nbench_tracking: %d stereo pairs 640x480, one thread (cv::setNumThreads(1))\n", frames - 1);
-  std::printf("%-42s %10s %9s %9s %10s %6s\n", "tracker", "median ms", "p95 ms", "2-D px", "depth mm", "lost");
+  std::printf("%-42s %10s %9s %9s %9s %10s %6s\n", "tracker", "median ms", "p95 ms", "q25 ms", "2-D px", "depth mm",
+              "lost");
   for (auto& r : rows)
-    std::printf("%-42s %10.3f %9.3f %9.3f %10.3f %6d\n", r.name.c_str(), r.st.median(), r.st.p95(), r.st.rms2d(),
-                r.st.rmsz(), r.st.lost);
+    std::printf("%-42s %10.3f %9.3f %9.3f %9.3f %10.3f %6d\n", r.name.c_str(), r.st.median(), r.st.p95(), r.st.q25(),
+                r.st.rms2d(), r.st.rmsz(), r.st.lost);
+  std::printf("(q25: on a loaded machine a step is often preempted for a ~4 ms time slice; the lower quartile shows\n"
+              " the undisturbed cost)\n");
   std::printf("(2-D: RMS over left and right points, x and y; depth: RMS of Z; errors over frames reported ok)\n");
-  std::printf("remap of both images alone: median %.3f ms\n", remap_only.median());
+  std::printf("whole pair = remap of both images (median %.3f ms) + tracking step (median %.3f ms)\n",
+              remap_only.median(), track_in_whole.median());
   std::printf("\nshare of one tracking step (sum over frames, ok frames):\n");
   for (int k2 = 0; k2 < TrackTimings::count; ++k2)
     std::printf("  %-26s %5.1f %%  (%.3f ms)\n", TrackTimings::name(k2), 100.0 * share[k2] / share_total,
