@@ -1,6 +1,7 @@
 // palpation-workstation: the GUI. Qt's own options (-platform, ...) are taken first.
 #include "gui/control_bar.h"
 #include "gui/main_window.h"
+#include "gui/palpation_panel.h"
 #include "gui/right_eye_output.h"
 #include "gui/workstation_options.h"
 
@@ -48,9 +49,15 @@ int main(int argc, char** argv) {
   wo.autostart = options->autostart;
   wo.target_force_n = options->target_force_n;
   wo.right_eye_screen = options->right_eye_screen;
+  wo.calibration_file = options->calibration_file;
+  wo.focus = options->focus;
+  wo.rectified = options->rectified;
+  wo.show_stiffness_map = options->show_stiffness_map;
   palpation::gui::MainWindow window(std::move(*devices), clock, wo);
   window.resize(1280, 860);
   window.show();
+  if (!options->analyze_session.empty())
+    window.palpation_panel()->analyzeSession(QString::fromStdString(options->analyze_session));
 
   PairStats stats;
   QObject::connect(&window.session(), &palpation::acquisition::CaptureSession::pairReady, &window,
@@ -75,7 +82,12 @@ int main(int argc, char** argv) {
       if (window.right_eye_output()->isVisible()) {  // FILE.png -> FILE_right_eye.png
         QString eye_file = file;
         eye_file.insert(eye_file.endsWith(".png", Qt::CaseInsensitive) ? eye_file.size() - 4 : eye_file.size(), "_right_eye");
-        window.right_eye_output()->grab().save(eye_file);
+        QImage eye = window.right_eye_output()->grab().toImage();
+        if (scale != 1.0) {
+          eye = eye.scaledToWidth(static_cast<int>(eye.width() * scale), Qt::SmoothTransformation);
+          eye = eye.convertToFormat(QImage::Format_Indexed8, Qt::DiffuseDither);
+        }
+        if (!eye.save(eye_file)) std::cerr << "palpation-workstation: cannot write screenshot " << eye_file.toStdString() << "\n";
       }
       QApplication::quit();
     });

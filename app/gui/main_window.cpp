@@ -4,6 +4,7 @@
 #include "gui/control_bar.h"
 #include "gui/eye_view.h"
 #include "gui/force_panel.h"
+#include "gui/palpation_panel.h"
 #include "gui/right_eye_output.h"
 #include "gui/video_panel.h"
 
@@ -14,6 +15,10 @@
 #include <QMenuBar>
 #include <QStatusBar>
 #include <QVBoxLayout>
+
+#include <tracking/calibration_io.h>
+
+#include <opencv2/imgproc.hpp>
 
 namespace palpation::gui {
 
@@ -48,9 +53,12 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
   video_ = new VideoPanel(clock_, central);
   force_ = new ForcePanel(clock_, central);
   force_->set_target_n(options_.target_force_n);
+  palpation_ = new PalpationPanel(central);
+  palpation_->set_target_force_n(options_.target_force_n);
   layout->addWidget(framed(controls_, central));
   layout->addWidget(video_, 3);
   layout->addWidget(framed(force_, central), 2);
+  layout->addWidget(framed(palpation_, central));
   setCentralWidget(central);
 
   source_label_ = new QLabel(QString::fromStdString(rig_.description), this);
@@ -60,6 +68,15 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
   statusBar()->addPermanentWidget(error_label_);
 
   right_eye_ = new RightEyeOutput(this);
+  right_eye_->set_frame_processor([this](cv::Mat& right, const hal::StereoPair&) { draw_right_eye(right); });
+  connect(palpation_, &PalpationPanel::stiffnessMapChanged, this, [this] {
+    eye_overlay_.set_map(palpation_->published_map());
+    view_overlay_.set_map(palpation_->published_map());
+    if (last_shown_pair_ && !latest_pair_) {  // redraw now, also when capture is stopped
+      latest_pair_ = last_shown_pair_;
+      show_latest_pair();
+    }
+  });
 
   connect(session_.get(), &CaptureSession::pairReady, this, &MainWindow::on_pair, Qt::QueuedConnection);
   connect(session_.get(), &CaptureSession::forceSamples, force_, &ForcePanel::add_samples, Qt::QueuedConnection);
@@ -72,6 +89,7 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
   right_eye_timer_.start();
 
   build_menus();
+  load_calibration();
   if (options_.right_eye_screen >= 0) {
     if (Status st = right_eye_->show_on_screen(options_.right_eye_screen); !st) error_label_->setText(QString::fromStdString(st.error()));
   }
@@ -111,6 +129,65 @@ void MainWindow::build_menus() {
       right_eye_->show();  // windowed; Esc closes it
     }
   });
+  view->addSeparator();
+  rectify_action_ = view->addAction(tr("Rectified &frames"));
+  rectify_action_->setCheckable(true);
+  rectify_action_->setChecked(options_.rectified);
+  rectify_action_->setEnabled(false);  // until the calibration is known to fit the cameras
+  show_map_action_ = view->addAction(tr("Show &stiffness map"));
+  show_map_action_->setCheckable(true);
+  show_map_action_->setChecked(options_.show_stiffness_map);
+  auto redraw = [this] {
+    if (last_shown_pair_ && !latest_pair_) {
+      latest_pair_ = last_shown_pair_;
+      show_latest_pair();
+    }
+  };
+  connect(rectify_action_, &QAction::toggled, this, redraw);
+  connect(show_map_action_, &QAction::toggled, this, redraw);
+}
+
+void MainWindow::set_calibration_error(const QString& message) {
+  calibration_error_ = message;
+  rectify_action_->setEnabled(false);
+  rectify_action_->setToolTip(message);
+  statusBar()->showMessage(message);  // stays until replaced: the toggle is off for this reason
+}
+
+void MainWindow::load_calibration() {
+  if (options_.calibration_file.empty()) {
+    set_calibration_error(tr("no calibration: raw frames only (--calib FILE)"));
+    return;
+  }
+  auto c = tracking::load_calibration(options_.calibration_file, options_.focus);
+  if (!c) {
+    set_calibration_error(QString::fromStdString("--calib " + options_.calibration_file + ": " + c.error()));
+    return;
+  }
+  active_calibration_ = std::move(c.value());
+}
+
+void MainWindow::check_calibration_against(cv::Size camera_size) {
+  // Once, on the first pair: the maps are built for the camera's size; a calibration of
+  // another size is refused (never a silent identity fallback).
+  calibration_checked_ = true;
+  if (!active_calibration_) return;
+  auto r = tracking::StereoRectifier::create(*active_calibration_, camera_size);
+  if (!r) {
+    set_calibration_error(QString::fromStdString("--calib " + options_.calibration_file + ": " + r.error()));
+    return;
+  }
+  rectifier_ = std::move(r.value());
+  calibration_error_.clear();
+  rectify_action_->setEnabled(true);
+  rectify_action_->setToolTip(QString::fromStdString(options_.calibration_file));
+}
+
+void MainWindow::draw_right_eye(cv::Mat& right) {
+  if (right.channels() == 1) cv::cvtColor(right, right, cv::COLOR_GRAY2BGR);
+  if (right.type() != CV_8UC3) return;
+  const auto f = force_->current();  // nullopt when invalid or stale
+  eye_overlay_.draw(right, f ? f->f_n : 0.0, force_->target_n(), f.has_value());
 }
 
 void MainWindow::on_pair(const hal::StereoPair& pair) {
@@ -124,9 +201,22 @@ void MainWindow::on_pair(const hal::StereoPair& pair) {
 void MainWindow::show_latest_pair() {
   pair_scheduled_ = false;
   if (!latest_pair_) return;
-  video_->show_pair(*latest_pair_);
-  if (right_eye_->isVisible()) right_eye_->show_pair(*latest_pair_);
-  last_shown_pair_ = std::move(latest_pair_);
+  if (!calibration_checked_ && !latest_pair_->left.image.empty()) check_calibration_against(latest_pair_->left.image.size());
+  hal::StereoPair shown = *latest_pair_;  // cv::Mat headers: no pixel copy
+  if (rectify_action_->isChecked() && rectifier_ &&
+      rectifier_->rectify(shown.left.image, shown.right.image, rect_left_, rect_right_)) {
+    shown.left.image = rect_left_;
+    shown.right.image = rect_right_;
+  }
+  if (right_eye_->isVisible()) right_eye_->show_pair(shown);  // copies the right frame before drawing
+  if (show_map_action_->isChecked() && view_overlay_.has_map() && !shown.right.image.empty()) {
+    if (shown.right.image.channels() == 1) cv::cvtColor(shown.right.image, view_right_, cv::COLOR_GRAY2BGR);
+    else shown.right.image.copyTo(view_right_);
+    if (view_right_.type() == CV_8UC3) view_overlay_.draw_map_only(view_right_);
+    shown.right.image = view_right_;
+  }
+  video_->show_pair(shown);
+  last_shown_pair_ = std::move(latest_pair_);  // raw, for calibration
   latest_pair_.reset();
 }
 

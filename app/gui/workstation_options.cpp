@@ -22,6 +22,11 @@ const std::vector<cli::OptionSpec>& specs() {
       {"screenshot-scale", "F", "scale the screenshot by F (0.1-1; below 1 it is saved with an 8-bit palette)"},
       {"quit-after", "S", "quit after S seconds"},
       {"print-stats", "", "print the capture counters (key=value) on exit"},
+      {"calib", "FILE", "active stereo calibration for the raw/rectified toggle (default data/calib/sim_rig.yaml)"},
+      {"focus", "N", "focus setting to pick from a calibration set"},
+      {"rectified", "", "start with rectified views"},
+      {"show-stiffness-map", "", "overlay the stiffness map on the right view"},
+      {"analyze", "DIR", "analyse this session folder on launch (as Analyze session...)"},
   };
   return s;
 }
@@ -81,6 +86,15 @@ Result<WorkstationOptions> parse_workstation_options(const std::vector<std::stri
   if (!quit) return Error{quit.error()};
   o.quit_after_s = *quit;
   o.print_stats = args->flag("print-stats");
+  o.calibration_file = args->get_or("calib", std::string(PALPATION_SOURCE_DIR) + "/data/calib/sim_rig.yaml");
+  if (args->has("focus")) {
+    auto focus = args->get_int("focus", 0, 0, 1 << 20);
+    if (!focus) return Error{focus.error()};
+    o.focus = static_cast<int>(*focus);
+  }
+  o.rectified = args->flag("rectified");
+  o.show_stiffness_map = args->flag("show-stiffness-map");
+  o.analyze_session = args->get_or("analyze", "");
   return o;
 }
 

@@ -5,6 +5,7 @@
 #include <acquisition/device_factory.h>
 #include <core/result.h>
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,11 @@ struct WorkstationOptions {
   double screenshot_after_s = 3.0;
   double screenshot_scale = 1.0;         // < 1: smaller PNG with an 8-bit palette (for docs/)
   double quit_after_s = 0.0;             // > 0: quit after that many seconds
+  std::string calibration_file;          // --calib; default data/calib/sim_rig.yaml of the source tree
+  std::optional<int> focus;              // --focus: entry of a calibration set
+  bool rectified = false;                // --rectified: start with rectified views
+  bool show_stiffness_map = false;       // --show-stiffness-map on the right view
+  std::string analyze_session;           // --analyze DIR: analyse this session on launch
   bool print_stats = false;              // print the capture counters on exit (key=value)
   bool help = false;
 };

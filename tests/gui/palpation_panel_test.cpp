@@ -1,0 +1,180 @@
+// The palpation panel and the overlays, offscreen: a 12 s simulated phantom session is
+// analysed off the GUI thread exactly as `palpation analyze --session`; the right-eye output
+// then shows the stiffness map moved to the right frame and "force: --" while no current
+// force exists; a bad folder is a one-line error and no map. The raw/rectified toggle is on
+// with the sim rig's calibration and off (with a status-bar reason) for a wrong image size.
+#include "cli/commands.h"
+#include "gui/force_panel.h"
+#include "gui/frame_image.h"
+#include "gui/main_window.h"
+#include "gui/palpation_panel.h"
+#include "gui/right_eye_output.h"
+#include "gui/video_panel.h"
+#include "gui/workstation_options.h"
+
+#include <tracking/calibration_io.h>
+
+#include <QAction>
+#include <QSignalSpy>
+#include <QStatusBar>
+#include <QTemporaryDir>
+#include <QtTest>
+
+#include <cmath>
+#include <sstream>
+
+namespace {
+
+std::unique_ptr<palpation::gui::MainWindow> make_window(palpation::gui::MainWindowOptions wo,
+                                                        std::shared_ptr<const palpation::Clock> clock) {
+  auto options = palpation::gui::parse_workstation_options({"--sim-seconds", "3", "--seed", "7"});
+  if (!options) return nullptr;
+  auto devices = palpation::acquisition::make_rig_devices(options->devices, clock);
+  if (!devices) return nullptr;
+  return std::make_unique<palpation::gui::MainWindow>(std::move(*devices), clock, wo);
+}
+
+// A textured right frame (so a drawn overlay changes pixels everywhere it is drawn).
+cv::Mat right_frame() {
+  cv::Mat m(480, 640, CV_8UC3);
+  cv::randu(m, cv::Scalar(90, 90, 90), cv::Scalar(140, 140, 140));
+  return m;
+}
+
+}  // namespace
+
+class PalpationPanelTest : public QObject {
+  Q_OBJECT
+
+ private slots:
+  void initTestCase() {
+    QVERIFY(tmp_.isValid());
+    session_ = tmp_.filePath("phantom");
+    std::ostringstream out, err;
+    const int rc = palpation::cli::run_simulate(
+        {"--scenario", "phantom", "--seed", "3", "--seconds", "12", "--out", session_.toStdString()}, out, err);
+    QVERIFY2(rc == 0, err.str().c_str());
+    clock_ = std::make_shared<palpation::MonotonicClock>();
+    palpation::gui::MainWindowOptions wo;
+    wo.autostart = false;  // no live force: the cue must say "force: --"
+    window_ = make_window(wo, clock_);
+    QVERIFY(window_);
+  }
+
+  void cleanupTestCase() { window_.reset(); }
+
+  void analysesASessionOffTheGuiThread() {
+    auto* panel = window_->palpation_panel();
+    QSignalSpy done(panel, &palpation::gui::PalpationPanel::analysisFinished);
+    panel->analyzeSession(session_);
+    QVERIFY(panel->busy() || done.count() == 1);
+    QTRY_VERIFY_WITH_TIMEOUT(done.count() == 1, 90000);
+    QCOMPARE(done.at(0).at(0).toBool(), true);
+    const auto& o = panel->last_outcome();
+    QVERIFY(o.has_value());
+    QVERIFY2(o->error.empty(), o->error.c_str());
+    QVERIFY(o->points > 0);
+    QVERIFY(panel->result_text().startsWith(QString::number(o->points) + " points"));
+    QVERIFY(panel->result_text().contains("contrast: "));
+    QVERIFY(panel->has_map());
+    QVERIFY(!panel->published_map()->left.points.empty());
+    // The simulated track has a disparity: a rectified pair, the phantom in front of the rig.
+    QVERIFY(std::isfinite(panel->published_map()->mean_disparity_px));
+    QVERIFY(panel->published_map()->mean_disparity_px > 1.0);
+  }
+
+  void rightEyeShowsTheMovedOverlayAndNoStaleForce() {
+    auto* panel = window_->palpation_panel();
+    QVERIFY(panel->has_map());
+    const auto& map = *panel->published_map();
+    palpation::hal::StereoPair pair;
+    pair.left.image = right_frame();
+    pair.right.image = right_frame();
+    const QImage raw = palpation::gui::to_qimage(pair.right.image);
+    const cv::Mat index_before = map.left.stiffness_index.clone();
+    window_->right_eye_output()->show_pair(pair);
+    // Drawing never alters the published map (warp_stiffness_map writes into shared buffers).
+    QVERIFY(index_before.empty() || cv::norm(index_before, map.left.stiffness_index, cv::NORM_INF) == 0.0);
+    const QImage shown = window_->right_eye_output()->image();
+    QCOMPARE(shown.size(), raw.size());
+    QVERIFY(shown != raw);
+    // The first palpated point, moved left by the mean disparity, is drawn over.
+    const double d = map.mean_disparity_px;
+    int changed_at_points = 0, inside = 0;
+    for (const auto& p : map.left.points) {
+      const int x = static_cast<int>(std::lround(p.px.x - d)), y = static_cast<int>(std::lround(p.px.y));
+      if (x < 0 || y < 0 || x >= raw.width() || y >= raw.height()) continue;
+      ++inside;
+      changed_at_points += shown.pixel(x, y) != raw.pixel(x, y) ? 1 : 0;
+    }
+    QVERIFY(inside > 0);
+    QCOMPARE(changed_at_points, inside);
+    // Same as the overlay drawn with an invalid force, not as with a valid one.
+    palpation::gui::RightEyeStiffnessOverlay overlay;
+    overlay.set_map(map);
+    cv::Mat invalid = pair.right.image.clone(), valid = pair.right.image.clone();
+    overlay.draw(invalid, 0.0, window_->force_panel()->target_n(), false);
+    overlay.draw(valid, 7.5, window_->force_panel()->target_n(), true);
+    QVERIFY(shown == palpation::gui::to_qimage(invalid));
+    QVERIFY(shown != palpation::gui::to_qimage(valid));
+  }
+
+  void badFolderIsAOneLineErrorAndNoMap() {
+    auto* panel = window_->palpation_panel();
+    QSignalSpy done(panel, &palpation::gui::PalpationPanel::analysisFinished);
+    panel->analyzeSession(tmp_.filePath("no-such-session"));
+    QTRY_VERIFY_WITH_TIMEOUT(done.count() == 1, 20000);
+    QCOMPARE(done.at(0).at(0).toBool(), false);
+    QVERIFY(!panel->has_map());
+    QVERIFY(panel->result_text().contains("not a folder"));
+    QVERIFY(!panel->result_text().contains('\n'));
+    // Without a map the right eye shows the frame with only the force cue.
+    palpation::hal::StereoPair pair;
+    pair.right.image = right_frame();
+    window_->right_eye_output()->show_pair(pair);
+    cv::Mat expected = pair.right.image.clone();
+    palpation::stiffness::draw_force_cue(expected, 0.0, window_->force_panel()->target_n(), false);
+    QVERIFY(window_->right_eye_output()->image() == palpation::gui::to_qimage(expected));
+  }
+
+  void rectifyToggleFollowsTheCalibration() {
+    const std::string sim_calib = std::string(PALPATION_SOURCE_DIR) + "/data/calib/sim_rig.yaml";
+    {
+      palpation::gui::MainWindowOptions wo;
+      wo.calibration_file = sim_calib;
+      auto w = make_window(wo, clock_);
+      QVERIFY(w);
+      QTRY_VERIFY_WITH_TIMEOUT(w->video_panel()->pairs_shown() > 0, 10000);
+      QTRY_VERIFY_WITH_TIMEOUT(w->rectify_action()->isEnabled(), 2000);
+      QVERIFY(w->calibration_error().isEmpty());
+      w->rectify_action()->setChecked(true);
+      const long long before = w->video_panel()->pairs_shown();
+      QTRY_VERIFY_WITH_TIMEOUT(w->video_panel()->pairs_shown() > before + 2, 5000);
+    }
+    auto calib = palpation::tracking::load_calibration(sim_calib);
+    QVERIFY2(calib, calib ? "" : calib.error().c_str());
+    calib->image_size = cv::Size(800, 600);
+    const std::string wrong = tmp_.filePath("wrong_size.yaml").toStdString();
+    auto saved = palpation::tracking::save_calibration(wrong, *calib);
+    QVERIFY2(saved, saved ? "" : saved.error().c_str());
+    palpation::gui::MainWindowOptions wo;
+    wo.calibration_file = wrong;
+    auto w = make_window(wo, clock_);
+    QVERIFY(w);
+    QTRY_VERIFY_WITH_TIMEOUT(w->video_panel()->pairs_shown() > 0, 10000);
+    QTRY_VERIFY_WITH_TIMEOUT(!w->calibration_error().isEmpty(), 2000);
+    QVERIFY(!w->rectify_action()->isEnabled());
+    const QString msg = w->statusBar()->currentMessage();
+    QVERIFY2(msg.contains("800") && msg.contains("640"), qPrintable(msg));
+    QVERIFY(!msg.contains('\n'));
+  }
+
+ private:
+  QTemporaryDir tmp_;
+  QString session_;
+  std::shared_ptr<const palpation::Clock> clock_;
+  std::unique_ptr<palpation::gui::MainWindow> window_;
+};
+
+QTEST_MAIN(PalpationPanelTest)
+#include "palpation_panel_test.moc"
