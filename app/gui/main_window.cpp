@@ -69,6 +69,7 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
 
   right_eye_ = new RightEyeOutput(this);
   right_eye_->set_frame_processor([this](cv::Mat& right, const hal::StereoPair&) { draw_right_eye(right); });
+  right_eye_->set_force_banner(false);  // the processor draws the force cue on the frame
   connect(palpation_, &PalpationPanel::stiffnessMapChanged, this, [this] {
     eye_overlay_.set_map(palpation_->published_map());
     view_overlay_.set_map(palpation_->published_map());

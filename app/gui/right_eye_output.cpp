@@ -82,12 +82,14 @@ void RightEyeOutput::paintEvent(QPaintEvent*) {
     else if (force_n_ <= target_n_ + 1.0) colour = QColor(80, 230, 120);
     else colour = QColor(255, 80, 80);
   }
-  const QString text = QStringLiteral("F %1   target %2 N").arg(force_text_).arg(target_n_, 0, 'f', 1);
-  const QRect box = p.fontMetrics().boundingRect(text).adjusted(-12, -6, 12, 6);
-  QRect banner(target.left() + 12, target.bottom() - box.height() - 12, box.width(), box.height());
-  p.fillRect(banner, QColor(0, 0, 0, 160));
-  p.setPen(colour);
-  p.drawText(banner, Qt::AlignCenter, text);
+  if (force_banner_) {
+    const QString text = QStringLiteral("F %1   target %2 N").arg(force_text_).arg(target_n_, 0, 'f', 1);
+    const QRect box = p.fontMetrics().boundingRect(text).adjusted(-12, -6, 12, 6);
+    QRect banner(target.left() + 12, target.bottom() - box.height() - 12, box.width(), box.height());
+    p.fillRect(banner, QColor(0, 0, 0, 160));
+    p.setPen(colour);
+    p.drawText(banner, Qt::AlignCenter, text);
+  }
   if (stale_ || image_.isNull()) {
     const QString marker = image_.isNull() ? QStringLiteral("NO SIGNAL") : QStringLiteral("STALE");
     QRect m = p.fontMetrics().boundingRect(marker).adjusted(-18, -10, 18, 10);

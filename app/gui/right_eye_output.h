@@ -1,8 +1,8 @@
 #pragma once
 // The right-eye output to the surgeon's console (design.md "Interfaces"): a frameless window,
 // full screen on a chosen screen (the DVI output), showing the processed right frame with
-// the live force value and the target cue. An overlay step (e.g. the stiffness map) can be
-// plugged in as a frame processor; until then the frame is shown as captured.
+// the live force value and the target cue. An overlay step (the stiffness map and force cue,
+// gui/palpation_panel.h) is plugged in as a frame processor.
 
 #include <core/result.h>
 #include <hal/types.h>
@@ -25,6 +25,11 @@ class RightEyeOutput final : public QWidget {
   explicit RightEyeOutput(QWidget* parent = nullptr);
 
   void set_frame_processor(FrameProcessor processor) { processor_ = std::move(processor); }
+  // Off when the frame processor draws the force cue itself (one force display, not two).
+  void set_force_banner(bool on) {
+    force_banner_ = on;
+    update();
+  }
   // Full screen on screen `index` of QGuiApplication::screens(); an error names the range.
   Status show_on_screen(int index);
   const QImage& image() const { return image_; }
@@ -49,6 +54,7 @@ class RightEyeOutput final : public QWidget {
   bool force_valid_ = false;
   double target_n_ = 8.0;
   bool stale_ = false;
+  bool force_banner_ = true;
 };
 
 }  // namespace palpation::gui

@@ -15,6 +15,7 @@
 #include <tracking/calibration_io.h>
 
 #include <QAction>
+#include <QFile>
 #include <QSignalSpy>
 #include <QStatusBar>
 #include <QTemporaryDir>
@@ -81,6 +82,29 @@ class PalpationPanelTest : public QObject {
     // The simulated track has a disparity: a rectified pair, the phantom in front of the rig.
     QVERIFY(std::isfinite(panel->published_map()->mean_disparity_px));
     QVERIFY(panel->published_map()->mean_disparity_px > 1.0);
+    // ... and it is the simulator's true disparity at the presses' contacts (mean over the
+    // rows where in_contact turns on; presses differ by several px, so 2 px is a real bound).
+    QFile truth(session_ + "/truth_tool.csv");
+    QVERIFY(truth.open(QIODevice::ReadOnly));
+    const QStringList header = QString(truth.readLine()).trimmed().split(',');
+    const int c_contact = header.indexOf("in_contact"), c_disp = header.indexOf("disparity_px");
+    QVERIFY(c_contact >= 0 && c_disp >= 0);
+    double sum = 0;
+    int n = 0;
+    bool was_in = false;
+    while (!truth.atEnd()) {
+      const QStringList f = QString(truth.readLine()).trimmed().split(',');
+      if (f.size() <= std::max(c_contact, c_disp)) continue;
+      const bool in = f[c_contact] == "1";
+      if (in && !was_in) {
+        sum += f[c_disp].toDouble();
+        ++n;
+      }
+      was_in = in;
+    }
+    QVERIFY(n > 0);
+    QVERIFY2(std::abs(panel->published_map()->mean_disparity_px - sum / n) < 2.0,
+             qPrintable(QString("%1 vs truth %2").arg(panel->published_map()->mean_disparity_px).arg(sum / n)));
   }
 
   void rightEyeShowsTheMovedOverlayAndNoStaleForce() {
