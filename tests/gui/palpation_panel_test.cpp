@@ -9,6 +9,7 @@
 #include "gui/main_window.h"
 #include "gui/palpation_panel.h"
 #include "gui/right_eye_output.h"
+#include "gui/eye_view.h"
 #include "gui/video_panel.h"
 #include "gui/workstation_options.h"
 
@@ -141,6 +142,32 @@ class PalpationPanelTest : public QObject {
     overlay.draw(valid, 7.5, window_->force_panel()->target_n(), true);
     QVERIFY(shown == palpation::gui::to_qimage(invalid));
     QVERIFY(shown != palpation::gui::to_qimage(valid));
+  }
+
+  void rightViewShowsTheMapWhenToggled() {
+    auto* panel = window_->palpation_panel();
+    QVERIFY(panel->has_map());
+    auto* view = window_->video_panel()->eye(palpation::hal::SourceId::Right);
+    window_->session().start_capturing();
+    QTRY_VERIFY_WITH_TIMEOUT(window_->video_panel()->pairs_shown() > 2, 10000);
+    window_->session().stop_capturing();
+    QTest::qWait(600);  // queued pairs are shown, then the picture stays; the force goes stale (0.3 s)
+    const QImage raw = view->image();
+    QVERIFY(!raw.isNull());
+    window_->show_map_action()->setChecked(true);  // redraws the last pair with the map
+    const QImage with_map = view->image();
+    const double d = panel->published_map()->mean_disparity_px;
+    int inside = 0, changed = 0;
+    for (const auto& p : panel->published_map()->left.points) {
+      const int x = static_cast<int>(std::lround(p.px.x - d)), y = static_cast<int>(std::lround(p.px.y));
+      if (x < 0 || y < 0 || x >= raw.width() || y >= raw.height()) continue;
+      ++inside;
+      changed += with_map.pixel(x, y) != raw.pixel(x, y) ? 1 : 0;
+    }
+    QVERIFY(inside > 0);
+    QCOMPARE(changed, inside);
+    window_->show_map_action()->setChecked(false);
+    QVERIFY(view->image() == raw);
   }
 
   void badFolderIsAOneLineErrorAndNoMap() {
