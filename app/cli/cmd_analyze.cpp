@@ -3,8 +3,6 @@
 #include "cli/args.h"
 #include "cli/commands.h"
 
-#include <hal/session/session_format.h>
-#include <hal/session/session_reader.h>
 #include <stiffness/analysis.h>
 #include <stiffness/overlay.h>
 #include <stiffness/report.h>
