@@ -89,6 +89,9 @@ StiffnessMap make_stiffness_map(const PalpationAnalysis& a) {
 
 StiffnessMap warp_stiffness_map(const StiffnessMap& m, const cv::Matx33d& h, cv::Size out_size) {
   StiffnessMap w = m;
+  // The copy shares the images' buffers: detach them, or warpPerspective would write into `m`.
+  w.stiffness_index.release();
+  w.palpated_mask.release();
   w.image_size = out_size;
   auto move = [&](cv::Point2d p) {
     const cv::Vec3d q = h * cv::Vec3d(p.x, p.y, 1.0);

@@ -192,3 +192,21 @@ TEST(Overlay, WarpToTheRightEyeMovesEverythingByTheDisparity) {
   EXPECT_EQ(w.palpated_mask.at<uchar>(200, 215), 255);
   EXPECT_EQ(w.palpated_mask.at<uchar>(200, 330), 0);
 }
+
+TEST(Overlay, WarpLeavesTheSourceMapUntouched) {
+  StiffnessMap m;
+  m.image_size = {640, 480};
+  m.contrast = true;
+  m.palpated_mask = cv::Mat::zeros(480, 640, CV_8U);
+  m.palpated_mask(cv::Rect(250, 150, 100, 100)) = 255;
+  m.stiffness_index = cv::Mat::zeros(480, 640, CV_32F);
+  m.stiffness_index(cv::Rect(250, 150, 100, 100)) = 1.0f;
+  const cv::Mat mask_before = m.palpated_mask.clone(), index_before = m.stiffness_index.clone();
+  const cv::Matx33d shift(1, 0, -40, 0, 1, 0, 0, 0, 1);
+  const StiffnessMap first = warp_stiffness_map(m, shift, {640, 480});
+  const StiffnessMap second = warp_stiffness_map(m, shift, {640, 480});
+  EXPECT_EQ(cv::countNonZero(m.palpated_mask != mask_before), 0);
+  EXPECT_EQ(cv::norm(m.stiffness_index, index_before, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::countNonZero(first.palpated_mask != second.palpated_mask), 0);
+  EXPECT_EQ(first.palpated_mask.at<uchar>(200, 215), 255);
+}
