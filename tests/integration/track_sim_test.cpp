@@ -108,18 +108,21 @@ void print(const char* name, const RunStats& s) {
       100 * s.rmss(), s.rmsr());
 }
 
-// KNOWN FAILURE, disabled (see docs/tracking.md, "Phantom scenario"): on the phantom's
-// needle-driver sprite the initial right match does not find the jaw's disparity reliably
-// (its serrations are periodic along x, about 7.4 px, and the tissue behind the jaw aligns
-// one period off; SGBM and whole-patch NCC both pick d ~ 62.5 px against the true 69.7 px),
-// and the tracker then loses the tool (rows of the left and right matches disagree). Run with
-// --gtest_also_run_disabled_tests to see the current figures.
+// KNOWN FAILURE, disabled (see docs/tracking.md, "Phantom scenario"): the tracker now starts on
+// the jaw's true disparity (nearest SGBM mode at the click, 69.4 vs 69.7 px) and follows the
+// tool, but none of these targets except "no false ok" is met: seeds 1-3 and no tumour give
+// 38-72 % of frames ok (losses: low NCC, the template holds tissue since the jaw's foreground
+// mask is not trusted), 2-D 0.31-0.59 px, disparity 0.28-0.33 px, depth 0.22-0.25 mm, scale
+// 2.2-6.1 %, rotation 0.57-0.63 deg RMS. The targets are kept as the issue states them. Run with
+// --gtest_also_run_disabled_tests (TRACK_SEED=n, TRACK_NOTUMOR=1 select the scene).
 TEST(TrackSim, DISABLED_PhantomMeetsAccuracyTargets) {
   SimRigOptions o;
   o.scenario = Scenario::Phantom;
   o.seconds = 30.0;
   o.image_noise_sigma = 2.0;
   o.tool_rotation_deg = 30.0;
+  if (std::getenv("TRACK_SEED")) o.seed = std::strtoull(std::getenv("TRACK_SEED"), nullptr, 10);
+  if (std::getenv("TRACK_NOTUMOR")) o.tumor = hal::sim::TumorShape::None;
   const RunStats s = run(o);
   print("phantom", s);
   EXPECT_GT(s.n, 0.95 * s.frames);

@@ -37,6 +37,25 @@ cv::Mat stereo_consistency_mask(const cv::Mat& left_patch, const cv::Mat& right_
   return mask;
 }
 
+namespace {
+// The nearest (largest-disparity) mode among the disparities at the click: the tool occludes
+// the tissue, so it is the front surface there. A mode needs min_fraction of the values within
+// +/- tolerance; it is the median of those values. A jaw's serrations lock SGBM one period
+// off (towards the tissue's disparity) on most rows; the closing line and the outline keep the
+// true one, which this keeps instead of the overall median.
+double foreground_mode(std::vector<float>& v, double tolerance, double min_fraction) {
+  std::sort(v.begin(), v.end());
+  const size_t need = std::max<size_t>(1, static_cast<size_t>(std::ceil(min_fraction * v.size())));
+  for (size_t i = v.size(); i-- > 0;) {
+    const auto lo = std::lower_bound(v.begin(), v.end(), static_cast<float>(v[i] - tolerance));
+    const auto hi = std::upper_bound(v.begin(), v.end(), static_cast<float>(v[i] + tolerance));
+    const size_t count = static_cast<size_t>(hi - lo);
+    if (count >= need) return *(lo + static_cast<long>(count / 2));
+  }
+  return v[v.size() / 2];
+}
+}  // namespace
+
 InitialDisparity initial_disparity(const cv::Mat& left_grey, const cv::Mat& right_grey, cv::Point2d click, int patch_px,
                                    double min_disparity_px, double max_disparity_px,
                                    const InitialDisparityOptions& options) {
@@ -67,9 +86,8 @@ InitialDisparity initial_disparity(const cv::Mat& left_grey, const cv::Mat& righ
     for (int x = std::max(0, c.x - k); x <= std::min(disp.cols - 1, c.x + k); ++x)
       if (disp.at<float>(y, x) > invalid) v.push_back(disp.at<float>(y, x));
   if (v.size() < 5) return r;
-  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
   r.found = true;
-  r.disparity_px = v[v.size() / 2];
+  r.disparity_px = foreground_mode(v, options.mode_tolerance_px, options.min_mode_fraction);
   // Foreground: pixels whose disparity is the tool's (invalid pixels are not).
   cv::Mat binary(patch_px, patch_px, CV_8U, cv::Scalar(0));
   const double p0x = click.x - (patch_px - 1) / 2.0 - roi.x, p0y = click.y - (patch_px - 1) / 2.0 - roi.y;

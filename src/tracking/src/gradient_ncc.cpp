@@ -35,9 +35,19 @@ void GradientMagnitude::compute(const cv::Mat& grey, const cv::Rect& roi, cv::Ma
 }
 
 NccMatch match_ncc(const cv::Mat& window, const cv::Mat& templ, cv::Mat& surface, const NccOptions& options) {
+  return match_ncc(window, templ, cv::Mat(), surface, options);
+}
+
+NccMatch match_ncc(const cv::Mat& window, const cv::Mat& templ, const cv::Mat& mask, cv::Mat& surface,
+                   const NccOptions& options) {
   NccMatch r;
   if (window.cols < templ.cols + 2 || window.rows < templ.rows + 2) return r;  // no 3x3 neighbourhood possible
-  cv::matchTemplate(window, templ, surface, options.method);  // eq. 2.13
+  if (mask.empty()) {
+    cv::matchTemplate(window, templ, surface, options.method);  // eq. 2.13
+  } else {
+    cv::matchTemplate(window, templ, surface, options.method, mask);  // eq. 2.13 over the mask
+    cv::patchNaNs(surface, -1.0);  // flat window under the mask: no correlation
+  }
   double max_value = 0;
   cv::minMaxLoc(surface, nullptr, &max_value, nullptr, &r.peak);
   r.score = max_value;

@@ -125,7 +125,8 @@ void ToolTipTracker::update_template(Side& side, const ScaleRotation& t) {
 }
 
 NccMatch ToolTipTracker::match_in(Side& side, const cv::Rect& window, cv::Point2d& centre) {
-  const NccMatch m = match_ncc(side.window_gradient, side.template_gradient, side.surface, options_.ncc);
+  const NccMatch m = match_ncc(side.window_gradient, side.template_gradient,
+                               options_.masked_ncc ? side.template_mask : cv::Mat(), side.surface, options_.ncc);
   const double half = (options_.template_size - 1) / 2.0;
   centre = m.found ? cv::Point2d(window.x + m.position.x + half, window.y + m.position.y + half)
                    : cv::Point2d(kNaN, kNaN);
@@ -251,6 +252,7 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
   if (fine.empty()) return Result<TrackSample>::failure("right match of click " + where.str() + " leaves the image");
   gradient_.compute(right, fine, right_.window_gradient);
   left_.template_gradient.copyTo(right_.template_gradient);  // the left template is searched for
+  left_.template_mask.copyTo(right_.template_mask);
   const NccMatch rm = match_in(right_, fine, right_centre);
   if (!rm.found || rm.score < options_.min_score) {
     std::ostringstream e;

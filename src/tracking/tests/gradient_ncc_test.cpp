@@ -76,6 +76,32 @@ TEST(GradientNcc, WrongTemplateScoresLow) {
   EXPECT_LT(m.score, 0.6);
 }
 
+// The tool's template in front of a background that changed (the tissue behind a moving
+// tool): with the weight mask only the foreground counts, so the match is exact although the
+// window's background no longer resembles the template's.
+TEST(GradientNcc, MaskedMatchIgnoresAChangedBackground) {
+  PALPATION_REQUIRE_IMAGE(img, "middlebury2003_cones/im2.png");
+  GradientMagnitude g;
+  cv::Mat grad, surface;
+  g.compute(img, grad);
+  const cv::Rect t(150, 120, 48, 48);
+  const cv::Mat templ = grad(t).clone();
+  cv::Mat mask(t.size(), CV_32F, cv::Scalar(0));
+  mask(cv::Rect(0, 0, 20, 48)).setTo(1);  // the left part is the "tool", soft edge as in the tracker
+  cv::GaussianBlur(mask, mask, cv::Size(0, 0), 2.0);
+  cv::Mat window = grad(cv::Rect(t.x - 20, t.y - 20, t.width + 40, t.height + 40)).clone();
+  // Background of the template's area, clear of the mask's soft edge, replaced by other
+  // texture 3x stronger.
+  const cv::Rect bg(20 + 30, 20, 18, 48);
+  cv::Mat other = 3.0 * grad(cv::Rect(300, 250, 18, 48));
+  other.copyTo(window(bg));
+  const NccMatch m = match_ncc(window, templ, mask, surface);
+  ASSERT_TRUE(m.found);
+  EXPECT_NEAR(m.position.x, 20.0, 0.05);
+  EXPECT_NEAR(m.position.y, 20.0, 0.05);
+  EXPECT_GT(m.score, 0.99);
+}
+
 TEST(GradientNcc, WindowTooSmallIsNotFound) {
   const cv::Mat w(40, 40, CV_32F, cv::Scalar(1)), t(40, 40, CV_32F, cv::Scalar(1));
   cv::Mat surface;

@@ -31,7 +31,11 @@ cv::Mat stereo_consistency_mask(const cv::Mat& left_patch, const cv::Mat& right_
 // tissue at another depth; SGBM's smoothness term resolves what one window cannot.
 struct InitialDisparityOptions {
   int block_px = 5;                  // SGBM block size
-  int core_px = 9;                   // median of the valid disparities in this square at the click
+  int core_px = 9;                   // valid disparities in this square at the click give the tool's
+  // The nearest mode of those: at least this fraction of them within +/- mode_tolerance_px
+  // (the tool is in front of the tissue; a periodic jaw makes SGBM pick the tissue's side).
+  double min_mode_fraction = 0.25;
+  double mode_tolerance_px = 1.0;
   double foreground_tolerance_px = 3.0;  // |d - d_click| counted as the tool (allows for its tilt)
   double soft_sigma_px = 2.0;        // blur of the binary mask
   double min_fraction = 0.2;         // less foreground than this in the template: mask not trusted

@@ -52,6 +52,12 @@ struct NccMatch {
 
 // eq. 2.13 + eq. 2.14-2.16. `surface` is scratch (reused).
 NccMatch match_ncc(const cv::Mat& window, const cv::Mat& templ, cv::Mat& surface, const NccOptions& options = {});
+// The same with a CV_32F weight mask of the template's size (the tool's foreground): mean and
+// variance of both the template and each window position are taken over the mask only. Filling
+// the background with the template mean instead leaves the window's background in the
+// denominator, which biases the peak towards positions whose background is flat.
+NccMatch match_ncc(const cv::Mat& window, const cv::Mat& templ, const cv::Mat& mask, cv::Mat& surface,
+                   const NccOptions& options = {});
 
 // Mean of a gradient-magnitude image: the template's texture energy (grey levels per pixel).
 double mean_gradient(const cv::Mat& gradient_magnitude);

@@ -64,6 +64,8 @@ struct ToolTipTrackerOptions {
   bool extrapolate_transform = true;
   // Mask the background out of the templates (stereo consistency at initialisation).
   bool foreground_mask = true;
+  // NCC over the mask only (mean and variance of template and window under the mask).
+  bool masked_ncc = true;
   ForegroundMaskOptions mask;
   InitialDisparityOptions initial;
   GradientOptions gradient;
