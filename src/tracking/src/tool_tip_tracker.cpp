@@ -126,7 +126,8 @@ void ToolTipTracker::update_template(Side& side, const ScaleRotation& t) {
 
 NccMatch ToolTipTracker::match_in(Side& side, const cv::Rect& window, cv::Point2d& centre) {
   const NccMatch m = match_ncc(side.window_gradient, side.template_gradient,
-                               options_.masked_ncc ? side.template_mask : cv::Mat(), side.surface, options_.ncc);
+                               options_.masked_ncc && !mask_is_full_ ? side.template_mask : cv::Mat(), side.surface,
+                               options_.ncc);
   const double half = (options_.template_size - 1) / 2.0;
   centre = m.found ? cv::Point2d(window.x + m.position.x + half, window.y + m.position.y + half)
                    : cv::Point2d(kNaN, kNaN);
@@ -247,6 +248,10 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
     mask.copyTo(left_.mask_patch);
     mask.copyTo(right_.mask_patch);
   }
+  // An all-ones mask (none trusted, or no background) needs no masked NCC: same score, half the cost.
+  double mask_min = 0.0;
+  cv::minMaxLoc(left_.mask_patch, &mask_min);
+  mask_is_full_ = mask_min >= 1.0;
   update_template(left_, ScaleRotation{});
   const cv::Rect fine = window_around(right_centre, 9, options_.row_tolerance_px + 1, right.size(), true);
   if (fine.empty()) return Result<TrackSample>::failure("right match of click " + where.str() + " leaves the image");

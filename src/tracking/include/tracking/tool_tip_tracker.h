@@ -157,6 +157,7 @@ class ToolTipTracker {
   cv::Mat init_gradient_, init_grey_, init_surface_;
   bool initialised_ = false;
   bool lost_ = false;
+  bool mask_is_full_ = true;             // foreground mask all ones: plain NCC
   cv::Point2d last_left_, last_right_;   // last good positions (reacquisition centre)
   double since_good_s_ = 0.0;
   TrackTimings timings_;
