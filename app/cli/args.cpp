@@ -97,7 +97,9 @@ Result<long long> Args::get_int(const std::string& name, long long fallback, lon
 std::string usage(const std::string& command, const std::string& synopsis, const std::string& summary,
                   const std::vector<OptionSpec>& specs) {
   std::ostringstream os;
-  os << "usage: palpation " << command << " " << synopsis << "\n\n" << summary << "\n\noptions:\n";
+  // Subcommands print as "palpation NAME"; a whole program (palpation-workstation) as itself.
+  const std::string program = command.rfind("palpation", 0) == 0 ? command : "palpation " + command;
+  os << "usage: " << program << " " << synopsis << "\n\n" << summary << "\n\noptions:\n";
   for (const auto& s : specs) {
     std::string left = "  --" + s.name + (s.value_name.empty() ? "" : " " + s.value_name);
     os << left;
