@@ -194,6 +194,26 @@ int main() {
   const int box = 64;
   const cv::Rect bl(cvRound(p0.x - box / 2.0), cvRound(p0.y - box / 2.0), box, box);
   const cv::Rect br(cvRound(p0.x - pose_at(0).disparity_px - box / 2.0), bl.y, box, box);
+  // Runs one tracker per eye through the sequence, for both OpenCV interfaces (cv::Tracker with
+  // cv::Rect, cv::legacy::Tracker with cv::Rect2d). Box centres move with the template; the
+  // tracked point is where the tip was relative to the box centre at init.
+  const auto follow = [&](Stats& st, auto& tl, auto& tr, auto& a, auto& b) {
+    const auto tip_in = [&](const auto& now, const cv::Rect& init, double disparity_px) {
+      return cv::Point2d(now.x + (now.width - 1) / 2.0 + (p0.x - disparity_px - (init.x + (box - 1) / 2.0)),
+                         now.y + (now.height - 1) / 2.0 + (p0.y - (init.y + (box - 1) / 2.0)));
+    };
+    for (int i = 1; i < frames; ++i) {
+      const double t0 = clock.now_s();
+      const bool okl = tl->update(left_bgr[i], a);
+      const bool okr = tr->update(right_bgr[i], b);
+      st.ms.push_back(1e3 * (clock.now_s() - t0));
+      if (!okl || !okr) {
+        ++st.lost;
+        continue;
+      }
+      st.add_error(pose_at(i), tip_in(a, bl, 0.0), tip_in(b, br, pose_at(0).disparity_px));
+    }
+  };
   const auto run_opencv = [&](const std::string& name, const std::function<cv::Ptr<cv::Tracker>()>& make) {
     Stats st;
     cv::Ptr<cv::Tracker> tl = make(), tr = make();
@@ -203,42 +223,18 @@ int main() {
     // KCF learns only in its first update(): give it the init frame once (else a constant offset).
     tl->update(left_bgr[0], a);
     tr->update(right_bgr[0], b);
-    for (int i = 1; i < frames; ++i) {
-      const double t0 = clock.now_s();
-      const bool okl = tl->update(left_bgr[i], a);
-      const bool okr = tr->update(right_bgr[i], b);
-      st.ms.push_back(1e3 * (clock.now_s() - t0));
-      if (!okl || !okr) {
-        ++st.lost;
-        continue;
-      }
-      // Box centres move with the template; the tracked point is where the box centre was.
-      st.add_error(pose_at(i), cv::Point2d(a.x + (a.width - 1) / 2.0 + (p0.x - (bl.x + (box - 1) / 2.0)), a.y + (a.height - 1) / 2.0 + (p0.y - (bl.y + (box - 1) / 2.0))),
-                   cv::Point2d(b.x + (b.width - 1) / 2.0 + (p0.x - pose_at(0).disparity_px - (br.x + (box - 1) / 2.0)), b.y + (b.height - 1) / 2.0 + (p0.y - (br.y + (box - 1) / 2.0))));
-    }
+    follow(st, tl, tr, a, b);
     rows.push_back({name, st});
   };
   run_opencv("cv::TrackerKCF (left + right)", [] { return cv::Ptr<cv::Tracker>(cv::TrackerKCF::create()); });
   run_opencv("cv::TrackerCSRT (left + right)", [] { return cv::Ptr<cv::Tracker>(cv::TrackerCSRT::create()); });
-  // legacy MOSSE has the legacy interface (Rect2d); wrap it.
-  {
+  {  // legacy MOSSE has the legacy interface (Rect2d)
     Stats st;
     cv::Ptr<cv::legacy::Tracker> tl = cv::legacy::TrackerMOSSE::create(), tr = cv::legacy::TrackerMOSSE::create();
     cv::Rect2d a = bl, b = br;
     tl->init(left_bgr[0], a);
     tr->init(right_bgr[0], b);
-    for (int i = 1; i < frames; ++i) {
-      const double t0 = clock.now_s();
-      const bool okl = tl->update(left_bgr[i], a);
-      const bool okr = tr->update(right_bgr[i], b);
-      st.ms.push_back(1e3 * (clock.now_s() - t0));
-      if (!okl || !okr) {
-        ++st.lost;
-        continue;
-      }
-      st.add_error(pose_at(i), cv::Point2d(a.x + (a.width - 1) / 2.0 + (p0.x - (bl.x + (box - 1) / 2.0)), a.y + (a.height - 1) / 2.0 + (p0.y - (bl.y + (box - 1) / 2.0))),
-                   cv::Point2d(b.x + (b.width - 1) / 2.0 + (p0.x - pose_at(0).disparity_px - (br.x + (box - 1) / 2.0)), b.y + (b.height - 1) / 2.0 + (p0.y - (br.y + (box - 1) / 2.0))));
-    }
+    follow(st, tl, tr, a, b);
     rows.push_back({"cv::legacy::TrackerMOSSE (left + right)", st});
   }
 #else
