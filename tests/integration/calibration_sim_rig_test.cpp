@@ -18,7 +18,7 @@ namespace {
 const std::string kFile = std::string(PALPATION_SOURCE_DIR) + "/data/calib/sim_rig.yaml";
 
 TEST(SimRigCalibration, LoadsAndMatchesTheRigModel) {
-  if (!std::filesystem::exists(kFile)) GTEST_SKIP() << kFile << " not written yet";
+  ASSERT_TRUE(std::filesystem::exists(kFile)) << kFile << " is part of the repository and must exist";
   auto calib = tracking::load_calibration(kFile);
   ASSERT_TRUE(calib.ok()) << calib.error();
   auto rig = hal::sim::SimRig::create({});
@@ -34,7 +34,7 @@ TEST(SimRigCalibration, LoadsAndMatchesTheRigModel) {
 }
 
 TEST(SimRigCalibration, RectifiedSimImagesLineUpRowsToATenthOfAPixel) {
-  if (!std::filesystem::exists(kFile)) GTEST_SKIP() << kFile << " not written yet";
+  ASSERT_TRUE(std::filesystem::exists(kFile)) << kFile << " is part of the repository and must exist";
   auto calib = tracking::load_calibration(kFile);
   ASSERT_TRUE(calib.ok()) << calib.error();
   hal::sim::SimRigOptions opt;
