@@ -44,54 +44,61 @@ bool wait_until(const std::function<bool()>& done, double timeout_s = 5.0) {
   return done();
 }
 
-// Receives the session's signals directly in the emitting thread.
+// Receives the session's signals directly in the emitting thread. The received data lives in a
+// shared block that each connected lambda co-owns: QObject::disconnect does not wait for a call
+// already running in a capture thread, so a Collector destroyed before its session (as when both
+// are locals and the session is destroyed while capturing) must not leave that call writing into
+// freed memory.
 struct Collector {
-  std::mutex m;
-  std::vector<hal::StereoPair> pairs;
-  std::vector<hal::ForceSample> force;
-  std::vector<std::pair<CaptureThread, ThreadState>> states;
-  std::vector<std::pair<CaptureThread, QString>> statuses;
+  struct Received {
+    std::mutex m;
+    std::vector<hal::StereoPair> pairs;
+    std::vector<hal::ForceSample> force;
+    std::vector<std::pair<CaptureThread, ThreadState>> states;
+    std::vector<std::pair<CaptureThread, QString>> statuses;
+  };
+  std::shared_ptr<Received> r = std::make_shared<Received>();
   std::vector<QMetaObject::Connection> connections;
   ~Collector() {
     for (auto& c : connections) QObject::disconnect(c);
   }
 
   explicit Collector(CaptureSession& s) {
-    connections.push_back(QObject::connect(&s, &CaptureSession::pairReady, &s, [this](const hal::StereoPair& p) {
-      std::lock_guard<std::mutex> l(m);
-      pairs.push_back(p);
+    connections.push_back(QObject::connect(&s, &CaptureSession::pairReady, &s, [r = r](const hal::StereoPair& p) {
+      std::lock_guard<std::mutex> l(r->m);
+      r->pairs.push_back(p);
     }, Qt::DirectConnection));
-    connections.push_back(QObject::connect(&s, &CaptureSession::forceSamples, &s, [this](const std::vector<hal::ForceSample>& v) {
-      std::lock_guard<std::mutex> l(m);
-      force.insert(force.end(), v.begin(), v.end());
+    connections.push_back(QObject::connect(&s, &CaptureSession::forceSamples, &s, [r = r](const std::vector<hal::ForceSample>& v) {
+      std::lock_guard<std::mutex> l(r->m);
+      r->force.insert(r->force.end(), v.begin(), v.end());
     }, Qt::DirectConnection));
-    connections.push_back(QObject::connect(&s, &CaptureSession::threadStateChanged, &s, [this](CaptureThread t, ThreadState st) {
-      std::lock_guard<std::mutex> l(m);
-      states.emplace_back(t, st);
+    connections.push_back(QObject::connect(&s, &CaptureSession::threadStateChanged, &s, [r = r](CaptureThread t, ThreadState st) {
+      std::lock_guard<std::mutex> l(r->m);
+      r->states.emplace_back(t, st);
     }, Qt::DirectConnection));
-    connections.push_back(QObject::connect(&s, &CaptureSession::deviceStatusChanged, &s, [this](CaptureThread t, const QString& msg) {
-      std::lock_guard<std::mutex> l(m);
-      statuses.emplace_back(t, msg);
+    connections.push_back(QObject::connect(&s, &CaptureSession::deviceStatusChanged, &s, [r = r](CaptureThread t, const QString& msg) {
+      std::lock_guard<std::mutex> l(r->m);
+      r->statuses.emplace_back(t, msg);
     }, Qt::DirectConnection));
   }
   std::size_t pair_count() {
-    std::lock_guard<std::mutex> l(m);
-    return pairs.size();
+    std::lock_guard<std::mutex> l(r->m);
+    return r->pairs.size();
   }
   std::size_t force_count() {
-    std::lock_guard<std::mutex> l(m);
-    return force.size();
+    std::lock_guard<std::mutex> l(r->m);
+    return r->force.size();
   }
   std::vector<ThreadState> states_of(CaptureThread t) {
-    std::lock_guard<std::mutex> l(m);
+    std::lock_guard<std::mutex> l(r->m);
     std::vector<ThreadState> v;
-    for (auto& [w, s] : states)
-      if (w == t) v.push_back(s);
+    for (auto& [w, st] : r->states)
+      if (w == t) v.push_back(st);
     return v;
   }
   std::size_t status_count() {
-    std::lock_guard<std::mutex> l(m);
-    return statuses.size();
+    std::lock_guard<std::mutex> l(r->m);
+    return r->statuses.size();
   }
 };
 
@@ -189,9 +196,9 @@ TEST(CaptureSession, PairsEachRoundWithNearestForceSample) {
   for (int k = 0; k < 4; ++k) round_at(rig, s, 0.110 + 0.030 * k);
   ASSERT_TRUE(wait_until([&] { return c.pair_count() >= 3; }));
   s.stop_capturing();
-  ASSERT_GE(c.pairs.size(), 3u);  // the 4th round pairs the fakes' unscripted next frames
+  ASSERT_GE(c.r->pairs.size(), 3u);  // the 4th round pairs the fakes' unscripted next frames
   for (int k = 0; k < 3; ++k) {
-    const auto& p = c.pairs[static_cast<std::size_t>(k)];
+    const auto& p = c.r->pairs[static_cast<std::size_t>(k)];
     EXPECT_EQ(p.left.index, k);
     EXPECT_EQ(p.right.index, k);
     EXPECT_EQ(p.left.source, hal::SourceId::Left);
@@ -204,7 +211,7 @@ TEST(CaptureSession, PairsEachRoundWithNearestForceSample) {
     EXPECT_NEAR(static_cast<double>(p.force->serial), 100.5 + 30 * k, 0.5 + 1e-9);
   }
   const auto counters = s.counters();
-  EXPECT_EQ(counters.pairs, static_cast<std::int64_t>(c.pairs.size()));
+  EXPECT_EQ(counters.pairs, static_cast<std::int64_t>(c.r->pairs.size()));
   EXPECT_EQ(counters.dropped_left, 0);
   EXPECT_NEAR(counters.skew_last_s, 0.001, 1e-9);
 }
@@ -223,8 +230,8 @@ TEST(CaptureSession, NoForceSampleLostAcrossRounds) {
   ASSERT_TRUE(wait_until([&] { return all_waiting(s); }));
   for (int k = 0; k < 20; ++k) round_at(rig, s, 0.03 * (k + 1));
   s.stop_capturing();
-  ASSERT_EQ(c.force.size(), serial);
-  for (std::size_t i = 0; i < c.force.size(); ++i) ASSERT_EQ(c.force[i].serial, i);
+  ASSERT_EQ(c.r->force.size(), serial);
+  for (std::size_t i = 0; i < c.r->force.size(); ++i) ASSERT_EQ(c.r->force[i].serial, i);
   EXPECT_EQ(s.counters().force_samples, static_cast<std::int64_t>(serial));
   EXPECT_EQ(s.counters().force_serial_gaps, 0);
 }
@@ -307,9 +314,9 @@ TEST(CaptureSession, TransientTimeoutBlocksThenRecovers) {
   round_at(rig, s, 0.09, false);  // recovers: waiting again, message cleared
   EXPECT_TRUE(s.device_status(CaptureThread::Left).isEmpty());
   s.stop_capturing();
-  ASSERT_EQ(c.statuses.size(), 2u);
-  EXPECT_TRUE(c.statuses[1].second.isEmpty());
-  EXPECT_GE(c.pairs.size(), 2u);
+  ASSERT_EQ(c.r->statuses.size(), 2u);
+  EXPECT_TRUE(c.r->statuses[1].second.isEmpty());
+  EXPECT_GE(c.r->pairs.size(), 2u);
   auto left_states = c.states_of(CaptureThread::Left);
   EXPECT_NE(std::find(left_states.begin(), left_states.end(), ThreadState::Blocked), left_states.end());
 }
