@@ -59,14 +59,20 @@ RunStats run(const SimRigOptions& o, int max_frames = -1) {
     const hal::sim::ToolTruth truth = rig.tool_truth(t);
     TrackSample s;
     if (k == 0) {
-      auto init = tracker.initialize(l, r, truth.left_px, g);
+      auto init = tracker.initialize(l, r, truth.left_px, g, std::getenv("TRACK_GREY_INIT") ? cv::Mat() : lb);
       EXPECT_TRUE(init.ok()) << (init.ok() ? "" : init.error());
       if (!init.ok()) return st;
       s = *init;
+      if (std::getenv("TRACK_VERBOSE")) std::printf("mask: %s\n", tracker.mask_source());
     } else {
       s = tracker.track(l, r, 1.0 / o.fps);
     }
     ++st.frames;
+    if (std::getenv("TRACK_TRACE"))
+      std::printf("trace %lld %s %s score %.3f ex %.3f ey %.3f ed %.3f s %.3f/%.3f r %.2f/%.2f\n", static_cast<long long>(k),
+                  to_string(s.status), to_string(s.reason), s.score, s.left_px.x - truth.left_px.x,
+                  s.left_px.y - truth.left_px.y, s.disparity_px - truth.disparity_px, s.scale, truth.scale, s.rotation_deg,
+                  truth.rotation_deg);
     st.ok += s.status == TrackStatus::ok;
     st.lost += s.status == TrackStatus::lost;
     st.reacquired += s.status == TrackStatus::reacquired;

@@ -110,4 +110,48 @@ InitialDisparity initial_disparity(const cv::Mat& left_grey, const cv::Mat& righ
   return r;
 }
 
+ToolColourMask tool_colour_mask(const cv::Mat& bgr_patch, const ToolColourMaskOptions& options) {
+  CV_Assert(bgr_patch.type() == CV_8UC3 && !bgr_patch.empty());
+  ToolColourMask r;
+  r.mask = cv::Mat::ones(bgr_patch.size(), CV_32F);
+  cv::Mat binary(bgr_patch.size(), CV_8U);
+  for (int y = 0; y < bgr_patch.rows; ++y) {
+    const cv::Vec3b* p = bgr_patch.ptr<cv::Vec3b>(y);
+    uchar* b = binary.ptr<uchar>(y);
+    for (int x = 0; x < bgr_patch.cols; ++x) {
+      const int hi = std::max({p[x][0], p[x][1], p[x][2]}), lo = std::min({p[x][0], p[x][1], p[x][2]});
+      b[x] = (hi - lo <= options.max_chroma || hi < options.min_value) ? 255 : 0;
+    }
+  }
+  // Image noise and speckle: an opening removes isolated grey tissue pixels, a closing fills
+  // the jaw's dark serration grooves.
+  const cv::Mat k3 = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3));
+  cv::morphologyEx(binary, binary, cv::MORPH_OPEN, k3);
+  cv::morphologyEx(binary, binary, cv::MORPH_CLOSE, k3);
+  const cv::Point c(bgr_patch.cols / 2, bgr_patch.rows / 2);
+  const int k = std::max(1, options.core_px);
+  const cv::Rect core = cv::Rect(c.x - k / 2, c.y - k / 2, k, k) & cv::Rect(0, 0, binary.cols, binary.rows);
+  if (cv::countNonZero(binary(core)) < options.min_core_fraction * core.area()) return r;
+  // Keep the component under the click (another instrument or a grey highlight elsewhere is not ours).
+  cv::Mat labels;
+  cv::connectedComponents(binary, labels, 8, CV_32S);
+  int label = 0;
+  for (int y = core.y; y < core.br().y && label == 0; ++y)
+    for (int x = core.x; x < core.br().x && label == 0; ++x) label = labels.at<int>(y, x);
+  binary = labels == label;
+  const int n = bgr_patch.cols / 2;
+  const cv::Rect inner((bgr_patch.cols - n) / 2, (bgr_patch.rows - n) / 2, n, n);
+  r.fraction = cv::countNonZero(binary(inner)) / static_cast<double>(inner.area());
+  if (r.fraction < options.min_fraction || r.fraction > options.max_fraction) return r;
+  if (options.grow_px > 0)
+    cv::dilate(binary, binary,
+               cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * options.grow_px + 1, 2 * options.grow_px + 1)));
+  binary.convertTo(r.mask, CV_32F, 1.0 / 255.0);
+  if (options.soft_sigma_px > 0)
+    cv::GaussianBlur(r.mask, r.mask, cv::Size(0, 0), options.soft_sigma_px, options.soft_sigma_px, cv::BORDER_REPLICATE);
+  r.trusted = true;
+  return r;
+}
+
 }  // namespace palpation::tracking
+

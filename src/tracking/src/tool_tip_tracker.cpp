@@ -185,7 +185,7 @@ TrackSample ToolTipTracker::finish(TrackStatus status, cv::Point2d left, cv::Poi
 }
 
 Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Mat& right, cv::Point2d click,
-                                               const RectifiedGeometry& geometry) {
+                                               const RectifiedGeometry& geometry, const cv::Mat& left_bgr) {
   initialised_ = false;
   if (left.empty() || right.empty() || left.type() != CV_8UC1 || right.type() != CV_8UC1 || left.size() != right.size())
     return Result<TrackSample>::failure("tracker needs two grey 8-bit images of the same size");
@@ -242,9 +242,25 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
     right_centre = cv::Point2d(search.x + coarse.position.x + phalf, search.y + coarse.position.y + phalf);
   }
   set_reference(right_, right, right_centre);
+  mask_source_ = "none";
   if (options_.foreground_mask) {
-    const cv::Mat mask = sgbm.found ? sgbm.mask
-                                    : stereo_consistency_mask(left_.reference_grey, right_.reference_grey, options_.mask);
+    cv::Mat mask;
+    if (options_.colour_mask && left_bgr.type() == CV_8UC3 && left_bgr.size() == left.size()) {
+      cv::Mat patch;
+      cv::getRectSubPix(left_bgr, cv::Size(p, p), cv::Point2f(static_cast<float>(click.x), static_cast<float>(click.y)),
+                        patch);
+      const ToolColourMask colour = tool_colour_mask(patch, options_.colour);
+      if (colour.trusted) {
+        mask = colour.mask;
+        mask_source_ = "colour";
+      }
+    }
+    if (mask.empty()) {
+      mask = sgbm.found ? sgbm.mask : stereo_consistency_mask(left_.reference_grey, right_.reference_grey, options_.mask);
+      double lo = 0.0;
+      cv::minMaxLoc(mask, &lo);
+      if (lo < 1.0) mask_source_ = "stereo";
+    }
     mask.copyTo(left_.mask_patch);
     mask.copyTo(right_.mask_patch);
   }

@@ -51,4 +51,30 @@ InitialDisparity initial_disparity(const cv::Mat& left_grey, const cv::Mat& righ
                                    double min_disparity_px, double max_disparity_px,
                                    const InitialDisparityOptions& options = {});
 
+// The tool's pixels by colour: surgical instruments are grey steel or black, tissue is
+// saturated red-orange-pink, so chroma separates them where depth cannot (a jaw pressing on
+// tissue is at the tissue's depth). Pixels whose chroma (max - min of B, G, R) is below the
+// threshold count as instrument, the component holding the click is kept, and it is grown a
+// few pixels so that the jaw's outline (the edge gradient against the tissue) stays in the
+// template: the outline is the only non-periodic cue along a serrated jaw.
+struct ToolColourMaskOptions {
+  double max_chroma = 40.0;     // grey levels of max(B,G,R) - min(B,G,R) counted as instrument
+  double min_value = 0.0;       // darker than this counts as instrument too (black shafts have no reliable chroma)
+  int core_px = 9;              // central square (the click) that must be mostly instrument
+  double min_core_fraction = 0.6;  // of the core: less and the click is not on an instrument
+  double min_fraction = 0.15;   // of the inner template (half the patch): less is not trusted
+  double max_fraction = 0.92;   // more: no background to mask (the mask would change nothing)
+  int grow_px = 2;              // dilation, so the outline's gradient stays in
+  double soft_sigma_px = 1.5;   // blur of the binary mask
+};
+
+struct ToolColourMask {
+  bool trusted = false;  // false: not an instrument at the click, or no background; mask all ones
+  double fraction = 0.0; // instrument fraction of the inner template
+  cv::Mat mask;          // CV_32F soft mask in [0, 1], the patch's size
+};
+
+// bgr_patch: CV_8UC3 square patch centred on the clicked point.
+ToolColourMask tool_colour_mask(const cv::Mat& bgr_patch, const ToolColourMaskOptions& options = {});
+
 }  // namespace palpation::tracking

@@ -66,6 +66,10 @@ struct ToolTipTrackerOptions {
   bool foreground_mask = true;
   // NCC over the mask only (mean and variance of template and window under the mask).
   bool masked_ncc = true;
+  // With a colour left image at initialisation: the instrument's pixels by chroma (grey
+  // steel against red tissue), preferred to the stereo masks when trusted.
+  bool colour_mask = true;
+  ToolColourMaskOptions colour;
   ForegroundMaskOptions mask;
   InitialDisparityOptions initial;
   GradientOptions gradient;
@@ -106,9 +110,12 @@ class ToolTipTracker {
 
   const ToolTipTrackerOptions& options() const { return options_; }
   // Initialisation (Algorithm 1, step 1): `click` in rectified left pixels. An error when the
-  // template does not fit in the image, has no texture, or has no right match.
+  // template does not fit in the image, has no texture, or has no right match. `left_bgr`
+  // (optional, CV_8UC3, the rectified colour left image) lets the tool be masked by colour.
   Result<TrackSample> initialize(const cv::Mat& left_grey, const cv::Mat& right_grey, cv::Point2d click,
-                                 const RectifiedGeometry& geometry);
+                                 const RectifiedGeometry& geometry, const cv::Mat& left_bgr = cv::Mat());
+  // Which foreground mask the templates carry (for reports): "colour", "stereo" or "none".
+  const char* mask_source() const { return mask_source_; }
   bool initialised() const { return initialised_; }
   // One stereo pair dt_s after the previous one (Algorithm 1, step 2).
   TrackSample track(const cv::Mat& left_grey, const cv::Mat& right_grey, double dt_s);
@@ -158,6 +165,7 @@ class ToolTipTracker {
   bool initialised_ = false;
   bool lost_ = false;
   bool mask_is_full_ = true;             // foreground mask all ones: plain NCC
+  const char* mask_source_ = "none";
   cv::Point2d last_left_, last_right_;   // last good positions (reacquisition centre)
   double since_good_s_ = 0.0;
   TrackTimings timings_;

@@ -1,0 +1,87 @@
+#pragma once
+// Final refinement of a tracked template (beyond the thesis): inverse-compositional
+// Gauss-Newton alignment (Baker & Matthews 2004) of the masked reference patch to the current
+// image under a similarity warp x = t + s R(theta) u, with the intensities normalised to the
+// reference's mean and spread under the mask at every iteration (gain and offset do not bias
+// the warp). NCC, the quadratic peak fit and Fourier-Mellin each leave a few tenths of a
+// pixel or a degree of bias on a textured jaw over moving tissue (pixel locking of the peak
+// fit, the fixed window of the log-polar spectrum); one joint least-squares fit of
+// translation, scale and rotation on the tool's own pixels, started from their estimate,
+// removes it. The reference's gradients and the Gauss-Newton matrix are computed once
+// (the inverse-compositional trick): an iteration is one bilinear sample per point.
+
+#include <opencv2/core.hpp>
+
+#include <vector>
+
+namespace palpation::tracking {
+
+struct SimilarityAlignmentOptions {
+  int template_size = 64;          // side of the central square of the reference that is aligned, px
+  int stride_px = 1;               // use every stride-th pixel in x and y (2: a quarter of the cost)
+  double min_mask = 0.5;           // reference pixels with a lower mask weight are left out
+  double smoothing_sigma_px = 0.8; // Gaussian blur of the reference before its gradients (image noise)
+  int max_iterations = 12;
+  double converged_shift_px = 0.002;  // stop when the update moves the template corners less than this
+  double max_shift_px = 3.0;       // a refinement moving the point further than this from the start: diverged
+  double max_log_scale_change = 0.1;  // |ln s - ln s0| beyond this: diverged
+  double max_rotation_change_deg = 6.0;  // |theta - theta0| beyond this: diverged
+  double min_zncc = 0.6;           // ZNCC of the aligned intensities under the mask below this: diverged
+};
+
+// A similarity transform of image coordinates: the reference point maps to `centre`, a
+// reference offset u to centre + scale * R(rotation) u. rotation_deg is counter-clockwise on
+// screen (OpenCV's getRotationMatrix2D sense, as ScaleRotation's).
+struct Similarity {
+  cv::Point2d centre;
+  double scale = 1.0;
+  double rotation_deg = 0.0;
+};
+
+enum class AlignmentStatus {
+  converged,
+  not_converged,  // iterations ran out (the result is the last iterate; usually still good)
+  diverged,       // moved or turned implausibly far, or the aligned patches do not correlate
+  left_image,     // the warped template reaches outside the image
+  no_reference,   // too few masked reference pixels with gradient
+};
+const char* to_string(AlignmentStatus s);
+
+struct AlignmentResult {
+  AlignmentStatus status = AlignmentStatus::no_reference;
+  Similarity transform;  // the start when diverged/left_image/no_reference
+  int iterations = 0;
+  double zncc = 0.0;     // of the final sample under the mask
+  bool usable() const { return status == AlignmentStatus::converged || status == AlignmentStatus::not_converged; }
+};
+
+class SimilarityAligner {
+ public:
+  SimilarityAligner() = default;
+  explicit SimilarityAligner(const SimilarityAlignmentOptions& options) : options_(options) {}
+  const SimilarityAlignmentOptions& options() const { return options_; }
+  // reference_patch: CV_32F or CV_8U square, centred on the tracked point (centre at
+  // ((size - 1) / 2, (size - 1) / 2)); mask: CV_32F weights in [0, 1] of the same size, or
+  // empty for all ones. Precomputes the steepest-descent images and the Gauss-Newton matrix.
+  void set_reference(const cv::Mat& reference_patch, const cv::Mat& mask = cv::Mat());
+  bool has_reference() const { return !points_.empty(); }
+  std::size_t point_count() const { return points_.size(); }
+  // Aligns the reference to `image` (CV_8UC1) starting from `start`. Not thread-safe (work buffers).
+  AlignmentResult align(const cv::Mat& image, const Similarity& start) const;
+
+ private:
+  struct Point {
+    float ux, uy;    // offset from the reference point, px
+    float value;     // smoothed reference intensity
+    float weight;    // mask weight
+    float sd[4];     // steepest-descent image: grad R . dW/dp for p = (a, b, tx, ty)
+  };
+  SimilarityAlignmentOptions options_;
+  std::vector<Point> points_;
+  double reference_mean_ = 0.0, reference_std_ = 0.0;
+  cv::Matx44d hessian_inverse_;
+  mutable std::vector<float> samples_;
+  mutable cv::Mat region_;  // smoothed part of the current image the template can reach
+};
+
+}  // namespace palpation::tracking

@@ -1,0 +1,195 @@
+#include "tracking/similarity_alignment.h"
+
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+
+namespace palpation::tracking {
+
+const char* to_string(AlignmentStatus s) {
+  switch (s) {
+    case AlignmentStatus::converged: return "converged";
+    case AlignmentStatus::not_converged: return "not_converged";
+    case AlignmentStatus::diverged: return "diverged";
+    case AlignmentStatus::left_image: return "left_image";
+    case AlignmentStatus::no_reference: return "no_reference";
+  }
+  return "no_reference";
+}
+
+void SimilarityAligner::set_reference(const cv::Mat& reference_patch, const cv::Mat& mask) {
+  points_.clear();
+  CV_Assert(reference_patch.rows == reference_patch.cols && reference_patch.channels() == 1);
+  CV_Assert(mask.empty() || (mask.size() == reference_patch.size() && mask.type() == CV_32F));
+  cv::Mat ref;
+  reference_patch.convertTo(ref, CV_32F);
+  if (options_.smoothing_sigma_px > 0)
+    cv::GaussianBlur(ref, ref, cv::Size(0, 0), options_.smoothing_sigma_px, options_.smoothing_sigma_px,
+                     cv::BORDER_REPLICATE);
+  const int size = ref.rows;
+  const double c = (size - 1) / 2.0;
+  const int n = std::min(options_.template_size, size - 2);
+  const double half = (n - 1) / 2.0;
+  const int stride = std::max(1, options_.stride_px);
+  const int first = static_cast<int>(std::ceil(c - half)), last = static_cast<int>(std::floor(c + half));
+  cv::Matx44d h = cv::Matx44d::zeros();
+  double sw = 0.0, swv = 0.0, swvv = 0.0;
+  for (int y = std::max(1, first); y <= std::min(size - 2, last); y += stride) {
+    for (int x = std::max(1, first); x <= std::min(size - 2, last); x += stride) {
+      const float w = mask.empty() ? 1.0f : mask.at<float>(y, x);
+      if (w < options_.min_mask) continue;
+      Point p;
+      p.ux = static_cast<float>(x - c);
+      p.uy = static_cast<float>(y - c);
+      p.value = ref.at<float>(y, x);
+      p.weight = w;
+      const float gx = 0.5f * (ref.at<float>(y, x + 1) - ref.at<float>(y, x - 1));
+      const float gy = 0.5f * (ref.at<float>(y + 1, x) - ref.at<float>(y - 1, x));
+      // dW/dp at the identity for W(u) = [1 + a, -b; b, 1 + a] u + t.
+      p.sd[0] = gx * p.ux + gy * p.uy;
+      p.sd[1] = -gx * p.uy + gy * p.ux;
+      p.sd[2] = gx;
+      p.sd[3] = gy;
+      for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j) h(i, j) += w * p.sd[i] * p.sd[j];
+      sw += w;
+      swv += w * p.value;
+      swvv += w * static_cast<double>(p.value) * p.value;
+      points_.push_back(p);
+    }
+  }
+  if (points_.size() < 16 || !(sw > 0)) {
+    points_.clear();
+    return;
+  }
+  reference_mean_ = swv / sw;
+  reference_std_ = std::sqrt(std::max(0.0, swvv / sw - reference_mean_ * reference_mean_));
+  bool invertible = false;
+  hessian_inverse_ = h.inv(cv::DECOMP_CHOLESKY, &invertible);
+  if (!invertible || !(reference_std_ > 0)) points_.clear();
+  samples_.resize(points_.size());
+}
+
+namespace {
+// Bilinear sample of a float image; the caller guarantees 0 <= x < cols - 1, 0 <= y < rows - 1.
+inline float bilinear(const cv::Mat& image, double x, double y) {
+  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+  const float fx = static_cast<float>(x - x0), fy = static_cast<float>(y - y0);
+  const float* r0 = image.ptr<float>(y0) + x0;
+  const float* r1 = reinterpret_cast<const float*>(reinterpret_cast<const uchar*>(r0) + image.step[0]);
+  const float top = r0[0] + fx * (r0[1] - r0[0]);
+  const float bottom = r1[0] + fx * (r1[1] - r1[0]);
+  return top + fy * (bottom - top);
+}
+}  // namespace
+
+AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity& start) const {
+  AlignmentResult r;
+  r.transform = start;
+  if (points_.empty()) return r;
+  CV_Assert(image.type() == CV_8UC1);
+  // M = [m00 m01 m02; m10 m11 m12]: image point of reference offset u. Counter-clockwise on
+  // screen by theta is the y-down rotation by -theta.
+  const double phi = -start.rotation_deg * CV_PI / 180.0;
+  double m00 = start.scale * std::cos(phi), m10 = start.scale * std::sin(phi);
+  double m02 = start.centre.x, m12 = start.centre.y;
+  const double half = (options_.template_size - 1) / 2.0 + 1.0;
+  // The current image is smoothed like the reference (the same blur on both sides keeps the
+  // fit unbiased, and bilinear interpolation of a band-limited image does not pixel-lock),
+  // over the region the template can reach.
+  const double reach = (start.scale * std::exp(options_.max_log_scale_change)) * half * 1.4143 + options_.max_shift_px + 4;
+  const cv::Rect image_rect(0, 0, image.cols, image.rows);
+  const cv::Rect region = cv::Rect(static_cast<int>(std::floor(start.centre.x - reach)),
+                                   static_cast<int>(std::floor(start.centre.y - reach)),
+                                   static_cast<int>(2 * reach) + 2, static_cast<int>(2 * reach) + 2) & image_rect;
+  if (region.width < 8 || region.height < 8) {
+    r.status = AlignmentStatus::left_image;
+    return r;
+  }
+  image(region).convertTo(region_, CV_32F);
+  if (options_.smoothing_sigma_px > 0)
+    cv::GaussianBlur(region_, region_, cv::Size(0, 0), options_.smoothing_sigma_px, options_.smoothing_sigma_px,
+                     cv::BORDER_REPLICATE);
+  // Positions inside the region; the blur near a region edge that is not the image's edge is
+  // only approximate, so stay 3 px inside it (the image's own edges are real borders anyway).
+  const double lo_x = region.x + (region.x > 0 ? 3.0 : 0.0), lo_y = region.y + (region.y > 0 ? 3.0 : 0.0);
+  const double hi_x = region.br().x - 1.001 - (region.br().x < image.cols ? 3.0 : 0.0);
+  const double hi_y = region.br().y - 1.001 - (region.br().y < image.rows ? 3.0 : 0.0);
+  bool converged = false;
+  int it = 0;
+  double zncc = 0.0;
+  for (; it < options_.max_iterations; ++it) {
+    // The warped template must stay inside the image (its corners bound every point).
+    const double ex = (std::abs(m00) + std::abs(m10)) * half, ey = ex;
+    if (m02 - ex < lo_x || m02 + ex > hi_x || m12 - ey < lo_y || m12 + ey > hi_y) {
+      r.status = AlignmentStatus::left_image;
+      r.transform = start;
+      r.iterations = it;
+      return r;
+    }
+    double sw = 0.0, swv = 0.0, swvv = 0.0, swvr = 0.0;
+    for (std::size_t i = 0; i < points_.size(); ++i) {
+      const Point& p = points_[i];
+      const double x = m00 * p.ux - m10 * p.uy + m02;
+      const double y = m10 * p.ux + m00 * p.uy + m12;
+      const float v = bilinear(region_, x - region.x, y - region.y);
+      samples_[i] = v;
+      sw += p.weight;
+      swv += p.weight * v;
+      swvv += p.weight * static_cast<double>(v) * v;
+      swvr += p.weight * static_cast<double>(v) * p.value;
+    }
+    const double mean = swv / sw;
+    const double var = std::max(0.0, swvv / sw - mean * mean);
+    if (!(var > 1e-9)) break;
+    const double sd = std::sqrt(var);
+    zncc = (swvr / sw - mean * reference_mean_) / (sd * reference_std_);
+    // Intensities normalised to the reference's mean and spread (gain and offset removed).
+    const double gain = reference_std_ / sd;
+    double b[4] = {0, 0, 0, 0};
+    for (std::size_t i = 0; i < points_.size(); ++i) {
+      const Point& p = points_[i];
+      const double e = p.weight * ((samples_[i] - mean) * gain + reference_mean_ - p.value);
+      for (int k = 0; k < 4; ++k) b[k] += p.sd[k] * e;
+    }
+    const cv::Vec4d dp = hessian_inverse_ * cv::Vec4d(b[0], b[1], b[2], b[3]);
+    // Inverse composition: M <- M o D^-1, D(u) = [1 + a, -b; b, 1 + a] u + t.
+    const double da = 1.0 + dp[0], db = dp[1];
+    const double det = da * da + db * db;
+    const double i00 = da / det, i10 = -db / det;  // D^-1 linear part [i00 -i10; i10 i00]
+    const double it_x = -(i00 * dp[2] - i10 * dp[3]), it_y = -(i10 * dp[2] + i00 * dp[3]);
+    const double n00 = m00 * i00 - m10 * i10, n10 = m10 * i00 + m00 * i10;
+    const double n02 = m00 * it_x - m10 * it_y + m02, n12 = m10 * it_x + m00 * it_y + m12;
+    m00 = n00;
+    m10 = n10;
+    m02 = n02;
+    m12 = n12;
+    const double corner_motion = std::hypot(dp[2], dp[3]) + std::hypot(dp[0], dp[1]) * half;
+    if (corner_motion < options_.converged_shift_px) {
+      converged = true;
+      ++it;
+      break;
+    }
+  }
+  r.iterations = it;
+  r.zncc = zncc;
+  Similarity t;
+  t.centre = cv::Point2d(m02, m12);
+  t.scale = std::hypot(m00, m10);
+  t.rotation_deg = -std::atan2(m10, m00) * 180.0 / CV_PI;
+  const double moved = std::hypot(t.centre.x - start.centre.x, t.centre.y - start.centre.y);
+  double turned = std::abs(t.rotation_deg - start.rotation_deg);
+  turned = std::min(turned, 360.0 - turned);
+  if (!(t.scale > 0) || moved > options_.max_shift_px ||
+      std::abs(std::log(t.scale / start.scale)) > options_.max_log_scale_change ||
+      turned > options_.max_rotation_change_deg || !(zncc >= options_.min_zncc)) {
+    r.status = AlignmentStatus::diverged;
+    return r;
+  }
+  r.transform = t;
+  r.status = converged ? AlignmentStatus::converged : AlignmentStatus::not_converged;
+  return r;
+}
+
+}  // namespace palpation::tracking
