@@ -51,6 +51,7 @@ struct Case {
   cv::Mat mask;
   cv::Size image;
   int lumps = 0;                       // inclusion components that at least one press landed in
+  double edge_px = 0.0;                // truth K is blended across the inclusion edge over about this
   bool any_stiff() const { return std::find(stiff.begin(), stiff.end(), true) != stiff.end(); }
 };
 
@@ -65,6 +66,47 @@ int pressed_lumps(const cv::Mat& mask, const std::vector<cv::Point2d>& px) {
     if (x >= 0 && y >= 0 && x < labels.cols && y < labels.rows && labels.at<int>(y, x) > 0) hit[static_cast<std::size_t>(labels.at<int>(y, x))] = true;
   }
   return static_cast<int>(std::count(hit.begin(), hit.end(), true));
+}
+
+// Whether the presses resolve the lumps, from the truth and the press positions only (not the
+// analysis): a press belongs to a lump if it is inside it or within edge_px outside it (there
+// the blended K may feel stiff); the session is resolved when (1) no lump is only grazed (an
+// edge press near it but none inside: whether it was felt is a coin toss) and (2) presses of
+// different lumps always have a press of no lump between them (inside the circle on the two
+// as diameter: st::soft_point_between). Unresolved sessions cannot be expected to give the
+// right count with any boundary method.
+bool lumps_resolved(const Case& c) {
+  cv::Mat labels;
+  const int n = cv::connectedComponents(c.mask > 0, labels, 8, CV_32S);
+  std::vector<std::vector<int>> near(c.contact_px.size());  // lumps each press belongs to
+  std::vector<bool> inside(static_cast<std::size_t>(n), false), grazed(static_cast<std::size_t>(n), false);
+  for (int l = 1; l < n; ++l) {
+    cv::Mat dist;
+    cv::distanceTransform(labels != l, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    for (std::size_t i = 0; i < c.contact_px.size(); ++i) {
+      const int x = cvRound(c.contact_px[i].x), y = cvRound(c.contact_px[i].y);
+      if (x < 0 || y < 0 || x >= dist.cols || y >= dist.rows) continue;
+      const float d = dist.at<float>(y, x);
+      if (d == 0.0f) inside[static_cast<std::size_t>(l)] = true;
+      else if (d <= c.edge_px) grazed[static_cast<std::size_t>(l)] = true;
+      if (d <= c.edge_px) near[i].push_back(l);
+    }
+  }
+  for (int l = 1; l < n; ++l)
+    if (grazed[static_cast<std::size_t>(l)] && !inside[static_cast<std::size_t>(l)]) return false;
+  for (std::size_t i = 0; i < near.size(); ++i)
+    for (std::size_t j = i + 1; j < near.size(); ++j) {
+      if (near[i].empty() || near[j].empty()) continue;
+      bool other_lumps = false;
+      for (int li : near[i])
+        for (int lj : near[j]) other_lumps |= li != lj;
+      if (!other_lumps) continue;
+      bool between = false;
+      for (std::size_t k = 0; k < near.size() && !between; ++k)
+        between = near[k].empty() && st::soft_point_between(c.contact_px[i], c.contact_px[j], c.contact_px[k]);
+      if (!between) return false;
+    }
+  return true;
 }
 
 Case from_rig(sim::TumorShape shape, unsigned seed, int presses, double stiff_k, double tracker_noise_mm) {
@@ -97,6 +139,14 @@ Case from_rig(sim::TumorShape shape, unsigned seed, int presses, double stiff_k,
   c.mask = r.inclusion_mask_left();
   c.image = c.mask.size();
   c.lumps = pressed_lumps(c.mask, c.contact_px);
+  // The rig blends K logistically with a 0.25 mm scale: membership < 0.1 beyond 0.55 mm outside.
+  std::vector<double> px_per_mm;
+  const auto pr = r.presses();
+  for (std::size_t i = 1; i < pr.size(); ++i) {
+    const double mm = cv::norm(pr[i].contact_mm - pr[i - 1].contact_mm);
+    if (mm > 1.0) px_per_mm.push_back(cv::norm(pr[i].contact_left_px - pr[i - 1].contact_left_px) / mm);
+  }
+  c.edge_px = 0.55 * median(px_per_mm);
   return c;
 }
 
@@ -117,12 +167,14 @@ Case from_synthetic(syn::Shape shape, unsigned seed, int cols, int rows, double 
   c.mask = s.mask;
   c.image = s.mask.size();
   c.lumps = pressed_lumps(c.mask, c.contact_px);
+  c.edge_px = 1.28 * o.edge_blur_px;  // Gaussian-blurred K: blend < 0.1 beyond 1.28 sigma outside
   return c;
 }
 
 struct ShapeStats {
   int sessions = 0, contrast = 0, with_stiff = 0, contrast_with_stiff = 0, lumps_right = 0, points = 0, correct = 0, unmatched = 0;
-  std::vector<double> dice, dice_rect, dice_area, dice_rect_area, ms;
+  int resolved = 0, resolved_right = 0, lumps_right_one_field = 0, resolved_right_one_field = 0;
+  std::vector<double> dice, dice_rect, dice_area, dice_rect_area, dice_one_field, dice_nearest, ms;
 };
 
 // Thesis Algorithm 3 as published: k-means always splits; the box of the lower-mean cluster.
@@ -141,7 +193,69 @@ cv::Mat thesis_box_mask(const st::PalpationAnalysis& a, cv::Size size) {
   return m;
 }
 
-void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s) {
+
+// BENCH_STIFFNESS_DIAG=1: one line per multi-lump session explaining the region count.
+// Truth lumps = connected components of the inclusion mask; a detected point belongs to the
+// lump under its contact pixel.
+bool g_diag = false;
+void diagnose(const char* tag, const Case& c, const st::PalpationAnalysis& a) {
+  cv::Mat labels;
+  const int n = cv::connectedComponents(c.mask > 0, labels, 8, CV_32S);
+  if (n - 1 < 2) return;
+  auto lump_at = [&](cv::Point2d p) {
+    const int x = cvRound(p.x), y = cvRound(p.y);
+    return (x >= 0 && y >= 0 && x < labels.cols && y < labels.rows) ? labels.at<int>(y, x) : 0;
+  };
+  std::vector<int> pressed(static_cast<std::size_t>(n), 0), stiff_in(static_cast<std::size_t>(n), 0);
+  for (const auto& p : c.contact_px) ++pressed[static_cast<std::size_t>(lump_at(p))];
+  std::vector<int> region_of_lump_hits;
+  std::string regions;
+  std::vector<int> lump_regions(static_cast<std::size_t>(n), 0);
+  for (const auto& r : a.regions.regions) {
+    std::vector<int> lumps;
+    for (const auto& p : a.points) {
+      if (p.cls != st::StiffnessClass::Stiff) continue;
+      if (cv::pointPolygonTest(r.polygon, cv::Point2f(p.press.contact_px), false) < 0) continue;
+      const int l = lump_at(p.press.contact_px);
+      if (std::find(lumps.begin(), lumps.end(), l) == lumps.end()) lumps.push_back(l);
+    }
+    std::sort(lumps.begin(), lumps.end());
+    regions += " [";
+    for (int l : lumps) { regions += std::to_string(l) + " "; if (l > 0) ++lump_regions[static_cast<std::size_t>(l)]; }
+    regions += "a" + std::to_string(static_cast<int>(r.area_px)) + "]";
+  }
+  for (const auto& p : a.points)
+    if (p.cls == st::StiffnessClass::Stiff) ++stiff_in[static_cast<std::size_t>(lump_at(p.press.contact_px))];
+  std::printf("  diag %s: %zu regions, truth %d lumps, pressed %d;", tag, a.regions.regions.size(), n - 1, c.lumps);
+  for (int l = 1; l < n; ++l)
+    std::printf(" L%d presses %d stiff %d regions %d;", l, pressed[static_cast<std::size_t>(l)], stiff_in[static_cast<std::size_t>(l)],
+                lump_regions[static_cast<std::size_t>(l)]);
+  std::printf(" stiff outside %d; regions (lumps inside):%s\n", stiff_in[0], regions.c_str());
+}
+
+// Comparison boundary: each pixel of the palpated area takes the class of the nearest used press
+// (the union of the stiff presses' Voronoi cells).
+cv::Mat nearest_press_mask(const st::PalpationAnalysis& a) {
+  cv::Mat m = cv::Mat::zeros(a.regions.palpated_mask.size(), CV_8U);
+  if (!a.contrast()) return m;
+  std::vector<const st::PointAnalysis*> used;
+  for (const auto& p : a.points)
+    if (p.used()) used.push_back(&p);
+  for (int y = 0; y < m.rows; ++y)
+    for (int x = 0; x < m.cols; ++x) {
+      if (!a.regions.palpated_mask.at<uchar>(y, x)) continue;
+      double best = HUGE_VAL;
+      bool stiff = false;
+      for (const auto* p : used) {
+        const double d = (p->press.contact_px.x - x) * (p->press.contact_px.x - x) + (p->press.contact_px.y - y) * (p->press.contact_px.y - y);
+        if (d < best) { best = d; stiff = p->cls == st::StiffnessClass::Stiff; }
+      }
+      if (stiff) m.at<uchar>(y, x) = 255;
+    }
+  return m;
+}
+
+void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s, const char* tag = "") {
   auto prepared = st::prepare_log(c.log);
   if (!prepared) { std::fprintf(stderr, "prepare: %s\n", prepared.error().c_str()); std::exit(1); }
   const auto t0 = Clock::now();
@@ -175,7 +289,35 @@ void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s) {
     s.dice_area.push_back(st::dice(a->regions.stiff_mask & a->regions.palpated_mask, in_area));
     s.dice_rect_area.push_back(st::dice(box_area, in_area));
   }
-  s.lumps_right += static_cast<int>(a->regions.regions.size()) == c.lumps ? 1 : 0;
+  const bool lumps_ok = static_cast<int>(a->regions.regions.size()) == c.lumps;
+  s.lumps_right += lumps_ok ? 1 : 0;
+  // The same analysis with the previous boundary (one field for all lumps), for comparison.
+  st::RegionOptions one = opt.region;
+  one.separate_by_soft_points = false;
+  std::vector<double> values;
+  std::vector<cv::Point2d> px;
+  for (const auto& p : a->points) { values.push_back(p.feature); px.push_back(p.press.contact_px); }
+  const auto one_field = st::estimate_regions(px, values, a->grouping, a->feature, c.image, one);
+  const bool one_ok = static_cast<int>(one_field.regions.size()) == c.lumps;
+  s.lumps_right_one_field += one_ok ? 1 : 0;
+  if (cv::countNonZero(c.mask) > 0) {
+    s.dice_one_field.push_back(st::dice(one_field.stiff_mask, c.mask));
+    s.dice_nearest.push_back(st::dice(nearest_press_mask(*a), c.mask));
+  }
+  if (lumps_resolved(c)) {
+    ++s.resolved;
+    s.resolved_right += lumps_ok ? 1 : 0;
+    s.resolved_right_one_field += one_ok ? 1 : 0;
+  }
+  if (g_diag && !lumps_ok) diagnose(tag, c, *a);
+  if (g_diag && !lumps_ok && g_dump_dir && *tag) {
+    cv::Mat img(c.image, CV_8UC3, cv::Scalar(90, 100, 140));
+    std::vector<std::vector<cv::Point>> truth;
+    cv::findContours(c.mask.clone(), truth, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
+    st::draw_stiffness_overlay(img, st::make_stiffness_map(*a));
+    cv::drawContours(img, truth, -1, cv::Scalar(0, 0, 0), 1);
+    cv::imwrite(std::string(g_dump_dir) + "/fail_" + tag + ".png", img);
+  }
   if (g_dump_dir && s.sessions == 1) {
     cv::Mat img(c.image, CV_8UC3, cv::Scalar(90, 100, 140));
     std::vector<std::vector<cv::Point>> truth;
@@ -188,13 +330,22 @@ void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s) {
   }
 }
 
+double median_or_nan(const std::vector<double>& v) { return v.empty() ? std::nan("") : median(v); }
+
 void print_row(const char* source, const char* shape, const ShapeStats& s) {
-  std::printf("%-22s %-9s %4d  %6.1f%%  %5.1f%%  %5.3f / %5.3f   %5.3f / %5.3f   %5.1f%%  %7.1f\n", source, shape, s.sessions,
-              100.0 * s.correct / std::max(s.points, 1), 100.0 * s.contrast / s.sessions,
-              s.dice.empty() ? std::nan("") : median(s.dice), s.dice_rect.empty() ? std::nan("") : median(s.dice_rect),
-              s.dice_area.empty() ? std::nan("") : median(s.dice_area),
-              s.dice_rect_area.empty() ? std::nan("") : median(s.dice_rect_area), 100.0 * s.lumps_right / s.sessions,
-              median(s.ms));
+  std::printf("%-22s %-9s %4d  %6.1f%%  %5.1f%%  %5.3f / %5.3f   %5.3f / %5.3f   %5.1f%%  %2d %5.1f%%  %7.1f\n", source, shape,
+              s.sessions, 100.0 * s.correct / std::max(s.points, 1), 100.0 * s.contrast / s.sessions, median_or_nan(s.dice),
+              median_or_nan(s.dice_rect), median_or_nan(s.dice_area), median_or_nan(s.dice_rect_area),
+              100.0 * s.lumps_right / s.sessions, s.resolved, 100.0 * s.resolved_right / std::max(s.resolved, 1), median(s.ms));
+}
+
+// The same sessions with the previous boundary (one field for all lumps) and with the
+// nearest-press cells, for comparison.
+void print_comparison_row(const char* source, const char* shape, const ShapeStats& s) {
+  std::printf("%-22s %-9s   Dice lump fields %5.3f  one field %5.3f  nearest press %5.3f   lumps %5.1f%% / %5.1f%%  resolved %5.1f%% / %5.1f%%\n",
+              source, shape, median_or_nan(s.dice), median_or_nan(s.dice_one_field), median_or_nan(s.dice_nearest),
+              100.0 * s.lumps_right / s.sessions, 100.0 * s.lumps_right_one_field / s.sessions,
+              100.0 * s.resolved_right / std::max(s.resolved, 1), 100.0 * s.resolved_right_one_field / std::max(s.resolved, 1));
 }
 
 void hc_recovery(double force_noise, double position_noise, int seeds) {
@@ -227,6 +378,7 @@ void hc_recovery(double force_noise, double position_noise, int seeds) {
 int main(int argc, char** argv) {
   const int seeds = argc > 1 ? std::max(1, std::atoi(argv[1])) : 20;
   g_dump_dir = std::getenv("BENCH_STIFFNESS_DUMP");
+  g_diag = std::getenv("BENCH_STIFFNESS_DIAG") != nullptr;
   std::printf("bench_stiffness: %d seeds per shape\n\n", seeds);
 
   // 1. Thesis Table 2.1.
@@ -320,17 +472,22 @@ int main(int argc, char** argv) {
                 median(c_total), median(c_seg), median(c_fit), median(c_group), median(c_region), median(c_draw));
   }
 
-  std::printf("%-22s %-9s %4s  %7s  %6s  %-15s   %-15s   %6s  %7s\n", "source", "shape", "runs", "grouping", "contr.",
-              "Dice ours/rect", "Dice in area", "lumps", "ms");
+  std::printf("%-22s %-9s %4s  %7s  %6s  %-15s   %-15s   %6s  %-9s %7s\n", "source", "shape", "runs", "grouping", "contr.",
+              "Dice ours/rect", "Dice in area", "lumps", "resolved", "ms");
+  std::vector<std::pair<std::string, ShapeStats>> comparison;
   // 4. Simulated rig, 20 presses.
   const sim::TumorShape shapes[] = {sim::TumorShape::Oval, sim::TumorShape::Arbitrary, sim::TumorShape::Multi, sim::TumorShape::None};
   for (int presses : {20, 36}) {
     for (auto shape : shapes) {
       ShapeStats s;
-      for (int seed = 1; seed <= seeds; ++seed) score(from_rig(shape, static_cast<unsigned>(seed), presses, 0.72, 0.03), {}, s);
+      for (int seed = 1; seed <= seeds; ++seed) {
+        const std::string tag = "rig" + std::to_string(presses) + "_" + sim::to_string(shape) + "_s" + std::to_string(seed);
+        score(from_rig(shape, static_cast<unsigned>(seed), presses, 0.72, 0.03), {}, s, tag.c_str());
+      }
       char src[64];
       std::snprintf(src, sizeof src, "SimRig %d presses", presses);
       print_row(src, sim::to_string(shape), s);
+      comparison.emplace_back(std::string(src) + "|" + sim::to_string(shape), s);
     }
   }
   // 5. Synthetic generator, two densities.
@@ -338,17 +495,32 @@ int main(int argc, char** argv) {
   for (auto grid : {std::pair<int, int>{5, 4}, std::pair<int, int>{7, 6}}) {
     for (auto shape : sshapes) {
       ShapeStats s;
-      for (int seed = 1; seed <= seeds; ++seed) score(from_synthetic(shape, static_cast<unsigned>(seed), grid.first, grid.second, 0.72), {}, s);
+      for (int seed = 1; seed <= seeds; ++seed) {
+        const std::string tag = "syn" + std::to_string(grid.first) + "x" + std::to_string(grid.second) + "_" + syn::to_string(shape) + "_s" + std::to_string(seed);
+        score(from_synthetic(shape, static_cast<unsigned>(seed), grid.first, grid.second, 0.72), {}, s, tag.c_str());
+      }
       char src[64];
       std::snprintf(src, sizeof src, "synthetic %dx%d", grid.first, grid.second);
       print_row(src, syn::to_string(shape), s);
+      comparison.emplace_back(std::string(src) + "|" + syn::to_string(shape), s);
     }
   }
   std::printf("  grouping = points classified as the truth says (stiff/not stiff; no contrast = nothing stiff)\n"
               "  contr. = sessions with contrast called; lumps = sessions whose region count equals the number of inclusion\n"
               "  components that at least one press landed in\n"
               "  Dice median over sessions: ours (TPS iso-contour) / thesis Algorithm 3 rectangle (plain k-means, no test);\n"
-              "  'in area' = both masks clipped to the palpated area (hull of the points)\n\n");
+              "  'in area' = both masks clipped to the palpated area (hull of the points)\n"
+              "  resolved = sessions whose presses resolve the lumps (truth and press positions only: every lump pressed\n"
+              "  inside or not touched, and a press of no lump between presses of different lumps), and the right lump\n"
+              "  count among them\n\n");
+  std::printf("Boundary methods on the same analyses (lump fields = the regions above; one field = a single TPS field for\n"
+              "all lumps, the previous method; nearest press = each pixel takes the class of the nearest press):\n");
+  for (const auto& [name, st_] : comparison) {
+    const auto bar = name.find('|');
+    if (st_.dice.empty()) continue;
+    print_comparison_row(name.substr(0, bar).c_str(), name.substr(bar + 1).c_str(), st_);
+  }
+  std::printf("\n");
 
   // 6. Detection at a 2x stiffness ratio vs homogeneous.
   {

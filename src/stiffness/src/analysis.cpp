@@ -123,7 +123,7 @@ Result<PalpationAnalysis> analyze_palpation(const PalpationLog& log, cv::Size im
     else if (!p.used())
       out.warnings.push_back("press " + std::to_string(press.index) + ": no " + to_string(o.feature) + " value (not grouped)");
     values.push_back(p.feature);
-    px.push_back(press.contact_px);
+    px.push_back(p.press.contact_px);  // the fitted contact, where the point is reported and drawn
   }
   if (out.points.empty()) {
     out.status = AnalysisStatus::NoPresses;

@@ -84,53 +84,134 @@ cv::Mat palpated_area_mask(const std::vector<cv::Point2d>& points_px, cv::Size s
   return mask;
 }
 
-cv::Mat interpolate_field(const std::vector<cv::Point2d>& p, const std::vector<double>& v, cv::Size size,
-                          const RegionOptions& o) {
-  const int step = std::max(o.grid_step_px, 1);
+namespace {
+
+// Thin-plate spline fields through the same points for several value columns at once: the
+// fit is linear in the values, so the kernel matrix is factorised once and the kernel at the
+// grid nodes evaluated once. Returns one grid (node (r, c) at pixel (c*step, r*step)) per
+// column, or nothing when the system is singular (collinear or coincident points).
+std::vector<cv::Mat> tps_grids(const std::vector<cv::Point2d>& p, const Eigen::MatrixXd& values, cv::Size size,
+                               int step, double smoothing) {
   const int n = static_cast<int>(p.size());
-  cv::Mat grid;
-  if (n >= 3) {
-    // Coordinates scaled to ~[0, 1] so the kernel matrix is well conditioned.
-    const double s = std::max(1.0, static_cast<double>(std::max(size.width, size.height)));
-    Eigen::MatrixXd a = Eigen::MatrixXd::Zero(n + 3, n + 3);
-    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n + 3);
-    for (int i = 0; i < n; ++i) {
-      for (int j = 0; j < n; ++j) {
-        const double dx = (p[static_cast<std::size_t>(i)].x - p[static_cast<std::size_t>(j)].x) / s;
-        const double dy = (p[static_cast<std::size_t>(i)].y - p[static_cast<std::size_t>(j)].y) / s;
-        a(i, j) = tps_kernel(dx * dx + dy * dy);
+  std::vector<cv::Mat> grids;
+  if (n < 3) return grids;
+  // Coordinates scaled to ~[0, 1] so the kernel matrix is well conditioned.
+  const double s = std::max(1.0, static_cast<double>(std::max(size.width, size.height)));
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(n + 3, n + 3);
+  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(n + 3, values.cols());
+  for (int i = 0; i < n; ++i) {
+    const cv::Point2d& pi = p[static_cast<std::size_t>(i)];
+    for (int j = 0; j < n; ++j) {
+      const double dx = (pi.x - p[static_cast<std::size_t>(j)].x) / s, dy = (pi.y - p[static_cast<std::size_t>(j)].y) / s;
+      a(i, j) = tps_kernel(dx * dx + dy * dy);
+    }
+    a(i, i) += smoothing;
+    a(i, n) = a(n, i) = 1.0;
+    a(i, n + 1) = a(n + 1, i) = pi.x / s;
+    a(i, n + 2) = a(n + 2, i) = pi.y / s;
+    rhs.row(i) = values.row(i);
+  }
+  Eigen::FullPivLU<Eigen::MatrixXd> lu(a);
+  if (!lu.isInvertible()) return grids;
+  const Eigen::MatrixXd w = lu.solve(rhs);
+  const int gw = (size.width + step - 1) / step + 1, gh = (size.height + step - 1) / step + 1;
+  // Kernel at every node (one row per node), then all columns in one product.
+  Eigen::MatrixXd basis(static_cast<Eigen::Index>(gh) * gw, n + 3);
+  for (int r = 0; r < gh; ++r)
+    for (int c = 0; c < gw; ++c) {
+      const Eigen::Index row = static_cast<Eigen::Index>(r) * gw + c;
+      const double x = c * step / s, y = r * step / s;
+      for (int i = 0; i < n; ++i) {
+        const double dx = x - p[static_cast<std::size_t>(i)].x / s, dy = y - p[static_cast<std::size_t>(i)].y / s;
+        basis(row, i) = tps_kernel(dx * dx + dy * dy);
       }
-      a(i, i) += o.tps_smoothing;
-      a(i, n) = a(n, i) = 1.0;
-      a(i, n + 1) = a(n + 1, i) = p[static_cast<std::size_t>(i)].x / s;
-      a(i, n + 2) = a(n + 2, i) = p[static_cast<std::size_t>(i)].y / s;
-      rhs(i) = v[static_cast<std::size_t>(i)];
+      basis(row, n) = 1.0;
+      basis(row, n + 1) = x;
+      basis(row, n + 2) = y;
     }
-    Eigen::FullPivLU<Eigen::MatrixXd> lu(a);
-    if (lu.isInvertible()) {
-      const Eigen::VectorXd w = lu.solve(rhs);
-      const int gw = (size.width + step - 1) / step + 1, gh = (size.height + step - 1) / step + 1;
-      grid.create(gh, gw, CV_32F);
-      for (int r = 0; r < gh; ++r)
-        for (int c = 0; c < gw; ++c) {
-          const double x = c * step / s, y = r * step / s;
-          double f = w(n) + w(n + 1) * x + w(n + 2) * y;
-          for (int i = 0; i < n; ++i) {
-            const double dx = x - p[static_cast<std::size_t>(i)].x / s, dy = y - p[static_cast<std::size_t>(i)].y / s;
-            f += w(i) * tps_kernel(dx * dx + dy * dy);
-          }
-          grid.at<float>(r, c) = static_cast<float>(f);
-        }
-    }
+  const Eigen::MatrixXd f = basis * w;
+  for (Eigen::Index k = 0; k < f.cols(); ++k) {
+    cv::Mat g(gh, gw, CV_32F);
+    for (int r = 0; r < gh; ++r)
+      for (int c = 0; c < gw; ++c) g.at<float>(r, c) = static_cast<float>(f(static_cast<Eigen::Index>(r) * gw + c, k));
+    grids.push_back(g);
   }
-  if (grid.empty()) {
-    if (n == 0) return cv::Mat(size, CV_32F, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
-    grid = idw_field(p, v, size, step);
-  }
-  // Grid node (r, c) sits at pixel (c*step, r*step): resize the nodes then crop.
+  return grids;
+}
+
+// Grid node (r, c) sits at pixel (c*step, r*step): resize the nodes then crop.
+cv::Mat upsample_grid(const cv::Mat& grid, int step, cv::Size size) {
   cv::Mat up;
   cv::resize(grid, up, cv::Size((grid.cols - 1) * step + 1, (grid.rows - 1) * step + 1), 0, 0, cv::INTER_LINEAR);
   return up(cv::Rect(0, 0, size.width, size.height)).clone();
+}
+
+// Fields for several value columns: TPS, or inverse-distance weighting where TPS is singular.
+std::vector<cv::Mat> interpolate_fields(const std::vector<cv::Point2d>& p, const Eigen::MatrixXd& values, cv::Size size,
+                                        const RegionOptions& o) {
+  const int step = std::max(o.grid_step_px, 1);
+  std::vector<cv::Mat> grids = tps_grids(p, values, size, step, o.tps_smoothing);
+  std::vector<cv::Mat> out;
+  for (int k = 0; k < values.cols(); ++k) {
+    if (p.empty()) {
+      out.emplace_back(size, CV_32F, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
+      continue;
+    }
+    cv::Mat grid;
+    if (!grids.empty()) grid = grids[static_cast<std::size_t>(k)];
+    else {
+      const Eigen::VectorXd col = values.col(k);
+      grid = idw_field(p, std::vector<double>(col.data(), col.data() + col.size()), size, step);
+    }
+    out.push_back(upsample_grid(grid, step, size));
+  }
+  return out;
+}
+
+struct DisjointSets {
+  std::vector<int> parent;
+  explicit DisjointSets(std::size_t n) : parent(n) { for (std::size_t i = 0; i < n; ++i) parent[i] = static_cast<int>(i); }
+  int find(int i) { while (parent[static_cast<std::size_t>(i)] != i) i = parent[static_cast<std::size_t>(i)] = parent[static_cast<std::size_t>(parent[static_cast<std::size_t>(i)])]; return i; }
+  void join(int a, int b) { parent[static_cast<std::size_t>(find(a))] = find(b); }
+};
+
+}  // namespace
+
+cv::Mat interpolate_field(const std::vector<cv::Point2d>& p, const std::vector<double>& v, cv::Size size,
+                          const RegionOptions& o) {
+  Eigen::MatrixXd values(static_cast<Eigen::Index>(p.size()), 1);
+  for (std::size_t i = 0; i < p.size(); ++i) values(static_cast<Eigen::Index>(i), 0) = v[i];
+  return interpolate_fields(p, values, size, o).front();
+}
+
+bool soft_point_between(const cv::Point2d& a, const cv::Point2d& b, const cv::Point2d& q) {
+  // Strictly inside the circle on ab as diameter <=> the angle aqb is obtuse.
+  return (a - q).dot(b - q) < 0.0;
+}
+
+std::vector<int> stiff_point_components(const std::vector<cv::Point2d>& p, const std::vector<StiffnessClass>& cls) {
+  const std::size_t n = std::min(p.size(), cls.size());
+  std::vector<int> comp(p.size(), -1);
+  DisjointSets sets(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (cls[i] != StiffnessClass::Stiff) continue;
+    for (std::size_t j = i + 1; j < n; ++j) {
+      if (cls[j] != StiffnessClass::Stiff) continue;
+      bool separated = false;
+      for (std::size_t k = 0; k < n && !separated; ++k)
+        separated = cls[k] != StiffnessClass::Stiff && soft_point_between(p[i], p[j], p[k]);
+      if (!separated) sets.join(static_cast<int>(i), static_cast<int>(j));
+    }
+  }
+  std::vector<int> id_of_root(n, -1);
+  int next = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (cls[i] != StiffnessClass::Stiff) continue;
+    const auto root = static_cast<std::size_t>(sets.find(static_cast<int>(i)));
+    if (id_of_root[root] < 0) id_of_root[root] = next++;
+    comp[i] = id_of_root[root];
+  }
+  return comp;
 }
 
 RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const std::vector<double>& values,
@@ -149,33 +230,66 @@ RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const
   est.palpated_mask = palpated_area_mask(p, size, o);
   est.stiff_mask = cv::Mat::zeros(size, CV_8U);
   if (!grouping.contrast() || grouping.groups.size() < 2 || p.size() < 2) return est;
+  (void)feature;
 
   // Iso-contour half-way between the soft tissue and the nearest stiff group.
   const double soft_mean = grouping.soft_level;
   const double stiff_mean = grouping.stiff_level;
   est.threshold_value = 0.5 * (soft_mean + stiff_mean);
-  cv::Mat field = interpolate_field(p, v, size, o);
-  // Index: 0 at the soft mean, 1 at the stiff mean, whichever direction the feature runs.
-  est.stiffness_index = (field - soft_mean) / (stiff_mean - soft_mean);
+
+  // Lumps: stiff points joined unless a soft point lies between them. One field per lump, in
+  // which the other lumps' stiff points count as soft tissue, so that the interpolation
+  // cannot bridge a gap that a soft press measured (with one lump: the plain field).
+  std::vector<int> comp(p.size(), -1);
+  if (o.separate_by_soft_points) comp = stiff_point_components(p, cls);
+  else
+    for (std::size_t i = 0; i < p.size(); ++i) comp[i] = cls[i] == StiffnessClass::Stiff ? 0 : -1;
+  const int lumps = comp.empty() ? 0 : std::max(0, *std::max_element(comp.begin(), comp.end()) + 1);
+  if (lumps == 0) return est;
+  Eigen::MatrixXd columns(static_cast<Eigen::Index>(p.size()), lumps);
+  for (std::size_t i = 0; i < p.size(); ++i)
+    for (int l = 0; l < lumps; ++l)
+      columns(static_cast<Eigen::Index>(i), l) = (comp[i] >= 0 && comp[i] != l) ? soft_mean : v[i];
+  std::vector<cv::Mat> fields = interpolate_fields(p, columns, size, o);
+
+  // Index: 0 at the soft mean, 1 at the stiff mean, whichever direction the feature runs. The
+  // shown index is the largest over the lumps; each pixel belongs to the lump whose index is
+  // largest. A pixel that two lumps' fields both put above the level is left out: the presses
+  // do not say which lump it belongs to, and the regions stay apart.
+  auto index_of = [&](const cv::Mat& field) -> cv::Mat { return (field - soft_mean) / (stiff_mean - soft_mean); };
+  cv::Mat owner(size, CV_32S, cv::Scalar(0));
+  cv::Mat second(size, CV_32F, cv::Scalar(-HUGE_VALF));
+  est.stiffness_index = index_of(fields.front());
+  for (int l = 1; l < lumps; ++l) {
+    const cv::Mat index = index_of(fields[static_cast<std::size_t>(l)]);
+    const cv::Mat larger = index > est.stiffness_index;
+    cv::Mat runner_up = cv::min(index, est.stiffness_index);
+    cv::max(second, runner_up, second);
+    owner.setTo(l, larger);
+    cv::max(est.stiffness_index, index, est.stiffness_index);
+  }
   cv::Mat above = est.stiffness_index > 0.5;
   above.setTo(0, est.palpated_mask == 0);
-  (void)feature;
+  above.setTo(0, second > 0.5);
 
-  std::vector<std::vector<cv::Point>> contours;
-  cv::findContours(above, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
-  for (auto& c : contours) {
-    const double area = cv::contourArea(c);
-    if (area < o.min_area_px) continue;
-    StiffRegion r;
-    for (std::size_t i = 0; i < p.size(); ++i)
-      if (cls[i] == StiffnessClass::Stiff && cv::pointPolygonTest(c, cv::Point2f(p[i]), false) >= 0) ++r.supporting_points;
-    if (r.supporting_points == 0) continue;  // an interpolation overshoot, not supported by any point
-    const cv::Moments m = cv::moments(c);
-    r.centroid = m.m00 > 0 ? cv::Point2d(m.m10 / m.m00, m.m01 / m.m00) : cv::Point2d(c[0]);
-    r.area_px = area;
-    r.polygon = std::move(c);
-    cv::fillPoly(est.stiff_mask, std::vector<std::vector<cv::Point>>{r.polygon}, 255);
-    est.regions.push_back(std::move(r));
+  for (int l = 0; l < lumps; ++l) {
+    cv::Mat mine = above & (owner == l);
+    std::vector<std::vector<cv::Point>> contours;
+    cv::findContours(mine, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
+    for (auto& c : contours) {
+      const double area = cv::contourArea(c);
+      if (area < o.min_area_px) continue;
+      StiffRegion r;
+      for (std::size_t i = 0; i < p.size(); ++i)
+        if (comp[i] == l && cv::pointPolygonTest(c, cv::Point2f(p[i]), false) >= 0) ++r.supporting_points;
+      if (r.supporting_points == 0) continue;  // an interpolation overshoot, not supported by any point
+      const cv::Moments m = cv::moments(c);
+      r.centroid = m.m00 > 0 ? cv::Point2d(m.m10 / m.m00, m.m01 / m.m00) : cv::Point2d(c[0]);
+      r.area_px = area;
+      r.polygon = std::move(c);
+      cv::fillPoly(est.stiff_mask, std::vector<std::vector<cv::Point>>{r.polygon}, 255);
+      est.regions.push_back(std::move(r));
+    }
   }
   std::sort(est.regions.begin(), est.regions.end(), [](const StiffRegion& a, const StiffRegion& b) { return a.area_px > b.area_px; });
   return est;

@@ -210,3 +210,95 @@ TEST(Overlay, WarpLeavesTheSourceMapUntouched) {
   EXPECT_EQ(cv::countNonZero(first.palpated_mask != second.palpated_mask), 0);
   EXPECT_EQ(first.palpated_mask.at<uchar>(200, 215), 255);
 }
+
+namespace {
+// Soft points (depth 8 mm) on a 50 px grid over [100, 500] x [100, 400] without the listed
+// grid nodes, plus the given stiff (4 mm) and extra soft points. Grouped as in the analysis.
+struct Constructed {
+  std::vector<cv::Point2d> px;
+  std::vector<double> depth;
+  Grouping grouping;
+};
+Constructed constructed(const std::vector<cv::Point2d>& stiff, const std::vector<cv::Point2d>& extra_soft,
+                        const std::vector<cv::Point2d>& removed) {
+  Constructed c;
+  for (int y = 100; y <= 400; y += 50)
+    for (int x = 100; x <= 500; x += 50) {
+      const cv::Point2d q(x, y);
+      bool skip = false;
+      for (const auto& r : removed) skip |= cv::norm(r - q) < 1e-9;
+      for (const auto& s : stiff) skip |= cv::norm(s - q) < 1e-9;
+      if (skip) continue;
+      c.px.push_back(q);
+      c.depth.push_back(8.0 + 0.1 * std::sin(static_cast<double>(c.px.size())));
+    }
+  for (const auto& q : extra_soft) { c.px.push_back(q); c.depth.push_back(8.0); }
+  for (const auto& q : stiff) { c.px.push_back(q); c.depth.push_back(4.0); }
+  c.grouping = group_points(c.depth, Feature::DepthAtTarget);
+  return c;
+}
+int region_holding(const RegionEstimate& est, cv::Point2d q) {
+  for (std::size_t i = 0; i < est.regions.size(); ++i)
+    if (cv::pointPolygonTest(est.regions[i].polygon, cv::Point2f(q), false) >= 0) return static_cast<int>(i);
+  return -1;
+}
+}  // namespace
+
+TEST(Regions, SoftPointBetweenIsInsideTheCircleOnTheSegment) {
+  EXPECT_TRUE(soft_point_between({0, 0}, {2, 0}, {1, 0.9}));
+  EXPECT_TRUE(soft_point_between({0, 0}, {2, 0}, {0.2, 0.3}));
+  EXPECT_FALSE(soft_point_between({0, 0}, {2, 0}, {1, 1.1}));
+  EXPECT_FALSE(soft_point_between({0, 0}, {2, 0}, {3, 0}));  // beyond an end
+  EXPECT_FALSE(soft_point_between({0, 0}, {2, 0}, {0, 0}));  // on an end: not between
+}
+
+TEST(Regions, StiffComponentsAreJoinedTransitivelyAndCutBySoftPoints) {
+  using C = StiffnessClass;
+  // a-b and b-c touch, a-c has a soft point between it but b joins them; d is cut off by s.
+  const std::vector<cv::Point2d> p = {{0, 0}, {10, 0}, {20, 0}, {40, 0}, {30, 0}, {10, 30}};
+  const std::vector<C> cls = {C::Stiff, C::Stiff, C::Stiff, C::Stiff, C::Soft, C::Soft};
+  const auto comp = stiff_point_components(p, cls);
+  ASSERT_EQ(comp.size(), p.size());
+  EXPECT_EQ(comp[0], 0);
+  EXPECT_EQ(comp[1], 0);
+  EXPECT_EQ(comp[2], 0);
+  EXPECT_EQ(comp[3], 1);
+  EXPECT_EQ(comp[4], -1);
+  EXPECT_EQ(comp[5], -1);
+}
+
+TEST(Regions, TwoLumpsSeparatedByOneSoftPointGiveTwoRegions) {
+  // Stiff presses 100 px apart; the only press between them is one soft point 30 px off the
+  // segment (the grid nodes on, above and below the gap are missing): a single field bridges it.
+  const cv::Point2d a(250, 250), b(350, 250), between(300, 220);
+  const auto c = constructed({a, b}, {between}, {{300, 250}, {300, 200}, {300, 300}});
+  ASSERT_TRUE(c.grouping.contrast()) << c.grouping.message;
+  const auto est = estimate_regions(c.px, c.depth, c.grouping, Feature::DepthAtTarget, {640, 480});
+  ASSERT_EQ(est.regions.size(), 2u);
+  const int ra = region_holding(est, a), rb = region_holding(est, b);
+  EXPECT_GE(ra, 0);
+  EXPECT_GE(rb, 0);
+  EXPECT_NE(ra, rb);
+  for (const auto& r : est.regions) EXPECT_EQ(r.supporting_points, 1);
+  EXPECT_EQ(est.stiff_mask.at<uchar>(250, 300), 0);  // the gap between them is not stiff
+
+  RegionOptions one;
+  one.separate_by_soft_points = false;
+  const auto merged = estimate_regions(c.px, c.depth, c.grouping, Feature::DepthAtTarget, {640, 480}, one);
+  EXPECT_EQ(merged.regions.size(), 1u) << "the construction no longer shows the bridge it is meant to test";
+}
+
+TEST(Regions, TwoAdjacentStiffPointsFormOneRegion) {
+  // No soft point between two neighbouring stiff presses: one lump, both its support.
+  const cv::Point2d a(250, 250), b(300, 250);
+  const auto c = constructed({a, b}, {}, {});
+  ASSERT_TRUE(c.grouping.contrast()) << c.grouping.message;
+  const auto est = estimate_regions(c.px, c.depth, c.grouping, Feature::DepthAtTarget, {640, 480});
+  ASSERT_EQ(est.regions.size(), 1u);
+  EXPECT_EQ(est.regions[0].supporting_points, 2);
+  EXPECT_EQ(region_holding(est, a), 0);
+  EXPECT_EQ(region_holding(est, b), 0);
+  EXPECT_EQ(est.stiff_mask.at<uchar>(250, 275), 255);
+  EXPECT_NEAR(est.regions[0].centroid.x, 275, 5);
+  EXPECT_NEAR(est.regions[0].centroid.y, 250, 5);
+}

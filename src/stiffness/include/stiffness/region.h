@@ -2,8 +2,10 @@
 // Where the stiff tissue is on the image (thesis 2.5.2, Algorithm 3, fig. 2.28-2.29).
 //  - thesis_rectangle: the box spanned by the stiff points (Algorithm 3), kept for comparison;
 //  - estimate_regions: the per-point feature interpolated over the palpated area (thin-plate
-//    spline), thresholded half-way between the stiff and soft group means, its connected
-//    components = separate lumps, each with polygon, area, centroid and supporting points.
+//    spline), thresholded half-way between the stiff and soft group means; stiff points with a
+//    soft point between them are separate lumps, each with its own field (the others' stiff
+//    points counted as soft) so that no region bridges a measured soft gap; each connected
+//    component is a region with polygon, area, centroid and supporting points.
 
 #include <stiffness/grouping.h>
 
@@ -20,6 +22,7 @@ struct RegionOptions {
   int grid_step_px = 4;              // the field is evaluated every this many pixels, then up-sampled bilinearly
   double tps_smoothing = 1e-3;       // thin-plate regulariser (relative to the kernel scale); 0 = exact interpolation
   double min_area_px = 12.0;         // smaller components are dropped
+  bool separate_by_soft_points = true;  // stiff points with a soft point between them are separate lumps (false: one field)
 };
 
 struct StiffRegion {
@@ -48,6 +51,16 @@ cv::Mat palpated_area_mask(const std::vector<cv::Point2d>& points_px, cv::Size s
 // inverse-distance weighting when the points are collinear or coincide.
 cv::Mat interpolate_field(const std::vector<cv::Point2d>& points_px, const std::vector<double>& values, cv::Size size,
                           const RegionOptions& options = {});
+
+// True when q lies strictly inside the circle that has the segment ab as diameter: then some
+// point of ab is nearer to q than to a and to b, so the straight path from a to b crosses
+// tissue that q measured (the Gabriel-graph test).
+bool soft_point_between(const cv::Point2d& a, const cv::Point2d& b, const cv::Point2d& q);
+
+// Lumps as the palpation resolves them: two stiff points belong to the same lump when no
+// non-stiff point lies between them (soft_point_between), transitively. Returns a lump index
+// 0..m-1 per stiff point (numbered in order of first appearance), -1 for the others.
+std::vector<int> stiff_point_components(const std::vector<cv::Point2d>& points_px, const std::vector<StiffnessClass>& cls);
 
 // Regions of the stiff class. Needs grouping.contrast(); otherwise returns an estimate with
 // no regions (never a fabricated one). values/points_px/grouping.cls index the same points;
