@@ -1,5 +1,7 @@
 // Stiffness analysis accuracy and speed (issue 5). Prints its figures; not run by ctest.
 //   bench_stiffness [seeds_per_shape=20]
+//   BENCH_STIFFNESS_DUMP=DIR: the first map of each row as DIR/map_N.png;
+//   BENCH_STIFFNESS_DIAG=1: a line per session with a wrong lump count (and DIR/fail_<session>.png).
 // Sources: the simulated rig (hal::sim::SimRig: phantom with oval/arbitrary/multi/no inclusion,
 // HC presses along the tilted plane normal, FBG force samples at 1 kHz; tool positions = the
 // rig's tool truth plus Gaussian tracker noise) and the stiffness tests' own synthetic
