@@ -237,43 +237,73 @@ RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const
   const double stiff_mean = grouping.stiff_level;
   est.threshold_value = 0.5 * (soft_mean + stiff_mean);
 
-  // Lumps: stiff points joined unless a soft point lies between them. One field per lump, in
-  // which the other lumps' stiff points count as soft tissue, so that the interpolation
-  // cannot bridge a gap that a soft press measured (with one lump: the plain field).
+  // Lumps: stiff points joined unless a soft point lies between them (stiff_point_components).
   std::vector<int> comp(p.size(), -1);
   if (o.separate_by_soft_points) comp = stiff_point_components(p, cls);
   else
     for (std::size_t i = 0; i < p.size(); ++i) comp[i] = cls[i] == StiffnessClass::Stiff ? 0 : -1;
   const int lumps = comp.empty() ? 0 : std::max(0, *std::max_element(comp.begin(), comp.end()) + 1);
   if (lumps == 0) return est;
-  Eigen::MatrixXd columns(static_cast<Eigen::Index>(p.size()), lumps);
-  for (std::size_t i = 0; i < p.size(); ++i)
-    for (int l = 0; l < lumps; ++l)
-      columns(static_cast<Eigen::Index>(i), l) = (comp[i] >= 0 && comp[i] != l) ? soft_mean : v[i];
-  std::vector<cv::Mat> fields = interpolate_fields(p, columns, size, o);
 
-  // Index: 0 at the soft mean, 1 at the stiff mean, whichever direction the feature runs. The
-  // shown index is the largest over the lumps; each pixel belongs to the lump whose index is
-  // largest. A pixel that two lumps' fields both put above the level is left out: the presses
-  // do not say which lump it belongs to, and the regions stay apart.
-  auto index_of = [&](const cv::Mat& field) -> cv::Mat { return (field - soft_mean) / (stiff_mean - soft_mean); };
-  cv::Mat owner(size, CV_32S, cv::Scalar(0));
-  cv::Mat second(size, CV_32F, cv::Scalar(-HUGE_VALF));
-  est.stiffness_index = index_of(fields.front());
-  for (int l = 1; l < lumps; ++l) {
-    const cv::Mat index = index_of(fields[static_cast<std::size_t>(l)]);
-    const cv::Mat larger = index > est.stiffness_index;
-    cv::Mat runner_up = cv::min(index, est.stiffness_index);
-    cv::max(second, runner_up, second);
-    owner.setTo(l, larger);
-    cv::max(est.stiffness_index, index, est.stiffness_index);
+  // Column 0: the field through all points. With several lumps, column 1 + l: the same points
+  // with the stiff points of the other lumps set to the soft level (one factorisation and one
+  // kernel evaluation for all: the spline is linear in the values).
+  const int columns = lumps > 1 ? lumps + 1 : 1;
+  Eigen::MatrixXd values_by_column(static_cast<Eigen::Index>(p.size()), columns);
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    values_by_column(static_cast<Eigen::Index>(i), 0) = v[i];
+    for (int l = 0; l + 1 < columns; ++l)
+      values_by_column(static_cast<Eigen::Index>(i), l + 1) = (comp[i] >= 0 && comp[i] != l) ? soft_mean : v[i];
   }
+  const std::vector<cv::Mat> fields = interpolate_fields(p, values_by_column, size, o);
+  // Index: 0 at the soft mean, 1 at the stiff mean, whichever direction the feature runs.
+  auto index_of = [&](const cv::Mat& field) -> cv::Mat { return (field - soft_mean) / (stiff_mean - soft_mean); };
+  est.stiffness_index = index_of(fields.front());
   cv::Mat above = est.stiffness_index > 0.5;
   above.setTo(0, est.palpated_mask == 0);
-  above.setTo(0, second > 0.5);
+
+  // Each connected component of the plain field above the level belongs to the lump of the
+  // stiff points inside it. A component holding stiff points of several lumps bridges a gap
+  // that a soft press measured: only there the per-lump fields decide. Each of its pixels
+  // goes to the lump whose index is largest, if that index is above the level; pixels that two
+  // lumps' fields both put above it are left out (the presses do not say which lump they
+  // belong to). The shown index there is the largest per-lump one.
+  cv::Mat component;
+  const int components = cv::connectedComponents(above, component, 8, CV_32S);
+  std::vector<int> lump_of_component(static_cast<std::size_t>(components), -1);  // -1 none, -2 several
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (comp[i] < 0) continue;
+    const int x = cvRound(p[i].x), y = cvRound(p[i].y);
+    if (x < 0 || y < 0 || x >= size.width || y >= size.height) continue;
+    const int c = component.at<int>(y, x);
+    if (c == 0) continue;
+    int& l = lump_of_component[static_cast<std::size_t>(c)];
+    l = (l == -1 || l == comp[i]) ? comp[i] : -2;
+  }
+  cv::Mat owner(size, CV_32S, cv::Scalar(-1));
+  for (int c = 1; c < components; ++c)
+    if (lump_of_component[static_cast<std::size_t>(c)] >= 0) owner.setTo(lump_of_component[static_cast<std::size_t>(c)], component == c);
+  if (std::find(lump_of_component.begin(), lump_of_component.end(), -2) != lump_of_component.end()) {
+    cv::Mat bridged = cv::Mat::zeros(size, CV_8U);
+    for (int c = 1; c < components; ++c)
+      if (lump_of_component[static_cast<std::size_t>(c)] == -2) bridged.setTo(255, component == c);
+    cv::Mat best(size, CV_32F, cv::Scalar(-HUGE_VALF)), second(size, CV_32F, cv::Scalar(-HUGE_VALF));
+    cv::Mat best_lump(size, CV_32S, cv::Scalar(-1));
+    for (int l = 0; l < lumps; ++l) {
+      const cv::Mat index = index_of(fields[static_cast<std::size_t>(l + 1)]);
+      cv::max(second, cv::min(index, best), second);
+      best_lump.setTo(l, index > best);
+      cv::max(best, index, best);
+    }
+    cv::Mat split = best_lump.clone();
+    split.setTo(-1, best <= 0.5);
+    split.setTo(-1, second > 0.5);
+    split.copyTo(owner, bridged);
+    best.copyTo(est.stiffness_index, bridged);
+  }
 
   for (int l = 0; l < lumps; ++l) {
-    cv::Mat mine = above & (owner == l);
+    cv::Mat mine = owner == l;
     std::vector<std::vector<cv::Point>> contours;
     cv::findContours(mine, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
     for (auto& c : contours) {
