@@ -302,3 +302,27 @@ TEST(Regions, TwoAdjacentStiffPointsFormOneRegion) {
   EXPECT_NEAR(est.regions[0].centroid.x, 275, 5);
   EXPECT_NEAR(est.regions[0].centroid.y, 250, 5);
 }
+
+TEST(Regions, ComponentsThatBridgeNoLumpsAreTheSingleFieldsRegions) {
+  // Two lumps the single field already separates, and a grid with an oval: the lump rule
+  // changes nothing there, pixel for pixel.
+  for (int shape = 0; shape < 2; ++shape) {
+    cv::Mat mask = cv::Mat::zeros(480, 640, CV_8U);
+    if (shape == 0) {
+      cv::circle(mask, {180, 200}, 45, 255, -1);
+      cv::circle(mask, {420, 320}, 45, 255, -1);
+    } else {
+      cv::ellipse(mask, cv::RotatedRect({300, 250}, {200, 120}, 30), 255, -1);
+    }
+    const auto g = grid(mask);
+    const auto grouping = group_points(g.depth, Feature::DepthAtTarget);
+    ASSERT_TRUE(grouping.contrast());
+    RegionOptions one;
+    one.separate_by_soft_points = false;
+    const auto split = estimate_regions(g.px, g.depth, grouping, Feature::DepthAtTarget, mask.size());
+    const auto single = estimate_regions(g.px, g.depth, grouping, Feature::DepthAtTarget, mask.size(), one);
+    ASSERT_EQ(split.regions.size(), single.regions.size());
+    EXPECT_EQ(cv::countNonZero(split.stiff_mask != single.stiff_mask), 0);
+    EXPECT_EQ(cv::norm(split.stiffness_index, single.stiffness_index, cv::NORM_INF), 0.0);
+  }
+}

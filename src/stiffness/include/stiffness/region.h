@@ -2,10 +2,11 @@
 // Where the stiff tissue is on the image (thesis 2.5.2, Algorithm 3, fig. 2.28-2.29).
 //  - thesis_rectangle: the box spanned by the stiff points (Algorithm 3), kept for comparison;
 //  - estimate_regions: the per-point feature interpolated over the palpated area (thin-plate
-//    spline), thresholded half-way between the stiff and soft group means; stiff points with a
-//    soft point between them are separate lumps, each with its own field (the others' stiff
-//    points counted as soft) so that no region bridges a measured soft gap; each connected
-//    component is a region with polygon, area, centroid and supporting points.
+//    spline), thresholded half-way between the stiff and soft group means; each connected
+//    component is a region with polygon, area, centroid and supporting points. Stiff points
+//    with a soft point between them are separate lumps: a component that bridges several is
+//    re-divided with one field per lump (the others' stiff points counted as soft), so that no
+//    region spans a soft gap that a press measured.
 
 #include <stiffness/grouping.h>
 
