@@ -298,7 +298,8 @@ int run_track(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
     }
     TrackSample s;  // lost, no numbers: frames before the click frame
     if (frame == *click_frame) {
-      auto init = tracker.initialize(grey_l, grey_r, *click, geometry);
+      // The colour left image lets the tracker mask the instrument by chroma (grey input: ignored).
+      auto init = tracker.initialize(grey_l, grey_r, *click, geometry, calib ? rect_l : raw_l);
       if (!init.ok()) return fail("frame " + std::to_string(frame) + ": " + init.error(), 2);
       s = *init;
     } else if (frame > *click_frame) {

@@ -49,7 +49,14 @@ RunStats run(const SimRigOptions& o, int max_frames = -1) {
   const RectifiedGeometry g = geometry_of(rig);
   RunStats st;
   cv::Mat lb, rb, l, r;
-  ToolTipTracker tracker;
+  ToolTipTrackerOptions to;
+  if (std::getenv("TRACK_NO_REFINE")) to.refine_alignment = false;
+  if (std::getenv("TRACK_AFFINE")) to.alignment.affine = true;
+  if (std::getenv("TRACK_MAX_SHIFT")) to.alignment.max_shift_px = std::atof(std::getenv("TRACK_MAX_SHIFT"));
+  if (std::getenv("TRACK_STRIDE")) to.alignment.stride_px = std::atoi(std::getenv("TRACK_STRIDE"));
+  if (std::getenv("TRACK_MIN_MASK")) to.alignment.min_mask = std::atof(std::getenv("TRACK_MIN_MASK"));
+  if (std::getenv("TRACK_GROW")) to.colour.grow_px = std::atoi(std::getenv("TRACK_GROW"));
+  ToolTipTracker tracker(to);
   const std::int64_t frames = max_frames > 0 ? std::min<std::int64_t>(max_frames, rig.frame_count()) : rig.frame_count();
   for (std::int64_t k = 0; k < frames; ++k) {
     rig.render(k, lb, rb);
@@ -69,10 +76,11 @@ RunStats run(const SimRigOptions& o, int max_frames = -1) {
     }
     ++st.frames;
     if (std::getenv("TRACK_TRACE"))
-      std::printf("trace %lld %s %s score %.3f ex %.3f ey %.3f ed %.3f s %.3f/%.3f r %.2f/%.2f\n", static_cast<long long>(k),
+      std::printf("trace %lld %s %s score %.3f ex %.3f ey %.3f ed %.3f eda %.3f edo %.3f s %.3f/%.3f r %.2f/%.2f\n", static_cast<long long>(k),
                   to_string(s.status), to_string(s.reason), s.score, s.left_px.x - truth.left_px.x,
-                  s.left_px.y - truth.left_px.y, s.disparity_px - truth.disparity_px, s.scale, truth.scale, s.rotation_deg,
-                  truth.rotation_deg);
+                  s.left_px.y - truth.left_px.y, s.disparity_px - truth.disparity_px,
+                  s.disparity_apparent_px - truth.disparity_px, s.disparity_observed_px - truth.disparity_px, s.scale,
+                  truth.scale, s.rotation_deg, truth.rotation_deg);
     st.ok += s.status == TrackStatus::ok;
     st.lost += s.status == TrackStatus::lost;
     st.reacquired += s.status == TrackStatus::reacquired;

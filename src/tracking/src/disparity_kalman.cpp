@@ -51,7 +51,8 @@ DisparityState DisparityKalman::correct(const DisparityMeasurement& m) {
   Eigen::Vector4d z(m.x_left, m.y, m.disparity_observed, m.disparity_apparent);
   Eigen::Matrix4d r = Eigen::Matrix4d::Zero();
   const double sp = options_.position_sigma_px, sd = options_.disparity_sigma_px;
-  r.diagonal() << sp * sp, sp * sp, sd * sd, sd * sd;
+  const double sa = std::isnan(options_.apparent_disparity_sigma_px) ? sd : options_.apparent_disparity_sigma_px;
+  r.diagonal() << sp * sp, sp * sp, sd * sd, sa * sa;
   if (!m.has_apparent) {
     // No apparent disparity: an infinitely noisy measurement, i.e. zero gain on that row.
     h.row(3).setZero();

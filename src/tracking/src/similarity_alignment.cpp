@@ -33,7 +33,10 @@ void SimilarityAligner::set_reference(const cv::Mat& reference_patch, const cv::
   const double half = (n - 1) / 2.0;
   const int stride = std::max(1, options_.stride_px);
   const int first = static_cast<int>(std::ceil(c - half)), last = static_cast<int>(std::floor(c + half));
-  cv::Matx44d h = cv::Matx44d::zeros();
+  parameters_ = options_.affine ? 6 : 4;
+  const int np = parameters_;
+  cv::Matx66d h = cv::Matx66d::eye();  // the unused block of a similarity stays the identity
+  for (int i = 0; i < np; ++i) h(i, i) = 0.0;
   double sw = 0.0, swv = 0.0, swvv = 0.0;
   for (int y = std::max(1, first); y <= std::min(size - 2, last); y += stride) {
     for (int x = std::max(1, first); x <= std::min(size - 2, last); x += stride) {
@@ -46,13 +49,24 @@ void SimilarityAligner::set_reference(const cv::Mat& reference_patch, const cv::
       p.weight = w;
       const float gx = 0.5f * (ref.at<float>(y, x + 1) - ref.at<float>(y, x - 1));
       const float gy = 0.5f * (ref.at<float>(y + 1, x) - ref.at<float>(y - 1, x));
-      // dW/dp at the identity for W(u) = [1 + a, -b; b, 1 + a] u + t.
-      p.sd[0] = gx * p.ux + gy * p.uy;
-      p.sd[1] = -gx * p.uy + gy * p.ux;
-      p.sd[2] = gx;
-      p.sd[3] = gy;
-      for (int i = 0; i < 4; ++i)
-        for (int j = 0; j < 4; ++j) h(i, j) += w * p.sd[i] * p.sd[j];
+      if (options_.affine) {
+        // dW/dp at the identity for W(u) = [1 + p0, p1; p2, 1 + p3] u + (p4, p5).
+        p.sd[0] = gx * p.ux;
+        p.sd[1] = gx * p.uy;
+        p.sd[2] = gy * p.ux;
+        p.sd[3] = gy * p.uy;
+        p.sd[4] = gx;
+        p.sd[5] = gy;
+      } else {
+        // dW/dp at the identity for W(u) = [1 + a, -b; b, 1 + a] u + t.
+        p.sd[0] = gx * p.ux + gy * p.uy;
+        p.sd[1] = -gx * p.uy + gy * p.ux;
+        p.sd[2] = gx;
+        p.sd[3] = gy;
+        p.sd[4] = p.sd[5] = 0.0f;
+      }
+      for (int i = 0; i < np; ++i)
+        for (int j = 0; j < np; ++j) h(i, j) += w * p.sd[i] * p.sd[j];
       sw += w;
       swv += w * p.value;
       swvv += w * static_cast<double>(p.value) * p.value;
@@ -69,6 +83,28 @@ void SimilarityAligner::set_reference(const cv::Mat& reference_patch, const cv::
   hessian_inverse_ = h.inv(cv::DECOMP_CHOLESKY, &invertible);
   if (!invertible || !(reference_std_ > 0)) points_.clear();
   samples_.resize(points_.size());
+  // The mask's long axis, from its second moments (the instrument's axis when it is elongated).
+  has_axis_ = false;
+  if (!mask.empty()) {
+    double m = 0, mx = 0, my = 0, mxx = 0, myy = 0, mxy = 0;
+    for (int y = 0; y < size; ++y)
+      for (int x = 0; x < size; ++x) {
+        const double w = mask.at<float>(y, x);
+        m += w, mx += w * x, my += w * y, mxx += w * x * x, myy += w * y * y, mxy += w * x * y;
+      }
+    if (m > 0) {
+      const double cx = mx / m, cy = my / m;
+      const double sxx = mxx / m - cx * cx, syy = myy / m - cy * cy, sxy = mxy / m - cx * cy;
+      const double tr = sxx + syy, dt = std::sqrt(std::max(0.0, 0.25 * (sxx - syy) * (sxx - syy) + sxy * sxy));
+      const double l1 = 0.5 * tr + dt, l2 = 0.5 * tr - dt;
+      if (l2 > 0 && std::sqrt(l1 / l2) >= options_.min_axis_elongation) {
+        const double a = 0.5 * std::atan2(2 * sxy, sxx - syy);
+        axis_x_ = std::cos(a);
+        axis_y_ = std::sin(a);
+        has_axis_ = true;
+      }
+    }
+  }
 }
 
 namespace {
@@ -93,6 +129,7 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity&
   // screen by theta is the y-down rotation by -theta.
   const double phi = -start.rotation_deg * CV_PI / 180.0;
   double m00 = start.scale * std::cos(phi), m10 = start.scale * std::sin(phi);
+  double m01 = -m10, m11 = m00;
   double m02 = start.centre.x, m12 = start.centre.y;
   const double half = (options_.template_size - 1) / 2.0 + 1.0;
   // The current image is smoothed like the reference (the same blur on both sides keeps the
@@ -121,7 +158,7 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity&
   double zncc = 0.0;
   for (; it < options_.max_iterations; ++it) {
     // The warped template must stay inside the image (its corners bound every point).
-    const double ex = (std::abs(m00) + std::abs(m10)) * half, ey = ex;
+    const double ex = (std::abs(m00) + std::abs(m01)) * half, ey = (std::abs(m10) + std::abs(m11)) * half;
     if (m02 - ex < lo_x || m02 + ex > hi_x || m12 - ey < lo_y || m12 + ey > hi_y) {
       r.status = AlignmentStatus::left_image;
       r.transform = start;
@@ -131,8 +168,8 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity&
     double sw = 0.0, swv = 0.0, swvv = 0.0, swvr = 0.0;
     for (std::size_t i = 0; i < points_.size(); ++i) {
       const Point& p = points_[i];
-      const double x = m00 * p.ux - m10 * p.uy + m02;
-      const double y = m10 * p.ux + m00 * p.uy + m12;
+      const double x = m00 * p.ux + m01 * p.uy + m02;
+      const double y = m10 * p.ux + m11 * p.uy + m12;
       const float v = bilinear(region_, x - region.x, y - region.y);
       samples_[i] = v;
       sw += p.weight;
@@ -147,25 +184,31 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity&
     zncc = (swvr / sw - mean * reference_mean_) / (sd * reference_std_);
     // Intensities normalised to the reference's mean and spread (gain and offset removed).
     const double gain = reference_std_ / sd;
-    double b[4] = {0, 0, 0, 0};
+    double b[6] = {0, 0, 0, 0, 0, 0};
     for (std::size_t i = 0; i < points_.size(); ++i) {
       const Point& p = points_[i];
       const double e = p.weight * ((samples_[i] - mean) * gain + reference_mean_ - p.value);
-      for (int k = 0; k < 4; ++k) b[k] += p.sd[k] * e;
+      for (int k = 0; k < parameters_; ++k) b[k] += p.sd[k] * e;
     }
-    const cv::Vec4d dp = hessian_inverse_ * cv::Vec4d(b[0], b[1], b[2], b[3]);
-    // Inverse composition: M <- M o D^-1, D(u) = [1 + a, -b; b, 1 + a] u + t.
-    const double da = 1.0 + dp[0], db = dp[1];
-    const double det = da * da + db * db;
-    const double i00 = da / det, i10 = -db / det;  // D^-1 linear part [i00 -i10; i10 i00]
-    const double it_x = -(i00 * dp[2] - i10 * dp[3]), it_y = -(i10 * dp[2] + i00 * dp[3]);
-    const double n00 = m00 * i00 - m10 * i10, n10 = m10 * i00 + m00 * i10;
-    const double n02 = m00 * it_x - m10 * it_y + m02, n12 = m10 * it_x + m00 * it_y + m12;
-    m00 = n00;
-    m10 = n10;
-    m02 = n02;
-    m12 = n12;
-    const double corner_motion = std::hypot(dp[2], dp[3]) + std::hypot(dp[0], dp[1]) * half;
+    const cv::Vec6d dp = hessian_inverse_ * cv::Vec6d(b[0], b[1], b[2], b[3], b[4], b[5]);
+    // The update D(u) = L u + t as an affine map.
+    double l00, l01, l10, l11, tx, ty;
+    if (options_.affine) {
+      l00 = 1.0 + dp[0], l01 = dp[1], l10 = dp[2], l11 = 1.0 + dp[3], tx = dp[4], ty = dp[5];
+    } else {
+      l00 = l11 = 1.0 + dp[0], l01 = -dp[1], l10 = dp[1], tx = dp[2], ty = dp[3];
+    }
+    // Inverse composition: M <- M o D^-1.
+    const double det = l00 * l11 - l01 * l10;
+    if (!(std::abs(det) > 1e-9)) break;
+    const double i00 = l11 / det, i01 = -l01 / det, i10 = -l10 / det, i11 = l00 / det;
+    const double itx = -(i00 * tx + i01 * ty), ity = -(i10 * tx + i11 * ty);
+    const double n00 = m00 * i00 + m01 * i10, n01 = m00 * i01 + m01 * i11;
+    const double n10 = m10 * i00 + m11 * i10, n11 = m10 * i01 + m11 * i11;
+    const double n02 = m00 * itx + m01 * ity + m02, n12 = m10 * itx + m11 * ity + m12;
+    m00 = n00, m01 = n01, m10 = n10, m11 = n11, m02 = n02, m12 = n12;
+    const double corner_motion =
+        std::hypot(tx, ty) + (std::abs(l00 - 1.0) + std::abs(l01) + std::abs(l10) + std::abs(l11 - 1.0)) * half;
     if (corner_motion < options_.converged_shift_px) {
       converged = true;
       ++it;
@@ -176,8 +219,16 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity&
   r.zncc = zncc;
   Similarity t;
   t.centre = cv::Point2d(m02, m12);
-  t.scale = std::hypot(m00, m10);
-  t.rotation_deg = -std::atan2(m10, m00) * 180.0 / CV_PI;
+  // Scale sqrt(det M) and the rotation of M's polar decomposition (exact for a similarity).
+  const double det_m = m00 * m11 - m01 * m10;
+  t.scale = det_m > 0 ? std::sqrt(det_m) : 0.0;
+  if (options_.affine && has_axis_) {
+    // Rotation of the instrument's axis: the angle from the reference axis to its image.
+    const double ax = m00 * axis_x_ + m01 * axis_y_, ay = m10 * axis_x_ + m11 * axis_y_;
+    t.rotation_deg = -std::atan2(axis_x_ * ay - axis_y_ * ax, axis_x_ * ax + axis_y_ * ay) * 180.0 / CV_PI;
+  } else {
+    t.rotation_deg = -std::atan2(m10 - m01, m00 + m11) * 180.0 / CV_PI;
+  }
   const double moved = std::hypot(t.centre.x - start.centre.x, t.centre.y - start.centre.y);
   double turned = std::abs(t.rotation_deg - start.rotation_deg);
   turned = std::min(turned, 360.0 - turned);

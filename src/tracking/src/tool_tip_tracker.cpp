@@ -39,7 +39,7 @@ const char* to_string(LossReason r) {
 const char* TrackTimings::name(int step) {
   static const char* names[count] = {"windows+checks", "log-polar (s, theta)", "apparent disparity (PC)",
                                      "warp reference",  "gradient windows",     "NCC + subpixel",
-                                     "Kalman + 3-D"};
+                                     "similarity alignment", "Kalman + 3-D"};
   return step >= 0 && step < count ? names[step] : "?";
 }
 
@@ -47,10 +47,17 @@ ToolTipTracker::ToolTipTracker(const ToolTipTrackerOptions& options)
     : options_(options),
       gradient_(options.gradient),
       disparity_correlator_(cv::Size(options.template_size, options.template_size), options.disparity_correlation),
-      kalman_(options.kalman) {
+      kalman_([&] {
+        DisparityKalmanOptions k = options.kalman;
+        if (options.refine_alignment || options.refine_stereo_reference) k.apparent_disparity_sigma_px = options.refined_apparent_disparity_sigma_px;
+        return k;
+      }()) {
   options_.log_polar.template_size = options.template_size;
+  options_.alignment.template_size = options.template_size;
+  options_.stereo_alignment.template_size = options.template_size;
   for (Side* side : {&left_, &right_}) {
     side->log_polar = LogPolarRegistration(options_.log_polar);
+    side->aligner = SimilarityAligner(options_.alignment);
     side->template_gradient.create(options.template_size, options.template_size, CV_32F);
     side->template_mask.create(options.template_size, options.template_size, CV_32F);
     const int w = options.template_size + 2 * std::max(options.search_margin_px, options.reacquire_margin_px);
@@ -284,18 +291,46 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
   if (d_observed < options_.min_disparity_px || d_observed > options_.max_disparity_px ||
       std::abs(right_centre.y - click.y) > options_.row_tolerance_px)
     return Result<TrackSample>::failure("right match of click " + where.str() + " is outside the disparity range");
+  if (options_.refine_stereo_reference) {
+    // The right reference's centre decides every later disparity: align the left reference
+    // (masked) to the right image, translation only in effect (scale and turn stay ~1, 0).
+    SimilarityAligner stereo(options_.stereo_alignment);
+    stereo.set_reference(left_.reference_grey, left_.mask_patch);
+    const AlignmentResult a = stereo.align(right, Similarity{right_centre, 1.0, 0.0});
+    if (a.usable() && std::abs(a.transform.centre.y - click.y) <= options_.row_tolerance_px)
+      right_centre = a.transform.centre;
+  }
   set_reference(right_, right, right_centre);
   left_.mask_patch.copyTo(right_.mask_patch);
-  for (Side* side : {&left_, &right_}) side->log_polar.set_reference(side->reference_grey, side->mask_patch);
+  for (Side* side : {&left_, &right_}) {
+    side->log_polar.set_reference(side->reference_grey, side->mask_patch);
+    if (options_.refine_alignment) side->aligner.set_reference(side->reference_grey, side->mask_patch);
+  }
   update_template(left_, ScaleRotation{});
   update_template(right_, ScaleRotation{});
   // Apparent disparity of the reference pair (both patches centred on their points).
   const PhaseShift ps = disparity_correlator_.correlate(left_.reference_grey(centre_rect), left_.template_mask,
                                                         right_.reference_grey(centre_rect), right_.template_mask);
-  kalman_.reset(click.x, click.y, d_observed);
+  const double d_refined = click.x - right_centre.x;
+  kalman_.reset(click.x, click.y, d_refined);
   initialised_ = true;
   lost_ = false;
-  return finish(TrackStatus::ok, click, right_centre, d_observed - ps.shift.x, d_observed, rm.score);
+  return finish(TrackStatus::ok, click, right_centre, d_refined - ps.shift.x, d_refined, rm.score);
+}
+
+double ToolTipTracker::refine(const cv::Mat& left, const cv::Mat& right, cv::Point2d& cl, cv::Point2d& cr,
+                              ScaleRotation& sl, ScaleRotation& sr) {
+  const AlignmentResult al = left_.aligner.align(left, Similarity{cl, sl.scale, sl.rotation_deg});
+  if (!al.usable()) return kNaN;
+  const AlignmentResult ar = right_.aligner.align(right, Similarity{cr, sr.scale, sr.rotation_deg});
+  if (!ar.usable()) return kNaN;
+  cl = al.transform.centre;
+  cr = ar.transform.centre;
+  sl.scale = al.transform.scale;
+  sl.rotation_deg = al.transform.rotation_deg;
+  sr.scale = ar.transform.scale;
+  sr.rotation_deg = ar.transform.rotation_deg;
+  return std::min(al.zncc, ar.zncc);
 }
 
 TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, double dt_s) {
@@ -353,11 +388,35 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   const NccMatch ml = match_in(left_, wl, cl);
   const NccMatch mr = match_in(right_, wr, cr);
   step_done(TrackTimings::ncc);
-  const double score = std::min(ml.score, mr.score);
-  if (!ml.found || !mr.found || score < options_.min_score) return lose(LossReason::low_score);
-  if (std::hypot(cl.x - pl.x, cl.y - pl.y) > options_.max_jump_px ||
-      std::hypot(cr.x - pr.x, cr.y - pr.y) > options_.max_jump_px)
-    return lose(LossReason::implausible_jump);
+  const double ncc_score = std::min(ml.score, mr.score);
+  auto jumped = [&](cv::Point2d a, cv::Point2d b) {
+    return std::hypot(a.x - pl.x, a.y - pl.y) > options_.max_jump_px ||
+           std::hypot(b.x - pr.x, b.y - pr.y) > options_.max_jump_px;
+  };
+  const bool ncc_ok = ml.found && mr.found && ncc_score >= options_.min_score && !jumped(cl, cr);
+  ScaleRotation tl_sr = sl, tr_sr = sr;
+  double score = ncc_score;
+  bool refined = false;
+  if (options_.refine_alignment) {
+    // From the NCC matches when they are plausible, else from the prediction: the alignment
+    // also recovers frames where a lagging (s, theta) made the NCC template fail.
+    cv::Point2d al = ncc_ok ? cl : pl, ar = ncc_ok ? cr : pr;
+    const double z = refine(left, right, al, ar, tl_sr, tr_sr);
+    if (z >= options_.min_aligned_score && !jumped(al, ar)) {
+      cl = al;
+      cr = ar;
+      score = z;
+      refined = true;
+    } else {
+      tl_sr = sl;
+      tr_sr = sr;
+    }
+  }
+  step_done(TrackTimings::alignment);
+  if (!refined) {
+    if (!ml.found || !mr.found || ncc_score < options_.min_score) return lose(LossReason::low_score);
+    if (jumped(cl, cr)) return lose(LossReason::implausible_jump);
+  }
   const double d_observed = cl.x - cr.x;
   const bool has_apparent = std::abs(ps.shift.y) <= options_.max_row_difference_px + 0.5 &&
                             std::abs(d_apparent - d_observed) <= options_.max_disparity_disagreement_px;
@@ -365,9 +424,9 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   // periodic jaw) is left out of the fusion; the matches themselves must share the row.
   if (std::abs(cl.y - cr.y) > options_.max_row_difference_px) return lose(LossReason::stereo_inconsistent);
   left_.previous = left_.transform;
-  left_.transform = sl;
+  left_.transform = tl_sr;
   right_.previous = right_.transform;
-  right_.transform = sr;
+  right_.transform = tr_sr;
 
   // Kalman fusion of apparent and observed disparity; its prediction centres the next windows.
   const DisparityState post = kalman_.correct({cl.x, cl.y, d_observed, d_apparent, has_apparent});
@@ -403,6 +462,13 @@ TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right,
   if ((tr & cv::Rect(0, 0, right.cols, right.rows)) != tr) return lose(LossReason::left_image);
   reason = appearance_check(right, tr, right_.window_gradient, wr);
   if (reason != LossReason::none) return lose(reason);
+  if (options_.refine_alignment) {
+    ScaleRotation sl = left_.transform, sr = right_.transform;
+    if (refine(left, right, cl, cr, sl, sr) >= options_.min_aligned_score) {
+      left_.transform = sl;
+      right_.transform = sr;
+    }
+  }
   const double d_observed = cl.x - cr.x;
   if (std::abs(cl.y - cr.y) > options_.max_row_difference_px || d_observed < options_.min_disparity_px ||
       d_observed > options_.max_disparity_px)

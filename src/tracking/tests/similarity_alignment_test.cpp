@@ -134,3 +134,48 @@ TEST(SimilarityAlignment, RefusesWhatItCannotAlign) {
 
 }  // namespace
 }  // namespace palpation::tracking
+
+namespace palpation::tracking {
+namespace {
+
+// Foreshortening (a surface tilting out of the image plane) is affine, not a similarity.
+TEST(SimilarityAlignment, AffineModelFollowsForeshortening) {
+  PALPATION_REQUIRE_IMAGE(img, "middlebury2003_cones/im2.png");
+  const cv::Point2d c(225.0, 190.0);
+  // 12 % shorter along a direction at 30 degrees, turned 5 degrees, shifted.
+  const double a = 30.0 * CV_PI / 180.0, k = 0.88;
+  const cv::Matx22d rot(std::cos(a), -std::sin(a), std::sin(a), std::cos(a));
+  const cv::Matx22d squash = rot * cv::Matx22d(k, 0, 0, 1) * rot.t();
+  const double t = -5.0 * CV_PI / 180.0;  // 5 degrees counter-clockwise on screen (y down)
+  const cv::Matx22d lin = cv::Matx22d(std::cos(t), -std::sin(t), std::sin(t), std::cos(t)) * squash;
+  const cv::Point2d shift(0.8, -0.45);
+  const cv::Vec2d off = cv::Vec2d(c.x, c.y) - lin * cv::Vec2d(c.x, c.y);
+  cv::Matx23d m(lin(0, 0), lin(0, 1), off[0] + shift.x, lin(1, 0), lin(1, 1), off[1] + shift.y);
+  cv::Mat moved;
+  cv::warpAffine(img, moved, m, img.size(), cv::INTER_LANCZOS4, cv::BORDER_REFLECT);
+  cv::Mat ref;
+  cv::getRectSubPix(img, cv::Size(128, 128), cv::Point2f(225.0f, 190.0f), ref, CV_32F);
+  SimilarityAlignmentOptions o;
+  o.affine = true;
+  SimilarityAlignmentOptions os;
+  os.affine = false;
+  SimilarityAligner affine(o), similarity(os);
+  affine.set_reference(ref);
+  similarity.set_reference(ref);
+  const Similarity start{c + shift + cv::Point2d(0.5, 0.3), 0.95, 4.0};
+  const AlignmentResult ra = affine.align(moved, start);
+  ASSERT_TRUE(ra.usable()) << to_string(ra.status);
+  EXPECT_NEAR(ra.transform.centre.x, c.x + shift.x, 0.02);
+  EXPECT_NEAR(ra.transform.centre.y, c.y + shift.y, 0.02);
+  EXPECT_NEAR(ra.transform.scale, std::sqrt(k), 0.002);
+  EXPECT_NEAR(ra.transform.rotation_deg, 5.0, 0.2);
+  EXPECT_GT(ra.zncc, 0.98);
+  // The similarity cannot match as well.
+  const AlignmentResult rs = similarity.align(moved, start);
+  if (rs.usable()) {
+    EXPECT_LT(rs.zncc, ra.zncc);
+  }
+}
+
+}  // namespace
+}  // namespace palpation::tracking

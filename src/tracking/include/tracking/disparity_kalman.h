@@ -6,11 +6,16 @@
 
 #include <Eigen/Core>
 
+#include <limits>
+
 namespace palpation::tracking {
 
 struct DisparityKalmanOptions {
   double position_sigma_px = 0.1;       // NCC subpixel position noise (x_l and y measurements)
   double disparity_sigma_px = 0.1;      // noise of each disparity measurement (equal weights)
+  // Noise of the apparent (phase-correlation) disparity when it differs from the observed
+  // one's; NaN: disparity_sigma_px (the thesis's equal weights).
+  double apparent_disparity_sigma_px = std::numeric_limits<double>::quiet_NaN();
   double position_accel_px_s2 = 3000.0; // white-noise acceleration of the image position
   double disparity_accel_px_s2 = 300.0; // of the disparity (depth changes more slowly than x, y)
   double initial_velocity_sigma_px_s = 50.0;

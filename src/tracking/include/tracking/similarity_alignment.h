@@ -18,7 +18,7 @@ namespace palpation::tracking {
 
 struct SimilarityAlignmentOptions {
   int template_size = 64;          // side of the central square of the reference that is aligned, px
-  int stride_px = 1;               // use every stride-th pixel in x and y (2: a quarter of the cost)
+  int stride_px = 2;               // use every stride-th pixel in x and y (2: a quarter of the cost, same accuracy on the rig)
   double min_mask = 0.5;           // reference pixels with a lower mask weight are left out
   double smoothing_sigma_px = 0.8; // Gaussian blur of the reference before its gradients (image noise)
   int max_iterations = 12;
@@ -27,6 +27,12 @@ struct SimilarityAlignmentOptions {
   double max_log_scale_change = 0.1;  // |ln s - ln s0| beyond this: diverged
   double max_rotation_change_deg = 6.0;  // |theta - theta0| beyond this: diverged
   double min_zncc = 0.6;           // ZNCC of the aligned intensities under the mask below this: diverged
+  // Fit a full affine warp (6 parameters) instead of a similarity (4): a jaw tilting out of
+  // the image plane foreshortens along one direction, which a similarity cannot follow; the
+  // reported scale is then sqrt(det A) and the rotation that of the mask's long axis (the
+  // instrument's axis) when the mask is elongated, else that of A's polar decomposition.
+  bool affine = false;
+  double min_axis_elongation = 1.5;  // ratio of the mask's principal standard deviations for an axis
 };
 
 // A similarity transform of image coordinates: the reference point maps to `centre`, a
@@ -74,12 +80,15 @@ class SimilarityAligner {
     float ux, uy;    // offset from the reference point, px
     float value;     // smoothed reference intensity
     float weight;    // mask weight
-    float sd[4];     // steepest-descent image: grad R . dW/dp for p = (a, b, tx, ty)
+    float sd[6];     // steepest-descent image grad R . dW/dp (similarity: 4 used, affine: 6)
   };
   SimilarityAlignmentOptions options_;
   std::vector<Point> points_;
   double reference_mean_ = 0.0, reference_std_ = 0.0;
-  cv::Matx44d hessian_inverse_;
+  int parameters_ = 4;
+  bool has_axis_ = false;
+  double axis_x_ = 1.0, axis_y_ = 0.0;  // unit long axis of the mask in the reference (image coordinates)
+  cv::Matx66d hessian_inverse_;
   mutable std::vector<float> samples_;
   mutable cv::Mat region_;  // smoothed part of the current image the template can reach
 };

@@ -15,6 +15,7 @@
 #include "tracking/gradient_ncc.h"
 #include "tracking/log_polar.h"
 #include "tracking/phase_correlation.h"
+#include "tracking/similarity_alignment.h"
 #include "tracking/triangulation.h"
 
 #include <core/clock.h>
@@ -71,6 +72,28 @@ struct ToolTipTrackerOptions {
   bool colour_mask = true;
   ToolColourMaskOptions colour;
   ForegroundMaskOptions mask;
+  // Refine each side's NCC match and Fourier-Mellin (s, theta) by a joint similarity
+  // alignment of the masked reference (similarity_alignment.h); kept only when both sides
+  // converge.
+  bool refine_alignment = true;
+  // Refine the right reference's position at initialisation by aligning the left reference
+  // to the right image (it fixes every later disparity).
+  bool refine_stereo_reference = true;
+  // ZNCC of the aligned intensities (under the mask) needed in both views for an ok frame
+  // when the refinement is used; it then also stands for the NCC score.
+  double min_aligned_score = 0.85;
+  SimilarityAlignmentOptions alignment;          // per frame: similarity (affine = false)
+  // At initialisation, left reference -> right image: affine, since a tilted jaw's disparity
+  // varies across the template (the similarity would return its gradient-weighted mean).
+  SimilarityAlignmentOptions stereo_alignment = [] {
+    SimilarityAlignmentOptions o;
+    o.affine = true;
+    return o;
+  }();
+  // With the refinement, the apparent disparity (phase correlation of the whole masked
+  // templates) carries that same mean-over-the-jaw bias (about -0.5 px on the rig's tilted
+  // jaw): fused with this noise instead of the observed disparity's.
+  double refined_apparent_disparity_sigma_px = 0.5;
   InitialDisparityOptions initial;
   GradientOptions gradient;
   NccOptions ncc;
@@ -99,7 +122,7 @@ struct TrackSample {
 
 // Per-step wall time of the last track() call, for the benchmark's breakdown.
 struct TrackTimings {
-  enum Step { windows, log_polar, apparent_disparity, warp, gradient, ncc, kalman_3d, count };
+  enum Step { windows, log_polar, apparent_disparity, warp, gradient, ncc, alignment, kalman_3d, count };
   std::array<double, count> ms{};
   static const char* name(int step);
 };
@@ -129,6 +152,7 @@ class ToolTipTracker {
     cv::Mat reference_grey;      // CV_32F, 2n x 2n, centred on the tracked point at initialisation
     cv::Mat reference_gradient;  // CV_32F, 2n x 2n, Ori of eq. 2.12
     LogPolarRegistration log_polar;
+    SimilarityAligner aligner;   // masked reference, for the refinement
     ScaleRotation transform;     // last estimate relative to the reference
     ScaleRotation previous;      // the one before (for the extrapolated prior)
     cv::Mat mask_patch;          // CV_32F soft foreground mask of the reference patch (2n x 2n)
@@ -151,6 +175,10 @@ class ToolTipTracker {
   LossReason appearance_check(const cv::Mat& grey, const cv::Rect& templ, const cv::Mat& window_gradient,
                               const cv::Rect& window) const;
   TrackSample lose(LossReason reason);
+  // Refines both sides' matches and transforms in place; the lower of the two aligned ZNCCs,
+  // NaN (nothing changed) unless both converge.
+  double refine(const cv::Mat& left, const cv::Mat& right, cv::Point2d& cl, cv::Point2d& cr, ScaleRotation& sl,
+              ScaleRotation& sr);
   TrackSample reacquire(const cv::Mat& left, const cv::Mat& right, double dt_s);
   TrackSample finish(TrackStatus status, cv::Point2d left, cv::Point2d right, double d_apparent, double d_fused,
                      double score);
