@@ -144,6 +144,10 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity&
     r.status = AlignmentStatus::left_image;
     return r;
   }
+  // A view into a buffer that only grows: no allocation per frame in the steady state.
+  if (region_buffer_.rows < region.height || region_buffer_.cols < region.width)
+    region_buffer_.create(std::max(region_buffer_.rows, region.height), std::max(region_buffer_.cols, region.width), CV_32F);
+  region_ = region_buffer_(cv::Rect(0, 0, region.width, region.height));
   image(region).convertTo(region_, CV_32F);
   if (options_.smoothing_sigma_px > 0)
     cv::GaussianBlur(region_, region_, cv::Size(0, 0), options_.smoothing_sigma_px, options_.smoothing_sigma_px,

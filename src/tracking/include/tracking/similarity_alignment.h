@@ -90,7 +90,7 @@ class SimilarityAligner {
   double axis_x_ = 1.0, axis_y_ = 0.0;  // unit long axis of the mask in the reference (image coordinates)
   cv::Matx66d hessian_inverse_;
   mutable std::vector<float> samples_;
-  mutable cv::Mat region_;  // smoothed part of the current image the template can reach
+  mutable cv::Mat region_buffer_, region_;  // smoothed part of the current image the template can reach
 };
 
 }  // namespace palpation::tracking
