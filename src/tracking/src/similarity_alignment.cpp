@@ -120,17 +120,42 @@ inline float bilinear(const cv::Mat& image, double x, double y) {
 }
 }  // namespace
 
+cv::Matx22d linear_of(double scale, double rotation_deg) {
+  // Counter-clockwise on screen by theta is the y-down rotation by -theta.
+  const double phi = -rotation_deg * CV_PI / 180.0;
+  const double c = scale * std::cos(phi), s = scale * std::sin(phi);
+  return cv::Matx22d(c, -s, s, c);
+}
+
+void similarity_of(const cv::Matx22d& m, double& scale, double& rotation_deg) {
+  const double det = m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0);
+  scale = det > 0 ? std::sqrt(det) : 0.0;
+  rotation_deg = -std::atan2(m(1, 0) - m(0, 1), m(0, 0) + m(1, 1)) * 180.0 / CV_PI;
+}
+
+double SimilarityAligner::axis_rotation_deg(const cv::Matx22d& m) const {
+  // Rotation of the instrument's axis: the angle from the reference axis to its image.
+  const double ax = m(0, 0) * axis_x_ + m(0, 1) * axis_y_, ay = m(1, 0) * axis_x_ + m(1, 1) * axis_y_;
+  return -std::atan2(axis_x_ * ay - axis_y_ * ax, axis_x_ * ax + axis_y_ * ay) * 180.0 / CV_PI;
+}
+
 AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity& start) const {
+  return align(image, start.centre, linear_of(start.scale, start.rotation_deg));
+}
+
+AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centre, const cv::Matx22d& linear) const {
   AlignmentResult r;
+  Similarity start;
+  start.centre = centre;
+  similarity_of(linear, start.scale, start.rotation_deg);
+  if (options_.affine && has_axis_) start.rotation_deg = axis_rotation_deg(linear);
   r.transform = start;
-  if (points_.empty()) return r;
+  r.linear = linear;
+  if (points_.empty() || !(start.scale > 0)) return r;
   CV_Assert(image.type() == CV_8UC1);
-  // M = [m00 m01 m02; m10 m11 m12]: image point of reference offset u. Counter-clockwise on
-  // screen by theta is the y-down rotation by -theta.
-  const double phi = -start.rotation_deg * CV_PI / 180.0;
-  double m00 = start.scale * std::cos(phi), m10 = start.scale * std::sin(phi);
-  double m01 = -m10, m11 = m00;
-  double m02 = start.centre.x, m12 = start.centre.y;
+  // M = [m00 m01 m02; m10 m11 m12]: image point of reference offset u.
+  double m00 = linear(0, 0), m01 = linear(0, 1), m10 = linear(1, 0), m11 = linear(1, 1);
+  double m02 = centre.x, m12 = centre.y;
   const double half = (options_.template_size - 1) / 2.0 + 1.0;
   // The current image is smoothed like the reference (the same blur on both sides keeps the
   // fit unbiased, and bilinear interpolation of a band-limited image does not pixel-lock),
@@ -227,9 +252,7 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity&
   const double det_m = m00 * m11 - m01 * m10;
   t.scale = det_m > 0 ? std::sqrt(det_m) : 0.0;
   if (options_.affine && has_axis_) {
-    // Rotation of the instrument's axis: the angle from the reference axis to its image.
-    const double ax = m00 * axis_x_ + m01 * axis_y_, ay = m10 * axis_x_ + m11 * axis_y_;
-    t.rotation_deg = -std::atan2(axis_x_ * ay - axis_y_ * ax, axis_x_ * ax + axis_y_ * ay) * 180.0 / CV_PI;
+    t.rotation_deg = axis_rotation_deg(cv::Matx22d(m00, m01, m10, m11));
   } else {
     t.rotation_deg = -std::atan2(m10 - m01, m00 + m11) * 180.0 / CV_PI;
   }
@@ -243,6 +266,7 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity&
     return r;
   }
   r.transform = t;
+  r.linear = cv::Matx22d(m00, m01, m10, m11);
   r.status = converged ? AlignmentStatus::converged : AlignmentStatus::not_converged;
   return r;
 }

@@ -104,6 +104,7 @@ void ToolTipTracker::set_reference(Side& side, const cv::Mat& grey, cv::Point2d 
   side.log_polar.set_reference(side.reference_grey);
   side.transform = ScaleRotation{};
   side.previous = ScaleRotation{};
+  side.has_shape = false;
 }
 
 namespace {
@@ -320,10 +321,19 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
 
 double ToolTipTracker::refine(const cv::Mat& left, const cv::Mat& right, cv::Point2d& cl, cv::Point2d& cr,
                               ScaleRotation& sl, ScaleRotation& sr) {
-  const AlignmentResult al = left_.aligner.align(left, Similarity{cl, sl.scale, sl.rotation_deg});
+  // An affine alignment starts from the last accepted shape of its side (the anisotropy of a
+  // tilted jaw changes little between frames; restarting it from a similarity each frame
+  // lets the fit slide along the jaw's periodic serrations), a similarity from (s, theta).
+  auto align = [&](Side& side, const cv::Mat& image, cv::Point2d c, const ScaleRotation& t) {
+    return options_.alignment.affine && side.has_shape ? side.aligner.align(image, c, side.shape)
+                                                        : side.aligner.align(image, Similarity{c, t.scale, t.rotation_deg});
+  };
+  const AlignmentResult al = align(left_, left, cl, sl);
   if (!al.usable()) return kNaN;
-  const AlignmentResult ar = right_.aligner.align(right, Similarity{cr, sr.scale, sr.rotation_deg});
+  const AlignmentResult ar = align(right_, right, cr, sr);
   if (!ar.usable()) return kNaN;
+  left_.candidate_shape = al.linear;
+  right_.candidate_shape = ar.linear;
   cl = al.transform.centre;
   cr = ar.transform.centre;
   sl.scale = al.transform.scale;
@@ -398,10 +408,15 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   double score = ncc_score;
   bool refined = false;
   if (options_.refine_alignment) {
-    // From the NCC matches when they are plausible, else from the prediction: the alignment
+    // From the Kalman prediction (smooth; an NCC peak can jump a serration period on a
+    // periodic jaw), then, if that fails, from the NCC matches. Starting from the prediction
     // also recovers frames where a lagging (s, theta) made the NCC template fail.
-    cv::Point2d al = ncc_ok ? cl : pl, ar = ncc_ok ? cr : pr;
-    const double z = refine(left, right, al, ar, tl_sr, tr_sr);
+    cv::Point2d al = pl, ar = pr;
+    double z = refine(left, right, al, ar, tl_sr, tr_sr);
+    if (!(z >= options_.min_aligned_score && !jumped(al, ar)) && ncc_ok) {
+      al = cl, ar = cr, tl_sr = sl, tr_sr = sr;
+      z = refine(left, right, al, ar, tl_sr, tr_sr);
+    }
     if (z >= options_.min_aligned_score && !jumped(al, ar)) {
       cl = al;
       cr = ar;
@@ -427,6 +442,11 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   left_.transform = tl_sr;
   right_.previous = right_.transform;
   right_.transform = tr_sr;
+  if (refined)
+    for (Side* side : {&left_, &right_}) {
+      side->shape = side->candidate_shape;
+      side->has_shape = true;
+    }
 
   // Kalman fusion of apparent and observed disparity; its prediction centres the next windows.
   const DisparityState post = kalman_.correct({cl.x, cl.y, d_observed, d_apparent, has_apparent});
@@ -467,6 +487,10 @@ TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right,
     if (refine(left, right, cl, cr, sl, sr) >= options_.min_aligned_score) {
       left_.transform = sl;
       right_.transform = sr;
+      for (Side* side : {&left_, &right_}) {
+        side->shape = side->candidate_shape;
+        side->has_shape = true;
+      }
     }
   }
   const double d_observed = cl.x - cr.x;

@@ -53,9 +53,15 @@ enum class AlignmentStatus {
 };
 const char* to_string(AlignmentStatus s);
 
+// Linear part of a similarity (reference offset -> image offset) and back: scale sqrt(det),
+// rotation that of the polar decomposition (counter-clockwise on screen).
+cv::Matx22d linear_of(double scale, double rotation_deg);
+void similarity_of(const cv::Matx22d& linear, double& scale, double& rotation_deg);
+
 struct AlignmentResult {
   AlignmentStatus status = AlignmentStatus::no_reference;
   Similarity transform;  // the start when diverged/left_image/no_reference
+  cv::Matx22d linear = cv::Matx22d::eye();  // the warp's linear part (reference offset -> image offset)
   int iterations = 0;
   double zncc = 0.0;     // of the final sample under the mask
   bool usable() const { return status == AlignmentStatus::converged || status == AlignmentStatus::not_converged; }
@@ -74,6 +80,8 @@ class SimilarityAligner {
   std::size_t point_count() const { return points_.size(); }
   // Aligns the reference to `image` (CV_8UC1) starting from `start`. Not thread-safe (work buffers).
   AlignmentResult align(const cv::Mat& image, const Similarity& start) const;
+  // The same from a full linear part (e.g. the previous frame's affine shape) at `centre`.
+  AlignmentResult align(const cv::Mat& image, cv::Point2d centre, const cv::Matx22d& linear) const;
 
  private:
   struct Point {
@@ -82,6 +90,7 @@ class SimilarityAligner {
     float weight;    // mask weight
     float sd[6];     // steepest-descent image grad R . dW/dp (similarity: 4 used, affine: 6)
   };
+  double axis_rotation_deg(const cv::Matx22d& linear) const;
   SimilarityAlignmentOptions options_;
   std::vector<Point> points_;
   double reference_mean_ = 0.0, reference_std_ = 0.0;

@@ -82,7 +82,13 @@ struct ToolTipTrackerOptions {
   // ZNCC of the aligned intensities (under the mask) needed in both views for an ok frame
   // when the refinement is used; it then also stands for the NCC score.
   double min_aligned_score = 0.85;
-  SimilarityAlignmentOptions alignment;          // per frame: similarity (affine = false)
+  // Per frame: affine, since the jaw moving over a tilted phantom is foreshortened differently
+  // in each pose (a similarity fit is pulled up to ~3 px along the jaw there).
+  SimilarityAlignmentOptions alignment = [] {
+    SimilarityAlignmentOptions o;
+    o.affine = true;
+    return o;
+  }();
   // At initialisation, left reference -> right image: affine, since a tilted jaw's disparity
   // varies across the template (the similarity would return its gradient-weighted mean).
   SimilarityAlignmentOptions stereo_alignment = [] {
@@ -153,6 +159,9 @@ class ToolTipTracker {
     cv::Mat reference_gradient;  // CV_32F, 2n x 2n, Ori of eq. 2.12
     LogPolarRegistration log_polar;
     SimilarityAligner aligner;   // masked reference, for the refinement
+    cv::Matx22d shape = cv::Matx22d::eye();            // last accepted warp's linear part
+    cv::Matx22d candidate_shape = cv::Matx22d::eye();  // this frame's, until the frame is accepted
+    bool has_shape = false;
     ScaleRotation transform;     // last estimate relative to the reference
     ScaleRotation previous;      // the one before (for the extrapolated prior)
     cv::Mat mask_patch;          // CV_32F soft foreground mask of the reference patch (2n x 2n)
