@@ -160,7 +160,10 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centr
   // The current image is smoothed like the reference (the same blur on both sides keeps the
   // fit unbiased, and bilinear interpolation of a band-limited image does not pixel-lock),
   // over the region the template can reach.
-  const double reach = (start.scale * std::exp(options_.max_log_scale_change)) * half * 1.4143 + options_.max_shift_px + 4;
+  // (The largest row sum of |M| bounds a corner's offset; an anisotropic M reaches further than
+  // sqrt(det M) suggests.)
+  const double stretch = std::max(std::abs(m00) + std::abs(m01), std::abs(m10) + std::abs(m11));
+  const double reach = 1.1 * stretch * std::exp(options_.max_log_scale_change) * half + options_.max_shift_px + 4;
   const cv::Rect image_rect(0, 0, image.cols, image.rows);
   const cv::Rect region = cv::Rect(static_cast<int>(std::floor(start.centre.x - reach)),
                                    static_cast<int>(std::floor(start.centre.y - reach)),
