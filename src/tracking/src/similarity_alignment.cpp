@@ -33,9 +33,9 @@ void SimilarityAligner::set_reference(const cv::Mat& reference_patch, const cv::
   const double half = (n - 1) / 2.0;
   const int stride = std::max(1, options_.stride_px);
   const int first = static_cast<int>(std::ceil(c - half)), last = static_cast<int>(std::floor(c + half));
-  parameters_ = options_.affine ? 6 : 4;
+  parameters_ = options_.affine ? (options_.perspective ? 8 : 6) : 4;
   const int np = parameters_;
-  cv::Matx66d h = cv::Matx66d::eye();  // the unused block of a similarity stays the identity
+  cv::Matx<double, 8, 8> h = cv::Matx<double, 8, 8>::eye();  // unused parameters' block stays the identity
   for (int i = 0; i < np; ++i) h(i, i) = 0.0;
   double sw = 0.0, swv = 0.0, swvv = 0.0;
   for (int y = std::max(1, first); y <= std::min(size - 2, last); y += stride) {
@@ -57,13 +57,17 @@ void SimilarityAligner::set_reference(const cv::Mat& reference_patch, const cv::
         p.sd[3] = gy * p.uy;
         p.sd[4] = gx;
         p.sd[5] = gy;
+        // Homography rows (h20, h21): dx = -ux (ux, uy) . (dh20, dh21) x, likewise y.
+        const float radial = gx * p.ux + gy * p.uy;
+        p.sd[6] = options_.perspective ? -radial * p.ux : 0.0f;
+        p.sd[7] = options_.perspective ? -radial * p.uy : 0.0f;
       } else {
         // dW/dp at the identity for W(u) = [1 + a, -b; b, 1 + a] u + t.
         p.sd[0] = gx * p.ux + gy * p.uy;
         p.sd[1] = -gx * p.uy + gy * p.ux;
         p.sd[2] = gx;
         p.sd[3] = gy;
-        p.sd[4] = p.sd[5] = 0.0f;
+        p.sd[4] = p.sd[5] = p.sd[6] = p.sd[7] = 0.0f;
       }
       for (int i = 0; i < np; ++i)
         for (int j = 0; j < np; ++j) h(i, j) += w * p.sd[i] * p.sd[j];
@@ -143,7 +147,8 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity&
   return align(image, start.centre, linear_of(start.scale, start.rotation_deg));
 }
 
-AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centre, const cv::Matx22d& linear) const {
+AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centre, const cv::Matx22d& linear,
+                                         const cv::Vec2d& perspective) const {
   AlignmentResult r;
   Similarity start;
   start.centre = centre;
@@ -151,19 +156,41 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centr
   if (options_.affine && has_axis_) start.rotation_deg = axis_rotation_deg(linear);
   r.transform = start;
   r.linear = linear;
+  r.perspective = perspective;
   if (points_.empty() || !(start.scale > 0)) return r;
   CV_Assert(image.type() == CV_8UC1);
-  // M = [m00 m01 m02; m10 m11 m12]: image point of reference offset u.
-  double m00 = linear(0, 0), m01 = linear(0, 1), m10 = linear(1, 0), m11 = linear(1, 1);
-  double m02 = centre.x, m12 = centre.y;
+  // H = [m00 m01 m02; m10 m11 m12; m20 m21 1]: image point of reference offset u, in
+  // homogeneous coordinates; x = centre + A u / (1 + g . u) is H = [A + c g^T, c; g^T, 1].
+  const bool projective = options_.affine && options_.perspective;
+  const cv::Vec2d g0 = projective ? perspective : cv::Vec2d(0.0, 0.0);
+  cv::Matx33d hm(linear(0, 0) + centre.x * g0[0], linear(0, 1) + centre.x * g0[1], centre.x,
+                 linear(1, 0) + centre.y * g0[0], linear(1, 1) + centre.y * g0[1], centre.y,  //
+                 g0[0], g0[1], 1.0);
   const double half = (options_.template_size - 1) / 2.0 + 1.0;
+  // Image positions of the template's corners under H (false when a corner is behind the
+  // horizon of the homography).
+  auto corners = [&](const cv::Matx33d& m, cv::Point2d out[4]) {
+    const double us[4][2] = {{-half, -half}, {half, -half}, {half, half}, {-half, half}};
+    for (int k = 0; k < 4; ++k) {
+      const double w = m(2, 0) * us[k][0] + m(2, 1) * us[k][1] + m(2, 2);
+      if (!(w > 0.2)) return false;
+      out[k] = cv::Point2d((m(0, 0) * us[k][0] + m(0, 1) * us[k][1] + m(0, 2)) / w,
+                           (m(1, 0) * us[k][0] + m(1, 1) * us[k][1] + m(1, 2)) / w);
+    }
+    return true;
+  };
+  cv::Point2d c4[4];
+  if (!corners(hm, c4)) {
+    r.status = AlignmentStatus::diverged;
+    return r;
+  }
   // The current image is smoothed like the reference (the same blur on both sides keeps the
   // fit unbiased, and bilinear interpolation of a band-limited image does not pixel-lock),
-  // over the region the template can reach.
-  // (The largest row sum of |M| bounds a corner's offset; an anisotropic M reaches further than
-  // sqrt(det M) suggests.)
-  const double stretch = std::max(std::abs(m00) + std::abs(m01), std::abs(m10) + std::abs(m11));
-  const double reach = 1.1 * stretch * std::exp(options_.max_log_scale_change) * half + options_.max_shift_px + 4;
+  // over the region the template can reach: its corners, grown for the allowed scale and
+  // turn and shift.
+  double corner_reach = 0.0;
+  for (const auto& q : c4) corner_reach = std::max(corner_reach, std::hypot(q.x - centre.x, q.y - centre.y));
+  const double reach = 1.1 * corner_reach * std::exp(options_.max_log_scale_change) + options_.max_shift_px + 4;
   const cv::Rect image_rect(0, 0, image.cols, image.rows);
   const cv::Rect region = cv::Rect(static_cast<int>(std::floor(start.centre.x - reach)),
                                    static_cast<int>(std::floor(start.centre.y - reach)),
@@ -189,9 +216,12 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centr
   int it = 0;
   double zncc = 0.0;
   for (; it < options_.max_iterations; ++it) {
-    // The warped template must stay inside the image (its corners bound every point).
-    const double ex = (std::abs(m00) + std::abs(m01)) * half, ey = (std::abs(m10) + std::abs(m11)) * half;
-    if (m02 - ex < lo_x || m02 + ex > hi_x || m12 - ey < lo_y || m12 + ey > hi_y) {
+    // The warped template must stay inside the region (its corners bound every point: the
+    // image of a square under a homography with positive w is a convex quadrilateral).
+    bool inside = corners(hm, c4);
+    for (int k = 0; k < 4 && inside; ++k)
+      inside = c4[k].x >= lo_x && c4[k].x <= hi_x && c4[k].y >= lo_y && c4[k].y <= hi_y;
+    if (!inside) {
       r.status = AlignmentStatus::left_image;
       r.transform = start;
       r.iterations = it;
@@ -200,8 +230,9 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centr
     double sw = 0.0, swv = 0.0, swvv = 0.0, swvr = 0.0;
     for (std::size_t i = 0; i < points_.size(); ++i) {
       const Point& p = points_[i];
-      const double x = m00 * p.ux + m01 * p.uy + m02;
-      const double y = m10 * p.ux + m11 * p.uy + m12;
+      const double w = hm(2, 0) * p.ux + hm(2, 1) * p.uy + 1.0;
+      const double x = (hm(0, 0) * p.ux + hm(0, 1) * p.uy + hm(0, 2)) / w;
+      const double y = (hm(1, 0) * p.ux + hm(1, 1) * p.uy + hm(1, 2)) / w;
       const float v = bilinear(region_, x - region.x, y - region.y);
       samples_[i] = v;
       sw += p.weight;
@@ -216,31 +247,31 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centr
     zncc = (swvr / sw - mean * reference_mean_) / (sd * reference_std_);
     // Intensities normalised to the reference's mean and spread (gain and offset removed).
     const double gain = reference_std_ / sd;
-    double b[6] = {0, 0, 0, 0, 0, 0};
+    cv::Vec<double, 8> b = cv::Vec<double, 8>::all(0.0);
     for (std::size_t i = 0; i < points_.size(); ++i) {
       const Point& p = points_[i];
       const double e = p.weight * ((samples_[i] - mean) * gain + reference_mean_ - p.value);
       for (int k = 0; k < parameters_; ++k) b[k] += p.sd[k] * e;
     }
-    const cv::Vec6d dp = hessian_inverse_ * cv::Vec6d(b[0], b[1], b[2], b[3], b[4], b[5]);
-    // The update D(u) = L u + t as an affine map.
-    double l00, l01, l10, l11, tx, ty;
+    const cv::Vec<double, 8> dp = hessian_inverse_ * b;
+    // The update D as a homography.
+    cv::Matx33d d = cv::Matx33d::eye();
     if (options_.affine) {
-      l00 = 1.0 + dp[0], l01 = dp[1], l10 = dp[2], l11 = 1.0 + dp[3], tx = dp[4], ty = dp[5];
+      d = cv::Matx33d(1.0 + dp[0], dp[1], dp[4], dp[2], 1.0 + dp[3], dp[5], projective ? dp[6] : 0.0,
+                      projective ? dp[7] : 0.0, 1.0);
     } else {
-      l00 = l11 = 1.0 + dp[0], l01 = -dp[1], l10 = dp[1], tx = dp[2], ty = dp[3];
+      d = cv::Matx33d(1.0 + dp[0], -dp[1], dp[2], dp[1], 1.0 + dp[0], dp[3], 0.0, 0.0, 1.0);
     }
-    // Inverse composition: M <- M o D^-1.
-    const double det = l00 * l11 - l01 * l10;
-    if (!(std::abs(det) > 1e-9)) break;
-    const double i00 = l11 / det, i01 = -l01 / det, i10 = -l10 / det, i11 = l00 / det;
-    const double itx = -(i00 * tx + i01 * ty), ity = -(i10 * tx + i11 * ty);
-    const double n00 = m00 * i00 + m01 * i10, n01 = m00 * i01 + m01 * i11;
-    const double n10 = m10 * i00 + m11 * i10, n11 = m10 * i01 + m11 * i11;
-    const double n02 = m00 * itx + m01 * ity + m02, n12 = m10 * itx + m11 * ity + m12;
-    m00 = n00, m01 = n01, m10 = n10, m11 = n11, m02 = n02, m12 = n12;
-    const double corner_motion =
-        std::hypot(tx, ty) + (std::abs(l00 - 1.0) + std::abs(l01) + std::abs(l10) + std::abs(l11 - 1.0)) * half;
+    // Inverse composition: H <- H D^-1, normalised to H22 = 1.
+    bool invertible = false;
+    const cv::Matx33d di = d.inv(cv::DECOMP_LU, &invertible);
+    if (!invertible) break;
+    hm = hm * di;
+    if (!(std::abs(hm(2, 2)) > 1e-9)) break;
+    hm *= 1.0 / hm(2, 2);
+    const double corner_motion = std::hypot(d(0, 2), d(1, 2)) +
+                                 (std::abs(d(0, 0) - 1.0) + std::abs(d(0, 1)) + std::abs(d(1, 0)) + std::abs(d(1, 1) - 1.0)) * half +
+                                 (std::abs(d(2, 0)) + std::abs(d(2, 1))) * half * half;
     if (corner_motion < options_.converged_shift_px) {
       converged = true;
       ++it;
@@ -250,8 +281,12 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centr
   r.iterations = it;
   r.zncc = zncc;
   Similarity t;
-  t.centre = cv::Point2d(m02, m12);
-  // Scale sqrt(det M) and the rotation of M's polar decomposition (exact for a similarity).
+  t.centre = cv::Point2d(hm(0, 2), hm(1, 2));
+  const cv::Vec2d g(hm(2, 0), hm(2, 1));
+  // The Jacobian at the reference point: A of x = c + A u / (1 + g . u).
+  const double m00 = hm(0, 0) - t.centre.x * g[0], m01 = hm(0, 1) - t.centre.x * g[1];
+  const double m10 = hm(1, 0) - t.centre.y * g[0], m11 = hm(1, 1) - t.centre.y * g[1];
+  // Scale sqrt(det A) and the rotation of A's polar decomposition (exact for a similarity).
   const double det_m = m00 * m11 - m01 * m10;
   t.scale = det_m > 0 ? std::sqrt(det_m) : 0.0;
   if (options_.affine && has_axis_) {
@@ -270,6 +305,7 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centr
   }
   r.transform = t;
   r.linear = cv::Matx22d(m00, m01, m10, m11);
+  r.perspective = g;
   r.status = converged ? AlignmentStatus::converged : AlignmentStatus::not_converged;
   return r;
 }

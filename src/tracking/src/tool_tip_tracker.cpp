@@ -325,7 +325,7 @@ double ToolTipTracker::refine(const cv::Mat& left, const cv::Mat& right, cv::Poi
   // tilted jaw changes little between frames; restarting it from a similarity each frame
   // lets the fit slide along the jaw's periodic serrations), a similarity from (s, theta).
   auto align = [&](Side& side, const cv::Mat& image, cv::Point2d c, const ScaleRotation& t) {
-    return options_.alignment.affine && side.has_shape ? side.aligner.align(image, c, side.shape)
+    return options_.alignment.affine && side.has_shape ? side.aligner.align(image, c, side.shape, side.perspective)
                                                         : side.aligner.align(image, Similarity{c, t.scale, t.rotation_deg});
   };
   const AlignmentResult al = align(left_, left, cl, sl);
@@ -334,6 +334,8 @@ double ToolTipTracker::refine(const cv::Mat& left, const cv::Mat& right, cv::Poi
   if (!ar.usable()) return kNaN;
   left_.candidate_shape = al.linear;
   right_.candidate_shape = ar.linear;
+  left_.candidate_perspective = al.perspective;
+  right_.candidate_perspective = ar.perspective;
   cl = al.transform.centre;
   cr = ar.transform.centre;
   sl.scale = al.transform.scale;
@@ -445,6 +447,7 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   if (refined)
     for (Side* side : {&left_, &right_}) {
       side->shape = side->candidate_shape;
+      side->perspective = side->candidate_perspective;
       side->has_shape = true;
     }
 
@@ -489,6 +492,7 @@ TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right,
       right_.transform = sr;
       for (Side* side : {&left_, &right_}) {
         side->shape = side->candidate_shape;
+      side->perspective = side->candidate_perspective;
         side->has_shape = true;
       }
     }

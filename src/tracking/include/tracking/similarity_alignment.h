@@ -32,6 +32,10 @@ struct SimilarityAlignmentOptions {
   // reported scale is then sqrt(det A) and the rotation that of the mask's long axis (the
   // instrument's axis) when the mask is elongated, else that of A's polar decomposition.
   bool affine = false;
+  // With affine: a full homography (8 parameters). The jaw is a plane seen in perspective; an
+  // affine fit matches the Jacobian at the masked region's centroid, not at the tracked point,
+  // and the jaw extends to one side of it (the shaft), which biases scale and position.
+  bool perspective = false;
   double min_axis_elongation = 1.5;  // ratio of the mask's principal standard deviations for an axis
 };
 
@@ -61,7 +65,8 @@ void similarity_of(const cv::Matx22d& linear, double& scale, double& rotation_de
 struct AlignmentResult {
   AlignmentStatus status = AlignmentStatus::no_reference;
   Similarity transform;  // the start when diverged/left_image/no_reference
-  cv::Matx22d linear = cv::Matx22d::eye();  // the warp's linear part (reference offset -> image offset)
+  cv::Matx22d linear = cv::Matx22d::eye();  // the warp's Jacobian at the reference point (offset -> image offset)
+  cv::Vec2d perspective{0.0, 0.0};          // x = centre + linear u / (1 + perspective . u)
   int iterations = 0;
   double zncc = 0.0;     // of the final sample under the mask
   bool usable() const { return status == AlignmentStatus::converged || status == AlignmentStatus::not_converged; }
@@ -81,14 +86,15 @@ class SimilarityAligner {
   // Aligns the reference to `image` (CV_8UC1) starting from `start`. Not thread-safe (work buffers).
   AlignmentResult align(const cv::Mat& image, const Similarity& start) const;
   // The same from a full linear part (e.g. the previous frame's affine shape) at `centre`.
-  AlignmentResult align(const cv::Mat& image, cv::Point2d centre, const cv::Matx22d& linear) const;
+  AlignmentResult align(const cv::Mat& image, cv::Point2d centre, const cv::Matx22d& linear,
+                        const cv::Vec2d& perspective = cv::Vec2d(0.0, 0.0)) const;
 
  private:
   struct Point {
     float ux, uy;    // offset from the reference point, px
     float value;     // smoothed reference intensity
     float weight;    // mask weight
-    float sd[6];     // steepest-descent image grad R . dW/dp (similarity: 4 used, affine: 6)
+    float sd[8];     // steepest-descent image grad R . dW/dp (similarity: 4 used, affine: 6, homography: 8)
   };
   double axis_rotation_deg(const cv::Matx22d& linear) const;
   SimilarityAlignmentOptions options_;
@@ -97,7 +103,7 @@ class SimilarityAligner {
   int parameters_ = 4;
   bool has_axis_ = false;
   double axis_x_ = 1.0, axis_y_ = 0.0;  // unit long axis of the mask in the reference (image coordinates)
-  cv::Matx66d hessian_inverse_;
+  cv::Matx<double, 8, 8> hessian_inverse_;
   mutable std::vector<float> samples_;
   mutable cv::Mat region_buffer_, region_;  // smoothed part of the current image the template can reach
 };

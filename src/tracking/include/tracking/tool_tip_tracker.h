@@ -87,6 +87,7 @@ struct ToolTipTrackerOptions {
   SimilarityAlignmentOptions alignment = [] {
     SimilarityAlignmentOptions o;
     o.affine = true;
+    o.perspective = true;
     return o;
   }();
   // At initialisation, left reference -> right image: affine, since a tilted jaw's disparity
@@ -161,6 +162,7 @@ class ToolTipTracker {
     SimilarityAligner aligner;   // masked reference, for the refinement
     cv::Matx22d shape = cv::Matx22d::eye();            // last accepted warp's linear part
     cv::Matx22d candidate_shape = cv::Matx22d::eye();  // this frame's, until the frame is accepted
+    cv::Vec2d perspective{0.0, 0.0}, candidate_perspective{0.0, 0.0};  // the homography's, likewise
     bool has_shape = false;
     ScaleRotation transform;     // last estimate relative to the reference
     ScaleRotation previous;      // the one before (for the extrapolated prior)
