@@ -88,6 +88,9 @@ struct ToolTipTrackerOptions {
     SimilarityAlignmentOptions o;
     o.affine = true;
     o.perspective = true;
+    // Only pixels well inside the instrument: the soft mask's grown, blurred border band mixes
+    // in tissue that does not move with the tool (on the rig it biased scale by 1-3 %).
+    o.min_mask = 0.98;
     return o;
   }();
   // At initialisation, left reference -> right image: affine, since a tilted jaw's disparity
