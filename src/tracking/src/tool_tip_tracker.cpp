@@ -459,14 +459,18 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
 }
 
 TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right, double /*dt_s*/) {
-  const int m = options_.reacquire_margin_px;
+  // The window grows while the tool stays lost (it keeps moving behind an occluder).
+  const int m = static_cast<int>(std::min<double>(
+      options_.reacquire_margin_px + options_.reacquire_growth_px_per_s * since_good_s_, std::max(left.cols, left.rows)));
+  // With the refinement, NCC only proposes the candidate and the alignment's ZNCC decides.
+  const double candidate = options_.refine_alignment ? options_.reacquire_candidate_score : options_.reacquire_min_score;
   const cv::Rect wl = window_around(last_left_, m, m, left.size(), false);
   if (wl.empty()) return lose(LossReason::left_image);
   gradient_.compute(left, wl, left_.window_gradient);
   update_template(left_, left_.transform);
   cv::Point2d cl;
   const NccMatch ml = match_in(left_, wl, cl);
-  if (!ml.found || ml.score < options_.reacquire_min_score) return lose(LossReason::low_score);
+  if (!ml.found || ml.score < candidate) return lose(LossReason::low_score);
   const cv::Rect tl = template_rect(cl);
   if ((tl & cv::Rect(0, 0, left.cols, left.rows)) != tl) return lose(LossReason::left_image);
   LossReason reason = appearance_check(left, tl, left_.window_gradient, wl);
@@ -480,14 +484,18 @@ TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right,
   update_template(right_, right_.transform);
   cv::Point2d cr;
   const NccMatch mr = match_in(right_, wr, cr);
-  if (!mr.found || mr.score < options_.reacquire_min_score) return lose(LossReason::low_score);
+  if (!mr.found || mr.score < candidate) return lose(LossReason::low_score);
   const cv::Rect tr = template_rect(cr);
   if ((tr & cv::Rect(0, 0, right.cols, right.rows)) != tr) return lose(LossReason::left_image);
   reason = appearance_check(right, tr, right_.window_gradient, wr);
   if (reason != LossReason::none) return lose(reason);
+  double score = std::min(ml.score, mr.score);
   if (options_.refine_alignment) {
     ScaleRotation sl = left_.transform, sr = right_.transform;
-    if (refine(left, right, cl, cr, sl, sr) >= options_.min_aligned_score) {
+    const double z = refine(left, right, cl, cr, sl, sr);
+    if (!(z >= options_.reacquire_min_aligned_score)) return lose(LossReason::low_score);
+    score = z;
+    {
       left_.transform = sl;
       right_.transform = sr;
       for (Side* side : {&left_, &right_}) {
@@ -508,7 +516,7 @@ TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right,
   right_.previous = right_.transform;
   kalman_.reset(cl.x, cl.y, d_observed);
   const DisparityState post = kalman_.correct({cl.x, cl.y, d_observed, d_apparent, has_apparent});
-  return finish(TrackStatus::reacquired, cl, cr, d_apparent, post.disparity, std::min(ml.score, mr.score));
+  return finish(TrackStatus::reacquired, cl, cr, d_apparent, post.disparity, score);
 }
 
 }  // namespace palpation::tracking

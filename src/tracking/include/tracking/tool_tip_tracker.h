@@ -51,6 +51,11 @@ struct ToolTipTrackerOptions {
   int row_tolerance_px = 2;               // rows searched above/below the epipolar row at initialisation
   double min_score = 0.7;                 // NCC needed in both windows to report ok
   double reacquire_min_score = 0.85;      // stricter, since the widened window holds more distractors
+  double reacquire_growth_px_per_s = 150.0;  // the reacquisition margin grows this much per second lost
+  // With the refinement: NCC proposes a candidate at this score, and the aligned ZNCC must
+  // reach reacquire_min_aligned_score (stricter than min_aligned_score, for the same reason).
+  double reacquire_candidate_score = 0.6;
+  double reacquire_min_aligned_score = 0.93;
   double max_jump_px = 6.0;               // |match - prediction| beyond this is implausible
   double max_row_difference_px = 1.0;     // |y_left - y_right| on rectified images
   double max_disparity_disagreement_px = 1.5;  // |apparent - observed| beyond this: apparent not fused
