@@ -50,12 +50,7 @@ RunStats run(const SimRigOptions& o, int max_frames = -1) {
   RunStats st;
   cv::Mat lb, rb, l, r;
   ToolTipTrackerOptions to;
-  if (std::getenv("TRACK_NO_REFINE")) to.refine_alignment = false;
-  if (std::getenv("TRACK_AFFINE")) to.alignment.affine = true;
-  if (std::getenv("TRACK_MAX_SHIFT")) to.alignment.max_shift_px = std::atof(std::getenv("TRACK_MAX_SHIFT"));
-  if (std::getenv("TRACK_STRIDE")) to.alignment.stride_px = std::atoi(std::getenv("TRACK_STRIDE"));
-  if (std::getenv("TRACK_MIN_MASK")) to.alignment.min_mask = std::atof(std::getenv("TRACK_MIN_MASK"));
-  if (std::getenv("TRACK_GROW")) to.colour.grow_px = std::atoi(std::getenv("TRACK_GROW"));
+  if (std::getenv("TRACK_NO_REFINE")) to.refine_alignment = false;  // the thesis pipeline alone, for comparison
   ToolTipTracker tracker(to);
   const std::int64_t frames = max_frames > 0 ? std::min<std::int64_t>(max_frames, rig.frame_count()) : rig.frame_count();
   for (std::int64_t k = 0; k < frames; ++k) {
@@ -122,35 +117,35 @@ void print(const char* name, const RunStats& s) {
       100 * s.rmss(), s.rmsr());
 }
 
-// KNOWN FAILURE, disabled (see docs/tracking.md, "Phantom scenario"): the tracker now starts on
-// the jaw's true disparity (nearest SGBM mode at the click, 69.4 vs 69.7 px) and follows the
-// tool, but none of these targets except "no false ok" is met: seeds 1-3 and no tumour give
-// 38-72 % of frames ok (losses: low NCC, the template holds tissue since the jaw's foreground
-// mask is not trusted), 2-D 0.31-0.59 px, disparity 0.28-0.33 px, depth 0.22-0.25 mm, scale
-// 2.2-6.1 %, rotation 0.57-0.63 deg RMS. The targets are kept as the issue states them. Run with
-// --gtest_also_run_disabled_tests (TRACK_SEED=n, TRACK_NOTUMOR=1 select the scene).
-TEST(TrackSim, DISABLED_PhantomMeetsAccuracyTargets) {
-  SimRigOptions o;
-  o.scenario = Scenario::Phantom;
-  o.seconds = 30.0;
-  o.image_noise_sigma = 2.0;
-  o.tool_rotation_deg = 30.0;
-  if (std::getenv("TRACK_SEED")) o.seed = std::strtoull(std::getenv("TRACK_SEED"), nullptr, 10);
-  if (std::getenv("TRACK_NOTUMOR")) o.tumor = hal::sim::TumorShape::None;
-  const RunStats s = run(o);
-  print("phantom", s);
-  EXPECT_GT(s.n, 0.95 * s.frames);
-  EXPECT_LE(s.rms2d(), 0.1);
-  EXPECT_LE(s.rmsd(), 0.1);
-  EXPECT_LE(s.rmsz(), 0.1);
-  EXPECT_LE(s.rmss(), 0.01);
-  EXPECT_LE(s.rmsr(), 0.5);
-  EXPECT_EQ(s.false_ok, 0);
+// The issue's accuracy targets on the phantom scenario (image noise 2 grey levels, tool
+// turning up to +/-30 degrees and scaling 0.8-1.25, presses on tissue), with the colour frame
+// given at initialisation as `palpation track` does. Seeds 1 and 4 (4 is the hardest of
+// seeds 1-5: docs/tracking.md has all five). TRACK_SEED=n runs only seed n, TRACK_NOTUMOR=1
+// the homogeneous phantom, TRACK_GREY_INIT=1 without the colour frame (no colour mask).
+TEST(TrackSim, PhantomMeetsAccuracyTargets) {
+  std::vector<unsigned long long> seeds = {1, 4};
+  if (std::getenv("TRACK_SEED")) seeds = {std::strtoull(std::getenv("TRACK_SEED"), nullptr, 10)};
+  for (const auto seed : seeds) {
+    SimRigOptions o;
+    o.scenario = Scenario::Phantom;
+    o.seconds = 30.0;
+    o.image_noise_sigma = 2.0;
+    o.tool_rotation_deg = 30.0;
+    o.seed = seed;
+    if (std::getenv("TRACK_NOTUMOR")) o.tumor = hal::sim::TumorShape::None;
+    const RunStats s = run(o);
+    std::printf("seed %llu ", seed);
+    print("phantom", s);
+    EXPECT_GT(s.n, 0.95 * s.frames) << "seed " << seed;
+    EXPECT_LE(s.rms2d(), 0.1) << "seed " << seed;
+    EXPECT_LE(s.rmsd(), 0.1) << "seed " << seed;
+    EXPECT_LE(s.rmsz(), 0.1) << "seed " << seed;
+    EXPECT_LE(s.rmss(), 0.01) << "seed " << seed;
+    EXPECT_LE(s.rmsr(), 0.5) << "seed " << seed;
+    EXPECT_EQ(s.false_ok, 0) << "seed " << seed;
+  }
 }
 
-// Depth validation replica (thesis fig. 2.16-2.18): the target on the linear stage moves
-// 16 mm in depth (triangular wave); tracked depth against true displacement: slope, offset,
-// RMSE of the fit, and a plot written to docs/img/tracking_stage_depth.png.
 TEST(TrackSim, StageDepthFollowsDisplacement) {
   SimRigOptions o;
   o.scenario = Scenario::Stage;
