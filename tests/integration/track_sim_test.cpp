@@ -171,6 +171,8 @@ TEST(TrackSim, StageDepthFollowsDisplacement) {
               a, b, rmse, s.rmsz(), n);
   EXPECT_NEAR(std::abs(a), 1.0, 0.01);
   EXPECT_LE(s.rmsz(), 0.1);
+  EXPECT_LE(s.rmsd(), 0.1);
+  EXPECT_LE(s.rms2d(), 0.1);
   EXPECT_EQ(s.false_ok, 0);
   // Plot: tracked depth (dots) and the fit (line) against displacement, and both over time.
   const int w = 640, h = 480, m = 50;

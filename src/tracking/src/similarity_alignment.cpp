@@ -248,12 +248,45 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centr
     // Intensities normalised to the reference's mean and spread (gain and offset removed).
     const double gain = reference_std_ / sd;
     cv::Vec<double, 8> b = cv::Vec<double, 8>::all(0.0);
-    for (std::size_t i = 0; i < points_.size(); ++i) {
-      const Point& p = points_[i];
-      const double e = p.weight * ((samples_[i] - mean) * gain + reference_mean_ - p.value);
-      for (int k = 0; k < parameters_; ++k) b[k] += p.sd[k] * e;
+    cv::Vec<double, 8> dp;
+    if (!options_.robust) {
+      for (std::size_t i = 0; i < points_.size(); ++i) {
+        const Point& p = points_[i];
+        const double e = p.weight * ((samples_[i] - mean) * gain + reference_mean_ - p.value);
+        for (int k = 0; k < parameters_; ++k) b[k] += p.sd[k] * e;
+      }
+      dp = hessian_inverse_ * b;
+    } else {
+      // Iteratively reweighted (Tukey's biweight): pixels that do not follow the warp (a
+      // background at another depth) lose their weight; the Gauss-Newton matrix is then
+      // rebuilt each iteration. Redescending, so it needs a start near the answer (it has one).
+      residuals_.resize(points_.size());
+      for (std::size_t i = 0; i < points_.size(); ++i)
+        residuals_[i] = static_cast<float>((samples_[i] - mean) * gain + reference_mean_ - points_[i].value);
+      abs_residuals_.assign(residuals_.begin(), residuals_.end());
+      for (auto& a : abs_residuals_) a = std::abs(a);
+      std::nth_element(abs_residuals_.begin(), abs_residuals_.begin() + abs_residuals_.size() / 2, abs_residuals_.end());
+      const double sigma = std::max(1e-3, 1.4826 * abs_residuals_[abs_residuals_.size() / 2]);
+      const double k_tukey = options_.tukey_c * sigma;
+      cv::Matx<double, 8, 8> h = cv::Matx<double, 8, 8>::eye();
+      for (int i = 0; i < parameters_; ++i) h(i, i) = 0.0;
+      for (std::size_t i = 0; i < points_.size(); ++i) {
+        const Point& p = points_[i];
+        const double e = residuals_[i];
+        const double q = e / k_tukey;
+        const double w = std::abs(q) < 1.0 ? p.weight * (1.0 - q * q) * (1.0 - q * q) : 0.0;
+        for (int r2 = 0; r2 < parameters_; ++r2) {
+          b[r2] += w * p.sd[r2] * e;
+          for (int c2 = 0; c2 <= r2; ++c2) h(r2, c2) += w * p.sd[r2] * p.sd[c2];
+        }
+      }
+      for (int r2 = 0; r2 < parameters_; ++r2)
+        for (int c2 = 0; c2 < r2; ++c2) h(c2, r2) = h(r2, c2);
+      bool ok = false;
+      const cv::Matx<double, 8, 8> hi = h.inv(cv::DECOMP_CHOLESKY, &ok);
+      if (!ok) break;
+      dp = hi * b;
     }
-    const cv::Vec<double, 8> dp = hessian_inverse_ * b;
     // The update D as a homography.
     cv::Matx33d d = cv::Matx33d::eye();
     if (options_.affine) {

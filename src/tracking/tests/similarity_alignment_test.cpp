@@ -179,3 +179,47 @@ TEST(SimilarityAlignment, AffineModelFollowsForeshortening) {
 
 }  // namespace
 }  // namespace palpation::tracking
+
+namespace palpation::tracking {
+namespace {
+
+// A foreground square covering most of the template moves over a static background: without
+// a mask, the Tukey-weighted fit follows the majority (the foreground), the plain fit is pulled.
+TEST(SimilarityAlignment, RobustFitFollowsTheMajorityMotionWithoutAMask) {
+  PALPATION_REQUIRE_IMAGE(img, "middlebury2003_cones/im2.png");
+  const cv::Point2d c(225.0, 190.0);
+  const cv::Point2d fg_src(330.0, 120.0);
+  auto compose = [&](cv::Point2d shift) {
+    cv::Mat scene = img.clone();
+    cv::Mat fg;  // 52 x 52 foreground texture, placed centred on c + shift (subpixel by getRectSubPix)
+    cv::getRectSubPix(img, cv::Size(52, 52),
+                      cv::Point2f(static_cast<float>(fg_src.x - (shift.x - std::floor(shift.x))),
+                                  static_cast<float>(fg_src.y - (shift.y - std::floor(shift.y)))),
+                      fg);
+    const cv::Point tl(static_cast<int>(c.x + std::floor(shift.x)) - 26, static_cast<int>(c.y + std::floor(shift.y)) - 26);
+    fg.copyTo(scene(cv::Rect(tl, cv::Size(52, 52))));
+    return scene;
+  };
+  const cv::Mat first = compose({0.0, 0.0});
+  const cv::Point2d move(1.4, -0.6);
+  const cv::Mat second = compose(move);
+  cv::Mat ref;
+  cv::getRectSubPix(first, cv::Size(128, 128), cv::Point2f(static_cast<float>(c.x), static_cast<float>(c.y)), ref, CV_32F);
+  SimilarityAlignmentOptions ro;
+  ro.robust = true;
+  SimilarityAligner robust(ro), plain;
+  robust.set_reference(ref);
+  plain.set_reference(ref);
+  const Similarity start{c + cv::Point2d(1.0, -0.3), 1.0, 0.0};
+  const AlignmentResult rr = robust.align(second, start);
+  const AlignmentResult rp = plain.align(second, start);
+  ASSERT_TRUE(rr.usable()) << to_string(rr.status);
+  ASSERT_TRUE(rp.usable()) << to_string(rp.status);
+  const double err_robust = std::hypot(rr.transform.centre.x - c.x - move.x, rr.transform.centre.y - c.y - move.y);
+  const double err_plain = std::hypot(rp.transform.centre.x - c.x - move.x, rp.transform.centre.y - c.y - move.y);
+  EXPECT_LT(err_robust, 0.2);  // (the foreground's own edges, half of them on moving background, cost some)
+  EXPECT_GT(err_plain, 2.0 * err_robust);
+}
+
+}  // namespace
+}  // namespace palpation::tracking

@@ -36,6 +36,10 @@ struct SimilarityAlignmentOptions {
   // affine fit matches the Jacobian at the masked region's centroid, not at the tracked point,
   // and the jaw extends to one side of it (the shaft), which biases scale and position.
   bool perspective = false;
+  // Tukey-weighted iterations (robust to pixels that follow another motion, e.g. a background
+  // at another depth inside an unmasked template); costs a Gauss-Newton matrix per iteration.
+  bool robust = false;
+  double tukey_c = 4.685;  // Tukey's cut-off in robust standard deviations (MAD) of the residuals
   double min_axis_elongation = 1.5;  // ratio of the mask's principal standard deviations for an axis
 };
 
@@ -105,6 +109,7 @@ class SimilarityAligner {
   double axis_x_ = 1.0, axis_y_ = 0.0;  // unit long axis of the mask in the reference (image coordinates)
   cv::Matx<double, 8, 8> hessian_inverse_;
   mutable std::vector<float> samples_;
+  mutable std::vector<float> residuals_, abs_residuals_;
   mutable cv::Mat region_buffer_, region_;  // smoothed part of the current image the template can reach
 };
 

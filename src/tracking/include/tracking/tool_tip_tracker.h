@@ -100,9 +100,11 @@ struct ToolTipTrackerOptions {
   }();
   // At initialisation, left reference -> right image: affine, since a tilted jaw's disparity
   // varies across the template (the similarity would return its gradient-weighted mean).
+  // Robust: without a colour mask the template can hold a background at another depth.
   SimilarityAlignmentOptions stereo_alignment = [] {
     SimilarityAlignmentOptions o;
     o.affine = true;
+    o.robust = true;
     return o;
   }();
   // With the refinement, the apparent disparity (phase correlation of the whole masked
