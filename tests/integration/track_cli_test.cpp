@@ -139,6 +139,65 @@ TEST_F(TrackCli, SimulatedStageSessionMeetsDepthTarget) {
   EXPECT_LT(rmsz, 0.1);
 }
 
+// `palpation track` on a recorded phantom session (lossless colour video, as the GUI would
+// record it) against the simulator's truth: the accuracy targets.
+TEST_F(TrackCli, SimulatedPhantomSessionMeetsAccuracyTargets) {
+  const std::string sess = (dir_ / "phantom").string();
+  std::ostringstream out, err;
+  ASSERT_EQ(cli::run_simulate({"--scenario", "phantom", "--seconds", "10", "--out", sess}, out, err), 0) << err.str();
+  std::ifstream truth(sess + "/truth_tool.csv");
+  std::string line;
+  ASSERT_TRUE(std::getline(truth, line)) << "no truth_tool.csv";
+  const auto header = split(line);
+  const auto col = [&](const std::string& name) {
+    return static_cast<size_t>(std::find(header.begin(), header.end(), name) - header.begin());
+  };
+  std::vector<std::vector<std::string>> t;
+  while (std::getline(truth, line)) t.push_back(split(line));
+  ASSERT_FALSE(t.empty());
+  const std::string csv = (dir_ / "phantom.csv").string();
+  ASSERT_EQ(cli::run_track({"--session", sess, "--click", t[0][col("xl_px")] + "," + t[0][col("yl_px")], "--out", csv},
+                           out, err),
+            0)
+      << err.str();
+  std::ifstream in(csv);
+  ASSERT_TRUE(std::getline(in, line));
+  size_t k = 0;
+  int ok = 0, false_ok = 0;
+  double e2 = 0, ed = 0, ez = 0, es = 0, er = 0;
+  const auto num = [](const std::string& v) { return std::stod(v); };
+  while (std::getline(in, line) && k < t.size()) {
+    const auto c = split(line);  // frame,time_s,xl,yl,xr,yr,disparity,X,Y,Z,scale,rotation_deg,score,status
+    const auto& w = t[k++];
+    if (c[13] != "ok") continue;
+    if (w[col("visible")] != "1") {
+      ++false_ok;
+      continue;
+    }
+    ++ok;
+    e2 += std::pow(num(c[2]) - num(w[col("xl_px")]), 2) + std::pow(num(c[3]) - num(w[col("yl_px")]), 2) +
+          std::pow(num(c[4]) - num(w[col("xr_px")]), 2) + std::pow(num(c[5]) - num(w[col("yr_px")]), 2);
+    ed += std::pow(num(c[6]) - num(w[col("disparity_px")]), 2);
+    ez += std::pow(num(c[9]) - num(w[col("z_mm")]), 2);
+    es += std::pow(num(c[10]) / num(w[col("scale")]) - 1.0, 2);
+    er += std::pow(num(c[11]) - num(w[col("rotation_deg")]), 2);
+  }
+  EXPECT_EQ(k, t.size());
+  const double n = std::max(1, ok);
+  const double rms2d = std::sqrt(e2 / (2 * n)), rmsd = std::sqrt(ed / n), rmsz = std::sqrt(ez / n);
+  const double rmss = std::sqrt(es / n), rmsr = std::sqrt(er / n);
+  std::printf("track --session (phantom, %zu frames): %d ok | RMS 2-D %.3f px, disparity %.3f px, depth %.3f mm, scale %.2f %%, "
+              "rotation %.2f deg\n",
+              k, ok, rms2d, rmsd, rmsz, 100 * rmss, rmsr);
+  EXPECT_GT(ok, 0.95 * static_cast<double>(t.size()));
+  EXPECT_EQ(false_ok, 0);
+  EXPECT_LE(rms2d, 0.1);
+  EXPECT_LE(rmsd, 0.1);
+  EXPECT_LE(rmsz, 0.1);
+  EXPECT_LE(rmss, 0.01);
+  EXPECT_LE(rmsr, 0.5);
+}
+
 TEST_F(TrackCli, BadInputIsAOneLineErrorWithExitCode2) {
   std::ostringstream out, err;
   EXPECT_EQ(cli::run_track({"--click", "1,2", "--out", (dir_ / "t.csv").string()}, out, err), 2);

@@ -440,6 +440,7 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   // A disagreeing apparent disparity (e.g. phase correlation locking one period off on a
   // periodic jaw) is left out of the fusion; the matches themselves must share the row.
   if (std::abs(cl.y - cr.y) > options_.max_row_difference_px) return lose(LossReason::stereo_inconsistent);
+  if (std::abs(d_observed - prior.disparity) > options_.max_disparity_jump_px) return lose(LossReason::implausible_jump);
   left_.previous = left_.transform;
   left_.transform = tl_sr;
   right_.previous = right_.transform;

@@ -57,6 +57,10 @@ struct ToolTipTrackerOptions {
   double reacquire_candidate_score = 0.6;
   double reacquire_min_aligned_score = 0.93;
   double max_jump_px = 6.0;               // |match - prediction| beyond this is implausible
+  // |observed disparity - predicted| beyond this is implausible: one view slipping by a period
+  // of a serrated jaw (the other staying) changes the disparity by that period (~6-8 px) at
+  // once, while real depth motion changes it by well under a pixel per frame.
+  double max_disparity_jump_px = 2.0;
   double max_row_difference_px = 1.0;     // |y_left - y_right| on rectified images
   double max_disparity_disagreement_px = 1.5;  // |apparent - observed| beyond this: apparent not fused
   double min_mean_gradient = 3.0;         // texture energy (mean smoothed |grad|, grey levels/px) of the template area
