@@ -36,6 +36,25 @@ std::vector<std::string> split(const std::string& line) {
   return out;
 }
 
+// truth_tool.csv of a simulated session: its rows and a column lookup by name.
+struct ToolTruthTable {
+  std::vector<std::string> header;
+  std::vector<std::vector<std::string>> rows;
+  size_t col(const std::string& name) const {
+    return static_cast<size_t>(std::find(header.begin(), header.end(), name) - header.begin());
+  }
+  const std::string& at(size_t row, const std::string& name) const { return rows[row][col(name)]; }
+};
+
+ToolTruthTable read_tool_truth(const std::string& session) {
+  ToolTruthTable t;
+  std::ifstream in(session + "/truth_tool.csv");
+  std::string line;
+  if (std::getline(in, line)) t.header = split(line);
+  while (std::getline(in, line)) t.rows.push_back(split(line));
+  return t;
+}
+
 class TrackCli : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -106,20 +125,14 @@ TEST_F(TrackCli, SimulatedStageSessionMeetsDepthTarget) {
   const std::string sess = (dir_ / "stage").string();
   std::ostringstream out, err;
   ASSERT_EQ(cli::run_simulate({"--scenario", "stage", "--seconds", "2", "--out", sess}, out, err), 0) << err.str();
-  std::ifstream truth(sess + "/truth_tool.csv");
-  std::string line;
-  ASSERT_TRUE(std::getline(truth, line)) << "no truth_tool.csv";
-  const auto header = split(line);
-  const auto col = [&](const std::string& name) {
-    return static_cast<size_t>(std::find(header.begin(), header.end(), name) - header.begin());
-  };
-  std::vector<std::vector<std::string>> truth_rows;
-  while (std::getline(truth, line)) truth_rows.push_back(split(line));
-  ASSERT_FALSE(truth_rows.empty());
-  const std::string click = truth_rows[0][col("xl_px")] + "," + truth_rows[0][col("yl_px")];
+  const ToolTruthTable truth = read_tool_truth(sess);
+  const auto& truth_rows = truth.rows;
+  ASSERT_FALSE(truth_rows.empty()) << "no truth_tool.csv rows";
+  const std::string click = truth.at(0, "xl_px") + "," + truth.at(0, "yl_px");
   const std::string csv = (dir_ / "stage.csv").string();
   ASSERT_EQ(cli::run_track({"--session", sess, "--click", click, "--out", csv}, out, err), 0) << err.str();
   std::ifstream in(csv);
+  std::string line;
   ASSERT_TRUE(std::getline(in, line));
   size_t k = 0;
   int ok = 0;
@@ -127,7 +140,7 @@ TEST_F(TrackCli, SimulatedStageSessionMeetsDepthTarget) {
   while (std::getline(in, line) && k < truth_rows.size()) {
     const auto c = split(line);
     if (c[13] == "ok") {
-      ez += std::pow(std::stod(c[9]) - std::stod(truth_rows[k][col("z_mm")]), 2);
+      ez += std::pow(std::stod(c[9]) - std::stod(truth.at(k, "z_mm")), 2);
       ++ok;
     }
     ++k;
@@ -145,22 +158,16 @@ TEST_F(TrackCli, SimulatedPhantomSessionMeetsAccuracyTargets) {
   const std::string sess = (dir_ / "phantom").string();
   std::ostringstream out, err;
   ASSERT_EQ(cli::run_simulate({"--scenario", "phantom", "--seconds", "10", "--out", sess}, out, err), 0) << err.str();
-  std::ifstream truth(sess + "/truth_tool.csv");
-  std::string line;
-  ASSERT_TRUE(std::getline(truth, line)) << "no truth_tool.csv";
-  const auto header = split(line);
-  const auto col = [&](const std::string& name) {
-    return static_cast<size_t>(std::find(header.begin(), header.end(), name) - header.begin());
-  };
-  std::vector<std::vector<std::string>> t;
-  while (std::getline(truth, line)) t.push_back(split(line));
-  ASSERT_FALSE(t.empty());
+  const ToolTruthTable truth = read_tool_truth(sess);
+  const auto& t = truth.rows;
+  ASSERT_FALSE(t.empty()) << "no truth_tool.csv rows";
   const std::string csv = (dir_ / "phantom.csv").string();
-  ASSERT_EQ(cli::run_track({"--session", sess, "--click", t[0][col("xl_px")] + "," + t[0][col("yl_px")], "--out", csv},
+  ASSERT_EQ(cli::run_track({"--session", sess, "--click", truth.at(0, "xl_px") + "," + truth.at(0, "yl_px"), "--out", csv},
                            out, err),
             0)
       << err.str();
   std::ifstream in(csv);
+  std::string line;
   ASSERT_TRUE(std::getline(in, line));
   size_t k = 0;
   int ok = 0, false_ok = 0;
@@ -168,19 +175,20 @@ TEST_F(TrackCli, SimulatedPhantomSessionMeetsAccuracyTargets) {
   const auto num = [](const std::string& v) { return std::stod(v); };
   while (std::getline(in, line) && k < t.size()) {
     const auto c = split(line);  // frame,time_s,xl,yl,xr,yr,disparity,X,Y,Z,scale,rotation_deg,score,status
-    const auto& w = t[k++];
+    const size_t row = k++;
+    const auto w = [&](const char* name) { return num(truth.at(row, name)); };
     if (c[13] != "ok") continue;
-    if (w[col("visible")] != "1") {
+    if (truth.at(row, "visible") != "1") {
       ++false_ok;
       continue;
     }
     ++ok;
-    e2 += std::pow(num(c[2]) - num(w[col("xl_px")]), 2) + std::pow(num(c[3]) - num(w[col("yl_px")]), 2) +
-          std::pow(num(c[4]) - num(w[col("xr_px")]), 2) + std::pow(num(c[5]) - num(w[col("yr_px")]), 2);
-    ed += std::pow(num(c[6]) - num(w[col("disparity_px")]), 2);
-    ez += std::pow(num(c[9]) - num(w[col("z_mm")]), 2);
-    es += std::pow(num(c[10]) / num(w[col("scale")]) - 1.0, 2);
-    er += std::pow(num(c[11]) - num(w[col("rotation_deg")]), 2);
+    e2 += std::pow(num(c[2]) - w("xl_px"), 2) + std::pow(num(c[3]) - w("yl_px"), 2) +
+          std::pow(num(c[4]) - w("xr_px"), 2) + std::pow(num(c[5]) - w("yr_px"), 2);
+    ed += std::pow(num(c[6]) - w("disparity_px"), 2);
+    ez += std::pow(num(c[9]) - w("z_mm"), 2);
+    es += std::pow(num(c[10]) / w("scale") - 1.0, 2);
+    er += std::pow(num(c[11]) - w("rotation_deg"), 2);
   }
   EXPECT_EQ(k, t.size());
   const double n = std::max(1, ok);

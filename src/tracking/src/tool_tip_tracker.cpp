@@ -39,7 +39,7 @@ const char* to_string(LossReason r) {
 const char* TrackTimings::name(int step) {
   static const char* names[count] = {"windows+checks", "log-polar (s, theta)", "apparent disparity (PC)",
                                      "warp reference",  "gradient windows",     "NCC + subpixel",
-                                     "similarity alignment", "Kalman + 3-D"};
+                                     "alignment (refinement)", "Kalman + 3-D"};
   return step >= 0 && step < count ? names[step] : "?";
 }
 
@@ -49,7 +49,8 @@ ToolTipTracker::ToolTipTracker(const ToolTipTrackerOptions& options)
       disparity_correlator_(cv::Size(options.template_size, options.template_size), options.disparity_correlation),
       kalman_([&] {
         DisparityKalmanOptions k = options.kalman;
-        if (options.refine_alignment || options.refine_stereo_reference) k.apparent_disparity_sigma_px = options.refined_apparent_disparity_sigma_px;
+        if (options.refine_alignment || options.refine_stereo_reference)
+          k.apparent_disparity_sigma_px = options.refined_apparent_disparity_sigma_px;
         return k;
       }()) {
   options_.log_polar.template_size = options.template_size;
@@ -294,7 +295,7 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
     return Result<TrackSample>::failure("right match of click " + where.str() + " is outside the disparity range");
   if (options_.refine_stereo_reference) {
     // The right reference's centre decides every later disparity: align the left reference
-    // (masked) to the right image, translation only in effect (scale and turn stay ~1, 0).
+    // (masked) to the right image, affine and robust (options_.stereo_alignment).
     SimilarityAligner stereo(options_.stereo_alignment);
     stereo.set_reference(left_.reference_grey, left_.mask_patch);
     const AlignmentResult a = stereo.align(right, Similarity{right_centre, 1.0, 0.0});
@@ -496,14 +497,12 @@ TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right,
     const double z = refine(left, right, cl, cr, sl, sr);
     if (!(z >= options_.reacquire_min_aligned_score)) return lose(LossReason::low_score);
     score = z;
-    {
-      left_.transform = sl;
-      right_.transform = sr;
-      for (Side* side : {&left_, &right_}) {
-        side->shape = side->candidate_shape;
+    left_.transform = sl;
+    right_.transform = sr;
+    for (Side* side : {&left_, &right_}) {
+      side->shape = side->candidate_shape;
       side->perspective = side->candidate_perspective;
-        side->has_shape = true;
-      }
+      side->has_shape = true;
     }
   }
   const double d_observed = cl.x - cr.x;

@@ -1,14 +1,16 @@
 #pragma once
 // Final refinement of a tracked template (beyond the thesis): inverse-compositional
 // Gauss-Newton alignment (Baker & Matthews 2004) of the masked reference patch to the current
-// image under a similarity warp x = t + s R(theta) u, with the intensities normalised to the
-// reference's mean and spread under the mask at every iteration (gain and offset do not bias
-// the warp). NCC, the quadratic peak fit and Fourier-Mellin each leave a few tenths of a
-// pixel or a degree of bias on a textured jaw over moving tissue (pixel locking of the peak
-// fit, the fixed window of the log-polar spectrum); one joint least-squares fit of
-// translation, scale and rotation on the tool's own pixels, started from their estimate,
-// removes it. The reference's gradients and the Gauss-Newton matrix are computed once
-// (the inverse-compositional trick): an iteration is one bilinear sample per point.
+// image, under a similarity warp x = t + s R(theta) u (4 parameters), an affine one (6) or a
+// homography (8; options), with the intensities normalised to the reference's mean and spread
+// under the mask at every iteration (gain and offset do not bias the warp). NCC, the quadratic
+// peak fit and Fourier-Mellin each leave a few tenths of a pixel or a degree of bias on a
+// textured jaw over moving tissue (pixel locking of the peak fit, the fixed window of the
+// log-polar spectrum, a similarity model for a plane seen in perspective); one joint
+// least-squares fit on the tool's own pixels, started near the answer, removes it. The
+// reference's gradients and the Gauss-Newton matrix are computed once (the
+// inverse-compositional trick): an iteration is one bilinear sample per point (the robust
+// option rebuilds the matrix with Tukey weights each iteration).
 
 #include <opencv2/core.hpp>
 

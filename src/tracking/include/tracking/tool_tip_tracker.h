@@ -4,6 +4,8 @@
 //   per pair: predicted windows -> Fourier-Mellin scale/rotation of each current template ->
 //   apparent disparity by phase correlation of the left/right templates -> reference
 //   warped by (s, theta) -> gradient NCC in each window -> quadratic subpixel peaks ->
+//   [beyond the thesis: homography alignment of each masked reference, from the Kalman
+//   prediction and the last accepted shape; docs/tracking.md says why] ->
 //   Kalman fusion of apparent and observed disparity -> 3-D point through Q.
 // Loss (low NCC, implausible jump, stereo inconsistency, template leaving the image, no
 // texture, specular) is a status with no numbers; the next pairs try to reacquire in a
