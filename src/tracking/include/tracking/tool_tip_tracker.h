@@ -46,7 +46,7 @@ const char* to_string(LossReason r);
 
 struct ToolTipTrackerOptions {
   int template_size = 64;                 // square template side, px (64: DFT-optimal, about the jaw's size at 50 mm)
-  int search_margin_px = 20;              // window = template + this on each side, around the prediction
+  int search_margin_px = 10;              // window = template + this on each side, around the prediction (> max_jump_px: a match further away is refused anyway)
   int reacquire_margin_px = 60;           // widened window around the last good position while lost
   double min_disparity_px = 1.0;          // plausible disparity range for the initial right match
   double max_disparity_px = 250.0;
