@@ -203,6 +203,11 @@ TEST(TrackSim, OccludedToolIsNeverOk) {
   const RunStats s = run(o);
   print("phantom, occluded", s);
   EXPECT_EQ(s.false_ok, 0);
+  // What is reported ok before and after the occlusion (reacquired included) is still right:
+  // a reacquisition one serration period off would show here.
+  EXPECT_GT(s.n, 0);
+  EXPECT_LE(s.rms2d(), 0.1);
+  EXPECT_LE(s.rmsz(), 0.1);
 }
 
 }  // namespace
