@@ -83,9 +83,9 @@ struct ToolTipTrackerOptions {
   bool colour_mask = true;
   ToolColourMaskOptions colour;
   ForegroundMaskOptions mask;
-  // Refine each side's NCC match and Fourier-Mellin (s, theta) by a joint similarity
-  // alignment of the masked reference (similarity_alignment.h); kept only when both sides
-  // converge.
+  // Refine each side's match and (s, theta) by aligning its masked reference to the view
+  // (similarity_alignment.h, warp model in `alignment`), from the Kalman prediction and the
+  // last accepted shape, else from the NCC match; kept only when both sides converge.
   bool refine_alignment = true;
   // Refine the right reference's position at initialisation by aligning the left reference
   // to the right image (it fixes every later disparity).
@@ -93,8 +93,9 @@ struct ToolTipTrackerOptions {
   // ZNCC of the aligned intensities (under the mask) needed in both views for an ok frame
   // when the refinement is used; it then also stands for the NCC score.
   double min_aligned_score = 0.85;
-  // Per frame: affine, since the jaw moving over a tilted phantom is foreshortened differently
-  // in each pose (a similarity fit is pulled up to ~3 px along the jaw there).
+  // Per frame: a homography (affine + perspective), since the jaw is a plane seen in
+  // perspective, foreshortened differently in each pose (a similarity fit is pulled up to
+  // ~3 px along the jaw there, an affine one's Jacobian sits at the mask's centroid).
   SimilarityAlignmentOptions alignment = [] {
     SimilarityAlignmentOptions o;
     o.affine = true;
