@@ -132,11 +132,6 @@ TEST(SimilarityAlignment, RefusesWhatItCannotAlign) {
   EXPECT_FALSE(r.usable()) << "zncc " << r.zncc;
 }
 
-}  // namespace
-}  // namespace palpation::tracking
-
-namespace palpation::tracking {
-namespace {
 
 // Foreshortening (a surface tilting out of the image plane) is affine, not a similarity.
 TEST(SimilarityAlignment, AffineModelFollowsForeshortening) {
@@ -153,8 +148,7 @@ TEST(SimilarityAlignment, AffineModelFollowsForeshortening) {
   cv::Matx23d m(lin(0, 0), lin(0, 1), off[0] + shift.x, lin(1, 0), lin(1, 1), off[1] + shift.y);
   cv::Mat moved;
   cv::warpAffine(img, moved, m, img.size(), cv::INTER_LANCZOS4, cv::BORDER_REFLECT);
-  cv::Mat ref;
-  cv::getRectSubPix(img, cv::Size(128, 128), cv::Point2f(225.0f, 190.0f), ref, CV_32F);
+  const cv::Mat ref = reference_at(img, c);
   SimilarityAlignmentOptions o;
   o.affine = true;
   SimilarityAlignmentOptions os;
@@ -177,11 +171,6 @@ TEST(SimilarityAlignment, AffineModelFollowsForeshortening) {
   }
 }
 
-}  // namespace
-}  // namespace palpation::tracking
-
-namespace palpation::tracking {
-namespace {
 
 // A foreground square covering most of the template moves over a static background: without
 // a mask, the Tukey-weighted fit follows the majority (the foreground), the plain fit is pulled.
@@ -203,8 +192,7 @@ TEST(SimilarityAlignment, RobustFitFollowsTheMajorityMotionWithoutAMask) {
   const cv::Mat first = compose({0.0, 0.0});
   const cv::Point2d move(1.4, -0.6);
   const cv::Mat second = compose(move);
-  cv::Mat ref;
-  cv::getRectSubPix(first, cv::Size(128, 128), cv::Point2f(static_cast<float>(c.x), static_cast<float>(c.y)), ref, CV_32F);
+  const cv::Mat ref = reference_at(first, c);
   SimilarityAlignmentOptions ro;
   ro.robust = true;
   SimilarityAligner robust(ro), plain;
