@@ -143,6 +143,16 @@ double SimilarityAligner::axis_rotation_deg(const cv::Matx22d& m) const {
   return -std::atan2(axis_x_ * ay - axis_y_ * ax, axis_x_ * ax + axis_y_ * ay) * 180.0 / CV_PI;
 }
 
+Similarity SimilarityAligner::describe(cv::Point2d centre, const cv::Matx22d& linear) const {
+  // Scale sqrt(det A); rotation of the instrument's axis when there is one (affine models),
+  // else of A's polar decomposition (exact for a similarity).
+  Similarity t;
+  t.centre = centre;
+  similarity_of(linear, t.scale, t.rotation_deg);
+  if (options_.affine && has_axis_) t.rotation_deg = axis_rotation_deg(linear);
+  return t;
+}
+
 AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity& start) const {
   return align(image, start.centre, linear_of(start.scale, start.rotation_deg));
 }
@@ -150,10 +160,7 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity&
 AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centre, const cv::Matx22d& linear,
                                          const cv::Vec2d& perspective) const {
   AlignmentResult r;
-  Similarity start;
-  start.centre = centre;
-  similarity_of(linear, start.scale, start.rotation_deg);
-  if (options_.affine && has_axis_) start.rotation_deg = axis_rotation_deg(linear);
+  const Similarity start = describe(centre, linear);
   r.transform = start;
   r.linear = linear;
   r.perspective = perspective;
@@ -313,20 +320,12 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centr
   }
   r.iterations = it;
   r.zncc = zncc;
-  Similarity t;
-  t.centre = cv::Point2d(hm(0, 2), hm(1, 2));
+  const cv::Point2d c_end(hm(0, 2), hm(1, 2));
   const cv::Vec2d g(hm(2, 0), hm(2, 1));
   // The Jacobian at the reference point: A of x = c + A u / (1 + g . u).
-  const double m00 = hm(0, 0) - t.centre.x * g[0], m01 = hm(0, 1) - t.centre.x * g[1];
-  const double m10 = hm(1, 0) - t.centre.y * g[0], m11 = hm(1, 1) - t.centre.y * g[1];
-  // Scale sqrt(det A) and the rotation of A's polar decomposition (exact for a similarity).
-  const double det_m = m00 * m11 - m01 * m10;
-  t.scale = det_m > 0 ? std::sqrt(det_m) : 0.0;
-  if (options_.affine && has_axis_) {
-    t.rotation_deg = axis_rotation_deg(cv::Matx22d(m00, m01, m10, m11));
-  } else {
-    t.rotation_deg = -std::atan2(m10 - m01, m00 + m11) * 180.0 / CV_PI;
-  }
+  const cv::Matx22d a_end(hm(0, 0) - c_end.x * g[0], hm(0, 1) - c_end.x * g[1],  //
+                          hm(1, 0) - c_end.y * g[0], hm(1, 1) - c_end.y * g[1]);
+  const Similarity t = describe(c_end, a_end);
   const double moved = std::hypot(t.centre.x - start.centre.x, t.centre.y - start.centre.y);
   double turned = std::abs(t.rotation_deg - start.rotation_deg);
   turned = std::min(turned, 360.0 - turned);
@@ -337,7 +336,7 @@ AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centr
     return r;
   }
   r.transform = t;
-  r.linear = cv::Matx22d(m00, m01, m10, m11);
+  r.linear = a_end;
   r.perspective = g;
   r.status = converged ? AlignmentStatus::converged : AlignmentStatus::not_converged;
   return r;

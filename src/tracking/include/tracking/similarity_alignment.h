@@ -103,6 +103,8 @@ class SimilarityAligner {
     float sd[8];     // steepest-descent image grad R . dW/dp (similarity: 4 used, affine: 6, homography: 8)
   };
   double axis_rotation_deg(const cv::Matx22d& linear) const;
+  // The similarity reported for a warp with this centre and Jacobian.
+  Similarity describe(cv::Point2d centre, const cv::Matx22d& linear) const;
   SimilarityAlignmentOptions options_;
   std::vector<Point> points_;
   double reference_mean_ = 0.0, reference_std_ = 0.0;
