@@ -1,6 +1,6 @@
 // palpation analyze: the stiffness analysis of one palpation log or session (docs/stiffness.md).
-#include "cli/analyze_session.h"
-#include "cli/args.h"
+#include <pipeline/session_analysis.h>
+#include <pipeline/command_line.h>
 #include "cli/commands.h"
 
 #include <stiffness/analysis.h>
@@ -21,6 +21,8 @@ namespace {
 
 namespace fs = std::filesystem;
 namespace st = palpation::stiffness;
+using pipeline::blank_canvas;
+using pipeline::input_from_session;
 
 const std::vector<OptionSpec>& specs() {
   static const std::vector<OptionSpec> s = {

@@ -1,7 +1,7 @@
 // palpation calibrate: stereo chessboard calibration of the endoscope from image pairs
 // (or import of an OpenCV stereo_calib / ROS camera_info calibration), written as a
 // calibration file and summarised as JSON on stdout. See docs/calibration.md.
-#include "cli/args.h"
+#include <pipeline/command_line.h>
 #include "cli/commands.h"
 
 #include <tracking/calibration.h>

@@ -1,6 +1,6 @@
 // palpation info DIR [--json]: what a session folder holds (docs/session-format.md).
 
-#include "cli/args.h"
+#include <pipeline/command_line.h>
 #include "cli/commands.h"
 
 #include <hal/session/json.h>

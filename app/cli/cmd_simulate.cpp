@@ -3,7 +3,7 @@
 // The folder is built as DIR.partial-XXXXXX beside DIR and renamed into place only when
 // complete, so a failure or a kill never leaves a half-written DIR that looks valid.
 
-#include "cli/args.h"
+#include <pipeline/command_line.h>
 #include "cli/commands.h"
 
 #include <hal/session/session_writer.h>

@@ -1,9 +1,10 @@
 // palpation track: 3-D tool-tip tracking (thesis Algorithm 1) over a recorded session or a
 // pair of videos / image sequences, one CSV row per input frame. See docs/tracking.md.
-#include "cli/args.h"
+#include <pipeline/command_line.h>
 #include "cli/commands.h"
 
 #include <hal/session/session_reader.h>
+#include <pipeline/track_csv.h>
 #include <tracking/calibration_images.h>
 #include <tracking/calibration_io.h>
 #include <tracking/rectifier.h>
@@ -39,7 +40,7 @@ const std::vector<OptionSpec> kSpecs = {
     {"out", "FILE.csv", "track.csv to write", true},
 };
 
-constexpr const char* kHeader = "frame,time_s,xl,yl,xr,yr,disparity,X,Y,Z,scale,rotation_deg,score,status";
+constexpr const char* kHeader = pipeline::kTrackCsvHeader;
 
 // A stream of images of one eye with their times.
 class FrameSource {
@@ -168,13 +169,6 @@ Result<RectifiedGeometry> geometry_from_file(const std::string& path) {
   g->width = w;
   g->height = h;
   return g;
-}
-
-std::string fmt(double v, int digits) {
-  if (!std::isfinite(v)) return "";
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
-  return buf;
 }
 
 void to_grey(const cv::Mat& in, cv::Mat& out) {
@@ -310,16 +304,7 @@ int run_track(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
     ok_rows += ok;
     lost_rows += s.status == TrackStatus::lost;
     reacquired_rows += s.status == TrackStatus::reacquired;
-    csv << frame << "," << fmt(tl, 6);
-    if (ok) {
-      csv << "," << fmt(s.left_px.x, 4) << "," << fmt(s.left_px.y, 4) << "," << fmt(s.right_px.x, 4) << ","
-          << fmt(s.right_px.y, 4) << "," << fmt(s.disparity_px, 4) << "," << fmt(s.position.x, 5) << ","
-          << fmt(s.position.y, 5) << "," << fmt(s.position.z, 5) << "," << fmt(s.scale, 5) << ","
-          << fmt(s.rotation_deg, 3) << "," << fmt(s.score, 4);
-    } else {
-      csv << ",,,,,,,,,,,";
-    }
-    csv << "," << to_string(s.status) << "\n";
+    csv << pipeline::track_csv_row(frame, tl, s) << "\n";
   }
   if (frame <= *click_frame)
     return fail("--frame " + std::to_string(*click_frame) + " is beyond the " + std::to_string(frame) +

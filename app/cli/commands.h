@@ -3,6 +3,8 @@
 // `out` (machine-readable where the command says so) and one-line errors to `err`, and
 // returns the process exit code (0 success, 2 bad input/usage, 1 runtime failure).
 
+#include <pipeline/command_line.h>
+
 #include <iosfwd>
 #include <string>
 #include <vector>
@@ -10,11 +12,16 @@
 namespace palpation::cli {
 
 using CommandArgs = std::vector<std::string>;
+// Every subcommand parses its options with the parser the workstation uses too.
+using pipeline::Args;
+using pipeline::OptionSpec;
+using pipeline::usage;
 
 int run_simulate(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_calibrate(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_track(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_analyze(const CommandArgs& args, std::ostream& out, std::ostream& err);
+int run_live(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_surface(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_record(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_replay(const CommandArgs& args, std::ostream& out, std::ostream& err);

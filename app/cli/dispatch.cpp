@@ -17,6 +17,7 @@ const Command kCommands[] = {
     {"calibrate", "stereo-calibrate the endoscope from chessboard image pairs", run_calibrate},
     {"track", "track the tool tip in 3-D through a session or stereo video", run_track},
     {"analyze", "palpation events, Hunt-Crossley fits, stiff/soft grouping and the stiffness map", run_analyze},
+    {"live", "the live pipeline headless: track from a click, presses as they end, the growing map", run_live},
     {"surface", "lung-surface landmark tracking and lateral strain", run_surface},
     {"record", "record a session from the configured devices", run_record},
     {"replay", "replay a recorded session through the pipeline", run_replay},

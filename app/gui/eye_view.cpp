@@ -1,6 +1,8 @@
 #include "gui/eye_view.h"
 
+#include <QMouseEvent>
 #include <QPainter>
+#include <QTransform>
 
 namespace palpation::gui {
 
@@ -30,6 +32,33 @@ void EyeView::clear_frame() {
   update();
 }
 
+void EyeView::set_tool_marker(std::optional<ToolMarker> marker) {
+  marker_ = std::move(marker);
+  update();
+}
+
+QRect EyeView::image_rect() const {
+  if (image_.isNull()) return rect();
+  const QSize s = image_.size().scaled(size(), Qt::KeepAspectRatio);
+  return QRect(QPoint((width() - s.width()) / 2, (height() - s.height()) / 2), s);
+}
+
+std::optional<QPointF> EyeView::image_pixel_at(QPointF pos) const {
+  if (image_.isNull()) return std::nullopt;
+  const QRect r = image_rect();
+  if (!r.contains(pos.toPoint())) return std::nullopt;
+  // Pixel centres at integers (OpenCV's convention): widget edge 0 is pixel -0.5.
+  const double sx = static_cast<double>(image_.width()) / r.width();
+  const double sy = static_cast<double>(image_.height()) / r.height();
+  return QPointF((pos.x() - r.left()) * sx - 0.5, (pos.y() - r.top()) * sy - 0.5);
+}
+
+void EyeView::mousePressEvent(QMouseEvent* event) {
+  if (auto px = image_pixel_at(event->localPos())) emit imageClicked(*px, event->button());
+  else if (event->button() == Qt::RightButton) emit imageClicked(QPointF(-1, -1), event->button());
+  QWidget::mousePressEvent(event);
+}
+
 QString EyeView::marker_text() const {
   switch (state_) {
     case FeedState::Live: return {};
@@ -43,13 +72,40 @@ QString EyeView::marker_text() const {
 void EyeView::paintEvent(QPaintEvent*) {
   QPainter p(this);
   p.fillRect(rect(), QColor(24, 24, 28));
-  QRect target = rect();
+  const QRect target = image_rect();
   if (!image_.isNull()) {
-    QSize s = image_.size().scaled(size(), Qt::KeepAspectRatio);
-    target = QRect(QPoint((width() - s.width()) / 2, (height() - s.height()) / 2), s);
     // Smooth filtering only when shrinking a lot: near 1:1 it costs CPU the grabbers need.
-    p.setRenderHint(QPainter::SmoothPixmapTransform, s.width() * 2 < image_.width());
+    p.setRenderHint(QPainter::SmoothPixmapTransform, target.width() * 2 < image_.width());
     p.drawImage(target, image_);
+  }
+  if (marker_ && !image_.isNull()) {
+    const double sx = static_cast<double>(target.width()) / image_.width();
+    const double sy = static_cast<double>(target.height()) / image_.height();
+    p.save();
+    p.setRenderHint(QPainter::Antialiasing, true);
+    if (marker_->tip_px) {
+      const QPointF c(target.left() + (marker_->tip_px->x() + 0.5) * sx, target.top() + (marker_->tip_px->y() + 0.5) * sy);
+      p.setPen(QPen(marker_->colour, 1.5));
+      p.translate(c);
+      p.rotate(marker_->rotation_deg);  // image y points down: positive turns clockwise, as the tracker reports
+      const double hw = 0.5 * marker_->box_side_px * sx, hh = 0.5 * marker_->box_side_px * sy;
+      p.drawRect(QRectF(-hw, -hh, 2 * hw, 2 * hh));
+      p.resetTransform();
+      p.setPen(QPen(marker_->colour, 2.0));
+      p.drawLine(c + QPointF(-7, 0), c + QPointF(7, 0));
+      p.drawLine(c + QPointF(0, -7), c + QPointF(0, 7));
+    }
+    if (!marker_->label.isEmpty()) {
+      QFont f = font();
+      f.setBold(true);
+      p.setFont(f);
+      const QRect line(target.left(), target.bottom() - p.fontMetrics().height() - 10, target.width(),
+                       p.fontMetrics().height() + 8);
+      p.fillRect(line, QColor(0, 0, 0, 150));
+      p.setPen(marker_->colour);
+      p.drawText(line.adjusted(8, 0, -8, 0), Qt::AlignVCenter | Qt::AlignLeft, marker_->label);
+    }
+    p.restore();
   }
   // Title and frame index / time, top-left on a translucent strip.
   QFont small = font();

@@ -5,6 +5,8 @@
 #include "gui/right_eye_output.h"
 #include "gui/workstation_options.h"
 
+#include <pipeline/track_csv.h>
+
 #include <QApplication>
 #include <QImage>
 #include <QTimer>
@@ -53,9 +55,13 @@ int main(int argc, char** argv) {
   wo.focus = options->focus;
   wo.rectified = options->rectified;
   wo.show_stiffness_map = options->show_stiffness_map;
+  wo.safety_max_n = options->safety_max_n;
+  wo.live_out = options->live_out;
   palpation::gui::MainWindow window(std::move(*devices), clock, wo);
   window.resize(1280, 860);
   window.show();
+  if (options->click)  // exactly what a left click at that rectified-left pixel does
+    window.click_rectified(QPointF(options->click->px.x, options->click->px.y), options->click->at_time_s);
   if (!options->analyze_session.empty())
     window.palpation_panel()->analyzeSession(QString::fromStdString(options->analyze_session));
 
@@ -93,9 +99,13 @@ int main(int argc, char** argv) {
     });
   }
   if (options->quit_after_s > 0) QTimer::singleShot(static_cast<int>(options->quit_after_s * 1000), &app, &QApplication::quit);
-  const int rc = app.exec();
+  int rc = app.exec();
+  const auto display = window.display_stats();
+  if (palpation::Status live = window.finish_live(); !live) {  // stops capturing; writes --live-out
+    std::cerr << "palpation-workstation: " << live.error() << "\n";
+    rc = 1;
+  }
   if (options->print_stats) {
-    window.session().stop_capturing();
     const auto c = window.session().counters();
     auto ms = [](double s) { return std::isfinite(s) ? s * 1000.0 : std::nan(""); };
     std::cout << "rounds=" << c.rounds << "\npairs=" << c.pairs << "\nlate_rounds=" << c.late_rounds
@@ -108,7 +118,19 @@ int main(int argc, char** argv) {
               << "\nskew_max_abs_ms=" << ms(c.skew_max_abs_s)
               << "\nforce_pair_offset_mean_ms="
               << (stats.with_force ? ms(stats.force_offset_sum_s / stats.with_force) : std::nan(""))
-              << "\nforce_pair_offset_max_ms=" << ms(stats.force_offset_max_s) << "\n";
+              << "\nforce_pair_offset_max_ms=" << ms(stats.force_offset_max_s) << "\n"
+              << palpation::pipeline::stats_text(window.live_pipeline().stats());
+    auto lat = [](const char* name, const palpation::pipeline::LatencyStats& l) {
+      using palpation::pipeline::format_fixed;
+      std::cout << name << "_count=" << l.count << "\n" << name << "_p50_ms=" << format_fixed(l.p50_ms, 3) << "\n"
+                << name << "_p99_ms=" << format_fixed(l.p99_ms, 3) << "\n" << name << "_max_ms=" << format_fixed(l.max_ms, 3)
+                << "\n";
+    };
+    lat("right_eye_from_timestamp", display.right_eye_from_timestamp);
+    lat("right_eye_from_pipeline", display.right_eye_from_pipeline);
+    lat("gui_stall", display.gui_stall);
+    std::cout << "live_frames_shown=" << display.frames_shown << "\nlive_frames_coalesced=" << display.frames_coalesced
+              << "\n";
   }
   return rc;
 }

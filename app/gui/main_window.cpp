@@ -4,7 +4,9 @@
 #include "gui/control_bar.h"
 #include "gui/eye_view.h"
 #include "gui/force_panel.h"
+#include "gui/live_palpation_panel.h"
 #include "gui/palpation_panel.h"
+#include "gui/tracking_panel.h"
 #include "gui/right_eye_output.h"
 #include "gui/video_panel.h"
 
@@ -12,13 +14,18 @@
 #include <QApplication>
 #include <QFrame>
 #include <QLabel>
+#include <QHBoxLayout>
 #include <QMenuBar>
+#include <QShortcut>
 #include <QStatusBar>
 #include <QVBoxLayout>
 
 #include <tracking/calibration_io.h>
 
 #include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <limits>
 
 namespace palpation::gui {
 
@@ -55,9 +62,16 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
   force_->set_target_n(options_.target_force_n);
   palpation_ = new PalpationPanel(central);
   palpation_->set_target_force_n(options_.target_force_n);
+  tracking_ = new TrackingPanel(central);
+  live_palpation_ = new LivePalpationPanel(central);
+  live_palpation_->set_canvas_provider([this] { return shown_frame_ ? shown_frame_->left_bgr : cv::Mat(); });
   layout->addWidget(framed(controls_, central));
   layout->addWidget(video_, 3);
-  layout->addWidget(framed(force_, central), 2);
+  auto* signals_row = new QHBoxLayout;
+  signals_row->addWidget(framed(force_, central), 1);
+  signals_row->addWidget(framed(tracking_, central), 1);
+  layout->addLayout(signals_row, 2);
+  layout->addWidget(framed(live_palpation_, central), 2);
   layout->addWidget(framed(palpation_, central));
   setCentralWidget(central);
 
@@ -68,11 +82,20 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
   statusBar()->addPermanentWidget(error_label_);
 
   right_eye_ = new RightEyeOutput(this);
-  right_eye_->set_frame_processor([this](cv::Mat& right, const hal::StereoPair&) { draw_right_eye(right); });
-  right_eye_->set_force_banner(false);  // the processor draws the force cue on the frame
+  // The live pipeline composes the surgeon's frame (map, tool, force cue) on its worker.
+  right_eye_->set_force_banner(false);
+  right_eye_->set_paint_observer([this](double frame_time_s) {
+    if (!shown_frame_ || shown_frame_->time_s != frame_time_s) return;
+    const double now = clock_->now_s();
+    eye_from_timestamp_ms_.add_ms((now - shown_frame_->time_s) * 1000.0);
+    eye_from_pipeline_ms_.add_ms((now - shown_frame_->received_s) * 1000.0);
+  });
   connect(palpation_, &PalpationPanel::stiffnessMapChanged, this, [this] {
-    eye_overlay_.set_map(palpation_->published_map());
-    view_overlay_.set_map(palpation_->published_map());
+    if (!live_points_seen_) view_overlay_.set_map(palpation_->published_map());
+    if (live_) {
+      const auto& m = palpation_->published_map();
+      live_->set_reference_map(m ? m->left : stiffness::StiffnessMap{}, m ? m->mean_disparity_px : std::nan(""));
+    }
     if (last_shown_pair_ && !latest_pair_) {  // redraw now, also when capture is stopped
       latest_pair_ = last_shown_pair_;
       show_latest_pair();
@@ -91,6 +114,7 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
 
   build_menus();
   load_calibration();
+  start_live_pipeline();
   if (options_.right_eye_screen >= 0) {
     if (Status st = right_eye_->show_on_screen(options_.right_eye_screen); !st) error_label_->setText(QString::fromStdString(st.error()));
   }
@@ -98,8 +122,148 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
 }
 
 MainWindow::~MainWindow() {
-  // Join the capture threads before the panels they signal go away.
+  // Join the capture threads, then the pipeline's, before the panels they signal go away.
+  finish_live();
+}
+
+void MainWindow::start_live_pipeline() {
+  pipeline::LivePipelineOptions po;
+  po.palpation.analysis.segmentation.target_force_n = options_.target_force_n;
+  po.palpation.analysis.contrast.homogeneous_cv = -1;  // per-feature default, as palpation analyze
+  po.safety_max_n = options_.safety_max_n;
+  po.output_dir = options_.live_out;
+  live_ = std::make_unique<pipeline::LivePipeline>(active_calibration_, clock_, po);
+  pipeline::LivePipeline* live = live_.get();
+  // Direct: the capture threads only queue into the pipeline (it never blocks them).
+  connect(session_.get(), &CaptureSession::pairReady, live, [live](const hal::StereoPair& p) { live->submit_pair(p); },
+          Qt::DirectConnection);
+  connect(session_.get(), &CaptureSession::forceSamples, live,
+          [live](const std::vector<hal::ForceSample>& s) { live->submit_force(s); }, Qt::DirectConnection);
+  // Queued to the GUI thread (the pipeline emits from its workers).
+  connect(live, &pipeline::LivePipeline::frameReady, this, &MainWindow::on_live_frame, Qt::QueuedConnection);
+  connect(live, &pipeline::LivePipeline::palpationChanged, this,
+          [this](std::shared_ptr<const pipeline::PalpationSnapshot> snap) {
+            live_palpation_->show_snapshot(snap);
+            const bool has_points = snap->analysis && !snap->analysis->points.empty();
+            if (has_points) {
+              view_overlay_.set_map(PublishedStiffnessMap{snap->map, snap->mean_disparity_px});
+              if (!live_points_seen_) show_map_action_->setChecked(true);  // the map grows on the right view
+              live_points_seen_ = true;
+            } else if (live_points_seen_) {  // reset
+              live_points_seen_ = false;
+              view_overlay_.set_map(palpation_->published_map());
+            }
+          },
+          Qt::QueuedConnection);
+  connect(live, &pipeline::LivePipeline::clickFinished, this,
+          [this](bool ok, const QString& msg) {
+            tracking_->show_click_result(ok, msg);
+            statusBar()->showMessage(msg, 8000);
+          },
+          Qt::QueuedConnection);
+  connect(live_palpation_, &LivePalpationPanel::resetRequested, this, [this] { live_->reset_map(); });
+  connect(video_->eye(hal::SourceId::Left), &EyeView::imageClicked, this, &MainWindow::on_left_view_clicked);
+  connect(video_->eye(hal::SourceId::Right), &EyeView::imageClicked, this, [this](QPointF, Qt::MouseButton b) {
+    if (b == Qt::RightButton) live_->stop_tracking();
+    else statusBar()->showMessage(tr("click the tool tip in the LEFT view to track it"), 5000);
+  });
+  auto* esc = new QShortcut(QKeySequence(Qt::Key_Escape), this);
+  connect(esc, &QShortcut::activated, this, [this] { live_->stop_tracking(); });
+  // GUI-thread responsiveness: how late a 5 ms heartbeat fires.
+  heartbeat_.setInterval(5);
+  heartbeat_.setTimerType(Qt::PreciseTimer);
+  connect(&heartbeat_, &QTimer::timeout, this, [this] {
+    const double now = clock_->now_s();
+    if (heartbeat_last_s_ >= 0) gui_stall_ms_.add_ms(std::max(0.0, (now - heartbeat_last_s_) * 1000.0 - 5.0));
+    heartbeat_last_s_ = now;
+  });
+  heartbeat_.start();
+}
+
+void MainWindow::click_rectified(QPointF px, double at_time_s) {
+  live_->request_click(cv::Point2d(px.x(), px.y()), at_time_s, false);
+}
+
+void MainWindow::on_left_view_clicked(QPointF px, Qt::MouseButton button) {
+  if (button == Qt::RightButton) {
+    live_->stop_tracking();
+    tracking_->show_click_result(false, tr("tracking stopped"));
+    return;
+  }
+  if (button != Qt::LeftButton) return;
+  const bool rectified_view = rectify_action_->isChecked() && rectifier_;
+  live_->request_click(cv::Point2d(px.x(), px.y()), -std::numeric_limits<double>::infinity(), !rectified_view);
+}
+
+Status MainWindow::finish_live() {
   session_->stop_capturing();
+  if (!live_ || live_finished_) return Status::success();
+  live_finished_ = true;
+  heartbeat_.stop();
+  return live_->finish();
+}
+
+LiveDisplayStats MainWindow::display_stats() const {
+  LiveDisplayStats s;
+  s.right_eye_from_timestamp = eye_from_timestamp_ms_.stats();
+  s.right_eye_from_pipeline = eye_from_pipeline_ms_.stats();
+  s.gui_stall = gui_stall_ms_.stats();
+  s.frames_shown = frames_shown_;
+  s.frames_coalesced = frames_coalesced_;
+  return s;
+}
+
+void MainWindow::on_live_frame(std::shared_ptr<const pipeline::LiveFrame> frame) {
+  // Coalesce like the pairs: only the newest frame is drawn if the GUI fell behind.
+  if (latest_frame_) ++frames_coalesced_;
+  latest_frame_ = std::move(frame);
+  if (frame_scheduled_) return;
+  frame_scheduled_ = true;
+  QTimer::singleShot(0, this, &MainWindow::show_latest_live_frame);
+}
+
+void MainWindow::show_latest_live_frame() {
+  frame_scheduled_ = false;
+  if (!latest_frame_) return;
+  shown_frame_ = std::move(latest_frame_);
+  latest_frame_.reset();
+  ++frames_shown_;
+  if (right_eye_->isVisible() && !shown_frame_->right_eye_bgr.empty())
+    right_eye_->show_composed(shown_frame_->right_eye_bgr, shown_frame_->time_s);
+  tracking_->show_frame(shown_frame_);
+  update_tool_markers(*shown_frame_);
+}
+
+std::optional<QPointF> MainWindow::to_view_px(cv::Point2d p, int side) const {
+  if (!std::isfinite(p.x) || !std::isfinite(p.y)) return std::nullopt;
+  if (rectify_action_->isChecked() && rectifier_) return QPointF(p.x, p.y);
+  if (!rectifier_) return QPointF(p.x, p.y);  // no calibration: the pipeline tracked raw frames (it refuses clicks)
+  const auto raw = rectifier_->raw_points(side, {cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y))});
+  if (raw.empty()) return std::nullopt;
+  return QPointF(raw[0].x, raw[0].y);
+}
+
+void MainWindow::update_tool_markers(const pipeline::LiveFrame& f) {
+  const auto& t = f.tool;
+  if (t.state == pipeline::ToolState::idle) {
+    video_->eye(hal::SourceId::Left)->set_tool_marker(std::nullopt);
+    video_->eye(hal::SourceId::Right)->set_tool_marker(std::nullopt);
+    return;
+  }
+  for (int side = 0; side < 2; ++side) {
+    ToolMarker m;
+    m.box_side_px = t.box_side_px;
+    m.rotation_deg = t.rotation_deg;
+    if (t.state == pipeline::ToolState::lost) {
+      m.colour = QColor(230, 40, 40);
+      m.label = tr("TOOL LOST (%1)").arg(tracking::to_string(t.reason));
+    } else {
+      m.tip_px = to_view_px(side == 0 ? t.left_px : t.right_px, side);
+      m.colour = t.state == pipeline::ToolState::ok ? QColor(60, 220, 60) : QColor(255, 170, 0);
+      m.label = t.state == pipeline::ToolState::ok ? tr("tracking") : tr("REACQUIRED");
+    }
+    video_->eye(side == 0 ? hal::SourceId::Left : hal::SourceId::Right)->set_tool_marker(m);
+  }
 }
 
 void MainWindow::build_menus() {
@@ -184,12 +348,6 @@ void MainWindow::check_calibration_against(cv::Size camera_size) {
   rectify_action_->setToolTip(QString::fromStdString(options_.calibration_file));
 }
 
-void MainWindow::draw_right_eye(cv::Mat& right) {
-  if (right.channels() == 1) cv::cvtColor(right, right, cv::COLOR_GRAY2BGR);
-  if (right.type() != CV_8UC3) return;
-  const auto f = force_->current();  // nullopt when invalid or stale
-  eye_overlay_.draw(right, f ? f->f_n : 0.0, force_->target_n(), f.has_value());
-}
 
 void MainWindow::on_pair(const hal::StereoPair& pair) {
   // Coalesce: if the GUI fell behind, only the newest pair is converted and drawn.
@@ -209,7 +367,6 @@ void MainWindow::show_latest_pair() {
     shown.left.image = rect_left_;
     shown.right.image = rect_right_;
   }
-  if (right_eye_->isVisible()) right_eye_->show_pair(shown);  // copies the right frame before drawing
   if (show_map_action_->isChecked() && view_overlay_.has_map() && !shown.right.image.empty()) {
     if (shown.right.image.channels() == 1) cv::cvtColor(shown.right.image, view_right_, cv::COLOR_GRAY2BGR);
     else shown.right.image.copyTo(view_right_);
@@ -249,7 +406,9 @@ void MainWindow::on_device_status(CaptureThread, const QString&) {
 void MainWindow::update_right_eye() {
   if (!right_eye_->isVisible()) return;
   right_eye_->set_force(force_->current(), force_->target_n());
-  right_eye_->set_stale(video_->eye(hal::SourceId::Right)->feed_state() != FeedState::Live);
+  // Stale when the camera stalls, and also when the pipeline stops delivering frames.
+  const bool pipeline_stale = !shown_frame_ || clock_->now_s() - shown_frame_->processed_s > 0.3;
+  right_eye_->set_stale(video_->eye(hal::SourceId::Right)->feed_state() != FeedState::Live || pipeline_stale);
 }
 
 }  // namespace palpation::gui

@@ -12,6 +12,8 @@
 
 #include "gui/palpation_panel.h"
 
+#include <pipeline/live_pipeline.h>
+
 #include <QMainWindow>
 #include <QTimer>
 
@@ -27,6 +29,8 @@ namespace palpation::gui {
 class CalibrationDialog;
 class ControlBar;
 class ForcePanel;
+class LivePalpationPanel;
+class TrackingPanel;
 class RightEyeOutput;
 class VideoPanel;
 
@@ -38,6 +42,16 @@ struct MainWindowOptions {
   std::optional<int> focus;      // focus setting picked from a calibration set
   bool rectified = false;        // start with rectified views (if the calibration fits the cameras)
   bool show_stiffness_map = false;  // overlay the stiffness map on the right view
+  double safety_max_n = 12.0;       // the right-eye force cue turns red at or above it
+  std::string live_out;             // the live pipeline's files go here on exit (empty: none)
+};
+
+// Frame-to-screen and GUI-thread figures of the live loop (--print-stats).
+struct LiveDisplayStats {
+  pipeline::LatencyStats right_eye_from_timestamp;  // pair timestamp -> right-eye frame painted
+  pipeline::LatencyStats right_eye_from_pipeline;   // pipeline got the pair -> right-eye frame painted
+  pipeline::LatencyStats gui_stall;                 // lateness of a 5 ms heartbeat on the GUI thread
+  std::int64_t frames_shown = 0, frames_coalesced = 0;
 };
 
 class MainWindow final : public QMainWindow {
@@ -54,6 +68,16 @@ class MainWindow final : public QMainWindow {
   ControlBar* control_bar() const { return controls_; }
   RightEyeOutput* right_eye_output() const { return right_eye_; }
   PalpationPanel* palpation_panel() const { return palpation_; }
+  LivePalpationPanel* live_palpation_panel() const { return live_palpation_; }
+  TrackingPanel* tracking_panel() const { return tracking_; }
+  pipeline::LivePipeline& live_pipeline() { return *live_; }
+  // What a left click at rectified-left pixel `px` does, on the first pair at or after at_time_s.
+  void click_rectified(QPointF px, double at_time_s);
+  // Stops capturing and the live pipeline, writes --live-out; the one-line error if it failed.
+  Status finish_live();
+  LiveDisplayStats display_stats() const;
+  // The last live frame shown (null before the first).
+  std::shared_ptr<const pipeline::LiveFrame> last_live_frame() const { return shown_frame_; }
   QAction* rectify_action() const { return rectify_action_; }
   QAction* show_map_action() const { return show_map_action_; }
   // Empty while the active calibration fits the cameras, else the one-line reason.
@@ -69,8 +93,13 @@ class MainWindow final : public QMainWindow {
   void build_menus();
   void load_calibration();
   void check_calibration_against(cv::Size camera_size);
-  void draw_right_eye(cv::Mat& right_bgr);
   void set_calibration_error(const QString& message);
+  void start_live_pipeline();
+  void on_live_frame(std::shared_ptr<const pipeline::LiveFrame> frame);
+  void show_latest_live_frame();
+  void on_left_view_clicked(QPointF image_px, Qt::MouseButton button);
+  std::optional<QPointF> to_view_px(cv::Point2d rectified_px, int side) const;
+  void update_tool_markers(const pipeline::LiveFrame& frame);
 
   std::shared_ptr<const Clock> clock_;
   MainWindowOptions options_;
@@ -92,7 +121,6 @@ class MainWindow final : public QMainWindow {
   QTimer right_eye_timer_;
 
   PalpationPanel* palpation_ = nullptr;
-  RightEyeStiffnessOverlay eye_overlay_;   // right-eye output (map + force cue)
   RightEyeStiffnessOverlay view_overlay_;  // main window's right view (map only)
   QAction* rectify_action_ = nullptr;
   QAction* show_map_action_ = nullptr;
@@ -101,6 +129,18 @@ class MainWindow final : public QMainWindow {
   bool calibration_checked_ = false;
   QString calibration_error_;
   cv::Mat rect_left_, rect_right_, view_right_;  // reused per frame
+
+  std::unique_ptr<pipeline::LivePipeline> live_;
+  TrackingPanel* tracking_ = nullptr;
+  LivePalpationPanel* live_palpation_ = nullptr;
+  std::shared_ptr<const pipeline::LiveFrame> latest_frame_, shown_frame_;
+  bool frame_scheduled_ = false;
+  bool live_points_seen_ = false;
+  pipeline::LatencyWindow eye_from_timestamp_ms_, eye_from_pipeline_ms_, gui_stall_ms_;
+  std::int64_t frames_shown_ = 0, frames_coalesced_ = 0;
+  QTimer heartbeat_;
+  double heartbeat_last_s_ = -1.0;
+  bool live_finished_ = false;
 };
 
 }  // namespace palpation::gui

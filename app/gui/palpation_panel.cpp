@@ -1,6 +1,7 @@
 #include "gui/palpation_panel.h"
 
-#include "cli/analyze_session.h"
+#include <pipeline/right_eye_composer.h>
+#include <pipeline/session_analysis.h>
 
 #include <QComboBox>
 #include <QDoubleSpinBox>
@@ -27,7 +28,7 @@ namespace st = palpation::stiffness;
 PalpationOutcome run_analysis(const std::string& dir, const st::AnalysisOptions& options) {
   PalpationOutcome out;
   try {
-    auto r = cli::analyze_session(dir, options);
+    auto r = pipeline::analyze_session(dir, options);
     if (!r) {
       out.error = r.error();
       return out;
@@ -138,18 +139,7 @@ const st::StiffnessMap* RightEyeStiffnessOverlay::right_map(cv::Size size) {
   if (!map_) return nullptr;
   if (!warped_ || warped_size_ != size) {
     // Left -> right of a rectified pair: x_r = x_l - d (docs/gui.md). Unknown d: unmoved.
-    const double d = std::isfinite(map_->mean_disparity_px) ? map_->mean_disparity_px : 0.0;
-    // warp_stiffness_map works in map.image_size pixels; scale to the frame first if they differ.
-    const double sx = static_cast<double>(size.width) / std::max(1, map_->left.image_size.width);
-    const double sy = static_cast<double>(size.height) / std::max(1, map_->left.image_size.height);
-    const cv::Matx33d h(sx, 0, -d * sx, 0, sy, 0, 0, 0, 1);
-    // warp_stiffness_map copies the map shallowly and warps into the copy's fields, i.e.
-    // into the source's buffers when the sizes agree: give it private copies so the
-    // published map is never altered.
-    st::StiffnessMap source = map_->left;
-    source.stiffness_index = source.stiffness_index.clone();
-    source.palpated_mask = source.palpated_mask.clone();
-    warped_ = st::warp_stiffness_map(source, h, size);
+    warped_ = pipeline::move_map_to_right(map_->left, map_->mean_disparity_px, size);
     warped_size_ = size;
   }
   return &*warped_;

@@ -41,6 +41,15 @@ void RightEyeOutput::show_pair(const hal::StereoPair& pair) {
   } else {
     image_ = to_qimage(pair.right.image);
   }
+  frame_time_s_ = pair.right.time_s;
+  stale_ = false;
+  update();
+}
+
+void RightEyeOutput::show_composed(const cv::Mat& bgr, double frame_time_s) {
+  if (bgr.empty()) return;
+  image_ = to_qimage(bgr);
+  frame_time_s_ = frame_time_s;
   stale_ = false;
   update();
 }
@@ -98,6 +107,7 @@ void RightEyeOutput::paintEvent(QPaintEvent*) {
     p.setPen(Qt::white);
     p.drawText(m, Qt::AlignCenter, marker);
   }
+  if (paint_observer_ && !image_.isNull() && !stale_) paint_observer_(frame_time_s_);
 }
 
 }  // namespace palpation::gui

@@ -25,6 +25,9 @@ class RightEyeOutput final : public QWidget {
   explicit RightEyeOutput(QWidget* parent = nullptr);
 
   void set_frame_processor(FrameProcessor processor) { processor_ = std::move(processor); }
+  // Called at the end of each paint with the time (session clock) of the frame painted, so
+  // the owner can measure frame-to-screen latency.
+  void set_paint_observer(std::function<void(double frame_time_s)> observer) { paint_observer_ = std::move(observer); }
   // Off when the frame processor draws the force cue itself (one force display, not two).
   void set_force_banner(bool on) {
     force_banner_ = on;
@@ -36,6 +39,8 @@ class RightEyeOutput final : public QWidget {
 
  public slots:
   void show_pair(const palpation::hal::StereoPair& pair);
+  // An already composed frame (the live pipeline's right-eye frame): shown as it is.
+  void show_composed(const cv::Mat& bgr, double frame_time_s);
   void set_force(const std::optional<palpation::hal::ForceSample>& force, double target_n);
   void set_stale(bool stale) {
     stale_ = stale;
@@ -48,6 +53,8 @@ class RightEyeOutput final : public QWidget {
 
  private:
   FrameProcessor processor_;
+  std::function<void(double)> paint_observer_;
+  double frame_time_s_ = 0.0;
   QImage image_;
   QString force_text_ = QStringLiteral("--");
   double force_n_ = 0.0;

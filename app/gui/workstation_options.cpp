@@ -1,47 +1,49 @@
 #include "gui/workstation_options.h"
 
-#include "cli/args.h"
+#include <pipeline/command_line.h>
+#include <pipeline/device_options.h>
+#include <pipeline/live_pipeline.h>
 
 namespace palpation::gui {
 namespace {
 
-const std::vector<cli::OptionSpec>& specs() {
-  static const std::vector<cli::OptionSpec> s = {
-      {"camera-left", "NAME", "left camera: sim (default) or a V4L2 path, or a session folder"},
-      {"camera-right", "NAME", "right camera: sim (default) or a V4L2 path, or a session folder"},
-      {"force", "NAME", "force sensor: sim (default), sm130://HOST[:PORT], usb:VID:PID, a session folder, or none"},
-      {"scenario", "NAME", "simulated rig scenario: phantom (default), lung, stage"},
-      {"tumor", "SHAPE", "phantom inclusion: oval (default), arbitrary, multi, none"},
-      {"seed", "N", "simulated rig seed (default 1)"},
-      {"sim-seconds", "S", "length of the simulated run before it loops (default 30)"},
-      {"target-force", "N", "target force cue in N (default 8)"},
+const std::vector<pipeline::OptionSpec>& specs() {
+  static const std::vector<pipeline::OptionSpec> s = [] {
+    auto v = pipeline::device_option_specs("camera-left", "camera-right");
+    const std::vector<pipeline::OptionSpec> own = {
       {"right-eye-screen", "N", "show the right-eye output full screen on screen N (0-based); off by default"},
       {"no-autostart", "", "do not start capturing on launch"},
       {"screenshot", "FILE", "save a PNG of the window after --screenshot-after seconds, then quit"},
       {"screenshot-after", "S", "seconds before the screenshot (default 3)"},
       {"screenshot-scale", "F", "scale the screenshot by F (0.1-1; below 1 it is saved with an 8-bit palette)"},
       {"quit-after", "S", "quit after S seconds"},
-      {"print-stats", "", "print the capture counters (key=value) on exit"},
+      {"print-stats", "", "print the capture and live-pipeline counters and latencies (key=value) on exit"},
       {"calib", "FILE", "active stereo calibration for the raw/rectified toggle (default data/calib/sim_rig.yaml)"},
       {"focus", "N", "focus setting to pick from a calibration set"},
       {"rectified", "", "start with rectified views"},
       {"show-stiffness-map", "", "overlay the stiffness map on the right view"},
       {"analyze", "DIR", "analyse this session folder on launch (as Analyze session...)"},
-  };
+      {"click", "X,Y@S", "act as a left click at rectified-left pixel (X,Y) on the first pair at or after S s (session clock)"},
+      {"live-out", "DIR", "on exit write the live pipeline's track.csv, palpation_log.csv, points.csv, summary.json, map.png"},
+      {"safety-max", "N", "force at which the right-eye cue turns red (default 12 N)"},
+    };
+    v.insert(v.end(), own.begin(), own.end());
+    return v;
+  }();
   return s;
 }
 
 }  // namespace
 
 std::string workstation_usage() {
-  return cli::usage("palpation-workstation", "[options] [Qt options such as -platform offscreen]",
+  return pipeline::usage("palpation-workstation", "[options] [Qt options such as -platform offscreen]",
                     "The palpation workstation: live stereo views, force, Start/Stop Capturing. With no devices "
                     "named it runs on the simulated rig (phantom scenario, looped).",
                     specs());
 }
 
 Result<WorkstationOptions> parse_workstation_options(const std::vector<std::string>& argv) {
-  auto args = cli::Args::parse(argv, specs());
+  auto args = pipeline::Args::parse(argv, specs());
   if (!args) return Error{args.error()};
   WorkstationOptions o;
   if (args->help_requested()) {
@@ -49,28 +51,10 @@ Result<WorkstationOptions> parse_workstation_options(const std::vector<std::stri
     return o;
   }
   if (!args->positional().empty()) return Error{"unexpected argument '" + args->positional().front() + "'"};
-  o.devices.camera_left = args->get_or("camera-left", "sim");
-  o.devices.camera_right = args->get_or("camera-right", "sim");
-  o.devices.force = args->get_or("force", "sim");
-  auto scenario = hal::sim::parse_scenario(args->get_or("scenario", "phantom"));
-  if (!scenario) return Error{"--scenario: " + scenario.error()};
-  o.devices.sim.scenario = *scenario;
-  auto tumor = hal::sim::parse_tumor(args->get_or("tumor", "oval"));
-  if (!tumor) return Error{"--tumor: " + tumor.error()};
-  o.devices.sim.tumor = *tumor;
-  auto seed = args->get_int("seed", 1, 0, 1LL << 53);
-  if (!seed) return Error{seed.error()};
-  o.devices.sim.seed = static_cast<std::uint64_t>(*seed);
-  auto seconds = args->get_double("sim-seconds", 30.0, 1.0, 3600.0);
-  if (!seconds) return Error{seconds.error()};
-  o.devices.sim.seconds = *seconds;
-  // The Epiphan grabber has a new frame every ~30 ms (thesis 2.2): the simulated cameras run
-  // at the capture round rate so a round never waits for a frame that is not there yet.
-  o.devices.sim.fps = 1.0 / 0.030;
-  auto target = args->get_double("target-force", 8.0, 0.5, 30.0);
-  if (!target) return Error{target.error()};
-  o.target_force_n = *target;
-  o.devices.sim.target_force_n = *target;
+  auto devices = pipeline::parse_device_selection(*args, "camera-left", "camera-right");
+  if (!devices) return Error{devices.error()};
+  o.devices = *devices;
+  o.target_force_n = o.devices.sim.target_force_n;
   auto screen = args->get_int("right-eye-screen", -1, 0, 63);
   if (!screen) return Error{screen.error()};
   o.right_eye_screen = static_cast<int>(*screen);
@@ -95,6 +79,15 @@ Result<WorkstationOptions> parse_workstation_options(const std::vector<std::stri
   o.rectified = args->flag("rectified");
   o.show_stiffness_map = args->flag("show-stiffness-map");
   o.analyze_session = args->get_or("analyze", "");
+  if (auto c = args->get("click")) {
+    auto click = pipeline::parse_click_spec(*c);
+    if (!click) return Error{click.error()};
+    o.click = *click;
+  }
+  o.live_out = args->get_or("live-out", "");
+  auto safety = args->get_double("safety-max", 12.0, 0.5, 100.0);
+  if (!safety) return Error{safety.error()};
+  o.safety_max_n = *safety;
   return o;
 }
 

@@ -4,6 +4,7 @@
 
 #include <acquisition/device_factory.h>
 #include <core/result.h>
+#include <pipeline/live_pipeline.h>
 
 #include <optional>
 #include <string>
@@ -25,7 +26,10 @@ struct WorkstationOptions {
   bool rectified = false;                // --rectified: start with rectified views
   bool show_stiffness_map = false;       // --show-stiffness-map on the right view
   std::string analyze_session;           // --analyze DIR: analyse this session on launch
-  bool print_stats = false;              // print the capture counters on exit (key=value)
+  bool print_stats = false;              // print the capture and pipeline counters on exit (key=value)
+  std::optional<pipeline::ClickSpec> click;  // --click X,Y@S: a scripted left click (rectified px)
+  std::string live_out;                  // --live-out DIR: the live pipeline's files on exit
+  double safety_max_n = 12.0;            // --safety-max: the right-eye cue turns red
   bool help = false;
 };
 

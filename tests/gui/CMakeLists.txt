@@ -4,7 +4,7 @@ foreach(t ${gui_tests})
   get_filename_component(n ${t} NAME_WE)
   add_executable(${n} ${t})
   palpation_warnings(${n})
-  target_link_libraries(${n} PRIVATE palpation_gui_lib Qt5::Test)
+  target_link_libraries(${n} PRIVATE palpation_gui_lib palpation_cli_lib Qt5::Test)  # the CLI lib: tests simulate sessions in-process
   target_compile_definitions(${n} PRIVATE PALPATION_SOURCE_DIR="${PALPATION_SOURCE_DIR}"
                                           PALPATION_SHARED_DATA_DIR="${PALPATION_SHARED_DATA_DIR}")
   add_test(NAME ${n} COMMAND ${n} -platform offscreen)

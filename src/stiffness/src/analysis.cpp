@@ -97,41 +97,40 @@ PointAnalysis analyze_press(const PressEvent& press, const AnalysisOptions& o) {
   return pa;
 }
 
-Result<PalpationAnalysis> analyze_palpation(const PalpationLog& log, cv::Size image_size, const AnalysisOptions& options) {
-  if (image_size.width <= 0 || image_size.height <= 0)
-    return Result<PalpationAnalysis>::failure("image size " + std::to_string(image_size.width) + "x" +
-                                              std::to_string(image_size.height) + " is empty");
+AnalysisOptions resolved_options(const AnalysisOptions& options) {
   AnalysisOptions o = options;
   if (o.contrast.homogeneous_cv < 0) o.contrast.homogeneous_cv = o.feature == Feature::HcK ? 0.15 : 0.08;
-  auto seg = segment_presses(log, o.segmentation);
-  if (!seg) return Result<PalpationAnalysis>::failure(seg.error());
-  PalpationAnalysis out;
+  return o;
+}
+
+std::string point_warning(const PressEvent& press, const PointAnalysis& p, Feature feature) {
+  if (press.flags != kPressOk)
+    return "press " + std::to_string(press.index) + " at t=" + std::to_string(press.t_contact_s) +
+           " s: " + press_flags_to_string(press.flags) + (press_rejected(press.flags) ? " (not grouped)" : "");
+  if (!p.used()) return "press " + std::to_string(press.index) + ": no " + to_string(feature) + " value (not grouped)";
+  return {};
+}
+
+void group_and_map_points(PalpationAnalysis& out, cv::Size image_size, const AnalysisOptions& options) {
+  const AnalysisOptions o = resolved_options(options);
   out.feature = o.feature;
   out.target_force_n = o.segmentation.target_force_n;
-  out.segmentation = std::move(seg.value());
-  out.warnings = out.segmentation.warnings;
-
-  std::vector<double> values;
-  std::vector<cv::Point2d> px;
-  for (const auto& press : out.segmentation.presses) {
-    out.points.push_back(analyze_press(press, o));
-    const auto& p = out.points.back();
-    if (press.flags != kPressOk)
-      out.warnings.push_back("press " + std::to_string(press.index) + " at t=" + std::to_string(press.t_contact_s) +
-                             " s: " + press_flags_to_string(press.flags) +
-                             (press_rejected(press.flags) ? " (not grouped)" : ""));
-    else if (!p.used())
-      out.warnings.push_back("press " + std::to_string(press.index) + ": no " + to_string(o.feature) + " value (not grouped)");
-    values.push_back(p.feature);
-    px.push_back(p.press.contact_px);  // the fitted contact, where the point is reported and drawn
-  }
+  out.rectangle.reset();
   if (out.points.empty()) {
     out.status = AnalysisStatus::NoPresses;
     out.message = "no presses found";
+    out.grouping = Grouping{};
+    out.regions = RegionEstimate{};
     out.regions.image_size = image_size;
     out.regions.palpated_mask = cv::Mat::zeros(image_size, CV_8U);
     out.regions.stiff_mask = cv::Mat::zeros(image_size, CV_8U);
-    return out;
+    return;
+  }
+  std::vector<double> values;
+  std::vector<cv::Point2d> px;
+  for (const auto& p : out.points) {
+    values.push_back(p.feature);
+    px.push_back(p.press.contact_px);  // the fitted contact, where the point is reported and drawn
   }
   out.grouping = group_points(values, o.feature, o.kmeans, o.contrast);
   for (std::size_t i = 0; i < out.points.size(); ++i) {
@@ -145,8 +144,30 @@ Result<PalpationAnalysis> analyze_palpation(const PalpationLog& log, cv::Size im
     case GroupingStatus::AllIdentical: out.status = AnalysisStatus::NoContrast; break;
     case GroupingStatus::TooFewPoints: out.status = AnalysisStatus::TooFewPoints; break;
   }
-  out.regions = estimate_regions(px, values, out.grouping, o.feature, image_size, o.region);
+  if (image_size.width <= 0 || image_size.height <= 0) {
+    out.regions = RegionEstimate{};
+    out.regions.image_size = image_size;
+  } else {
+    out.regions = estimate_regions(px, values, out.grouping, o.feature, image_size, o.region);
+  }
   if (out.contrast()) out.rectangle = thesis_rectangle(px, out.grouping.cls);
+}
+
+Result<PalpationAnalysis> analyze_palpation(const PalpationLog& log, cv::Size image_size, const AnalysisOptions& options) {
+  if (image_size.width <= 0 || image_size.height <= 0)
+    return Result<PalpationAnalysis>::failure("image size " + std::to_string(image_size.width) + "x" +
+                                              std::to_string(image_size.height) + " is empty");
+  const AnalysisOptions o = resolved_options(options);
+  auto seg = segment_presses(log, o.segmentation);
+  if (!seg) return Result<PalpationAnalysis>::failure(seg.error());
+  PalpationAnalysis out;
+  out.segmentation = std::move(seg.value());
+  out.warnings = out.segmentation.warnings;
+  for (const auto& press : out.segmentation.presses) {
+    out.points.push_back(analyze_press(press, o));
+    if (auto w = point_warning(press, out.points.back(), o.feature); !w.empty()) out.warnings.push_back(std::move(w));
+  }
+  group_and_map_points(out, image_size, o);
   return out;
 }
 

@@ -178,11 +178,18 @@ void draw_force_cue(cv::Mat& bgr, double force_n, double target_n, bool valid, c
       colour = kWhite;
     }
   }
+  const bool over_max = valid && force_n >= o.safety_max_n;
+  if (over_max) {
+    colour = cv::Scalar(0, 0, 255);
+    cv::rectangle(bgr, box, colour, 3);  // a frame the surgeon cannot miss
+    outlined_text(bgr, fmt("OVER MAX %.0f N", o.safety_max_n), {box.x + 8, box.y + box.height + 18}, 0.6, colour, 2);
+  }
   outlined_text(bgr, text, {box.x + 8, box.y + 20}, 0.55, colour, 1);
   if (std::isfinite(target_n)) outlined_text(bgr, fmt("target %.1f N", target_n), {box.x + 148, box.y + 20}, 0.42, kWhite);
   const cv::Rect bar(box.x + 8, box.y + 30, box.width - 16, 14);
   cv::rectangle(bgr, bar, kWhite, 1);
-  const double full = std::isfinite(target_n) && target_n > 0 ? o.full_scale_fraction * target_n : 12.0;
+  double full = std::isfinite(target_n) && target_n > 0 ? o.full_scale_fraction * target_n : 12.0;
+  if (std::isfinite(o.safety_max_n) && o.safety_max_n > 0) full = std::max(full, o.safety_max_n);
   if (valid) {
     const int w = static_cast<int>(std::clamp(force_n / full, 0.0, 1.0) * (bar.width - 2));
     if (w > 0) cv::rectangle(bgr, cv::Rect(bar.x + 1, bar.y + 1, w, bar.height - 2), colour, -1);
@@ -190,6 +197,10 @@ void draw_force_cue(cv::Mat& bgr, double force_n, double target_n, bool valid, c
   if (std::isfinite(target_n) && target_n > 0) {
     const int x = bar.x + static_cast<int>(std::clamp(target_n / full, 0.0, 1.0) * (bar.width - 1));
     cv::line(bgr, {x, bar.y - 3}, {x, bar.y + bar.height + 2}, kWhite, 2);
+  }
+  if (std::isfinite(o.safety_max_n) && o.safety_max_n > 0) {  // the safety maximum, a red tick
+    const int x = bar.x + static_cast<int>(std::clamp(o.safety_max_n / full, 0.0, 1.0) * (bar.width - 1));
+    cv::line(bgr, {x, bar.y - 3}, {x, bar.y + bar.height + 2}, cv::Scalar(0, 0, 255), 2);
   }
 }
 

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <iomanip>
+#include <locale>
 #include <map>
 #include <numeric>
 #include <sstream>
@@ -169,12 +170,19 @@ Result<PalpationLog> read_palpation_log_csv_file(const std::string& path) {
 }
 
 void write_palpation_log_csv(std::ostream& out, const PalpationLog& log) {
-  out << "time_s,force_N,tool_x_mm,tool_y_mm,tool_z_mm,u_px,v_px\n";
-  out << std::setprecision(9);
+  out << kPalpationLogCsvHeader << "\n";
+  write_palpation_log_rows(out, log);
+}
+
+void write_palpation_log_rows(std::ostream& out, const PalpationLog& log) {
+  const std::locale previous = out.imbue(std::locale::classic());  // '.' whatever the user's locale
+  const auto precision = out.precision(17);  // round-trips every double
   for (std::size_t i = 0; i < log.size(); ++i) {
     out << log.time_s[i] << ',' << log.force_n[i] << ',' << log.tool_mm[i].x << ',' << log.tool_mm[i].y << ','
         << log.tool_mm[i].z << ',' << log.image_px[i].x << ',' << log.image_px[i].y << '\n';
   }
+  out.precision(precision);
+  out.imbue(previous);
 }
 
 }  // namespace palpation::stiffness

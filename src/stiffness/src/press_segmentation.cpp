@@ -62,12 +62,8 @@ cv::Vec3d principal_direction(const std::vector<cv::Point3d>& points, double* sp
 
 namespace {
 
-struct Contact {
-  std::size_t begin, end;  // [begin, end): force above the release level
-};
-
-// Hysteresis threshold: contact starts above `on`, ends below `off`.
-std::vector<Contact> find_contacts(const std::vector<double>& f, double on, double off) {
+// Hysteresis threshold on the tared force: contact starts above `on`, ends below `off`.
+std::vector<Contact> hysteresis_contacts(const std::vector<double>& f, double on, double off) {
   std::vector<Contact> out;
   bool in = false;
   std::size_t start = 0;
@@ -116,115 +112,153 @@ int count_prominent_peaks(const std::vector<double>& f, std::size_t a, std::size
   return count;
 }
 
-}  // namespace
-
-Result<Segmentation> segment_presses(const PalpationLog& log, const SegmentationOptions& o) {
+// segment_presses needs a sorted, finite log; prepare_log makes one.
+Status check_log(const PalpationLog& log) {
   const std::size_t n = log.size();
   if (log.force_n.size() != n || log.tool_mm.size() != n || log.image_px.size() != n)
-    return Result<Segmentation>::failure("log columns have different lengths");
+    return Status::failure("log columns have different lengths");
   for (std::size_t i = 1; i < n; ++i)
     if (!(log.time_s[i] > log.time_s[i - 1]))
-      return Result<Segmentation>::failure("time_s not strictly increasing at sample " + std::to_string(i) +
-                                           " (prepare_log sorts and de-duplicates)");
+      return Status::failure("time_s not strictly increasing at sample " + std::to_string(i) +
+                             " (prepare_log sorts and de-duplicates)");
   for (std::size_t i = 0; i < n; ++i)
     if (!std::isfinite(log.force_n[i]) || !std::isfinite(log.tool_mm[i].x) || !std::isfinite(log.tool_mm[i].y) ||
         !std::isfinite(log.tool_mm[i].z))
-      return Result<Segmentation>::failure("non-finite value at sample " + std::to_string(i) + " (prepare_log removes them)");
+      return Status::failure("non-finite value at sample " + std::to_string(i) + " (prepare_log removes them)");
+  return Status::success();
+}
 
+Segmentation too_short_log() {
   Segmentation seg;
-  if (n < 3) {
-    seg.warnings.push_back("no presses found: log too short");
-    return seg;
-  }
-  seg.noise_sigma_n = robust_noise_sigma(log.force_n);
-  seg.baseline_n = force_baseline(log.force_n, seg.noise_sigma_n);
-  seg.contact_threshold_n = std::max(o.min_contact_n, o.contact_sigma * seg.noise_sigma_n);
-  const double on = seg.contact_threshold_n;
-  const double off = o.release_hysteresis * on;
-  const double onset_level = std::max(o.onset_sigma * seg.noise_sigma_n, 0.02 * on);
+  seg.warnings.push_back("no presses found: log too short");
+  return seg;
+}
 
-  std::vector<double> tared(n);
-  for (std::size_t i = 0; i < n; ++i) tared[i] = log.force_n[i] - seg.baseline_n;
-  auto contacts = merge_close(find_contacts(tared, on, off), log.time_s, o.merge_gap_s);
+}  // namespace
+
+ForceStatistics force_statistics(const std::vector<double>& force_n, const SegmentationOptions& o) {
+  ForceStatistics s;
+  s.noise_sigma_n = robust_noise_sigma(force_n);
+  s.baseline_n = force_baseline(force_n, s.noise_sigma_n);
+  s.contact_threshold_n = std::max(o.min_contact_n, o.contact_sigma * s.noise_sigma_n);
+  s.release_level_n = o.release_hysteresis * s.contact_threshold_n;
+  s.onset_level_n = std::max(o.onset_sigma * s.noise_sigma_n, 0.02 * s.contact_threshold_n);
+  return s;
+}
+
+std::vector<Contact> find_contacts(const std::vector<double>& time_s, const std::vector<double>& force_n,
+                                   const ForceStatistics& s, const SegmentationOptions& o) {
+  std::vector<double> tared(force_n.size());
+  for (std::size_t i = 0; i < force_n.size(); ++i) tared[i] = force_n[i] - s.baseline_n;
+  return merge_close(hysteresis_contacts(tared, s.contact_threshold_n, s.release_level_n), time_s, o.merge_gap_s);
+}
+
+BuiltPress build_press(const PalpationLog& log, const Contact& c, const PressLimits& limits, const ForceStatistics& s,
+                       const SegmentationOptions& o) {
+  const std::size_t n = log.size();
+  const std::size_t prev_end = limits.first, next_begin = limits.next_begin;
+  const double off = s.release_level_n, onset_level = s.onset_level_n;
+  BuiltPress out;
+  PressEvent& ev = out.event;
+  // The log cut the press: it was already in contact at the first sample, or still at the last.
+  if ((c.begin == 0 && !limits.rest_before_log) || c.end >= n) ev.flags |= kPressTruncated;
+
+  // Local tare from the quiet window before the press (FBG baselines drift with temperature).
+  std::vector<double> quiet;
+  for (std::size_t i = c.begin; i-- > prev_end;) {
+    if (log.time_s[c.begin] - log.time_s[i] > o.tare_window_s) break;
+    if (log.force_n[i] - s.baseline_n < off) quiet.push_back(log.force_n[i]);
+  }
+  ev.tare_n = quiet.size() >= 5 ? median(quiet) : s.baseline_n;
+
+  // Onset: back from where the force left the release level to where it is within the noise.
+  std::size_t i0 = c.begin;
+  while (i0 > prev_end && log.force_n[i0 - 1] - ev.tare_n > onset_level) --i0;
+  std::size_t ir = c.end;
+  while (ir + 1 < next_begin && log.force_n[ir] - ev.tare_n > onset_level) ++ir;
+  ir = std::min(ir, n - 1);
+
+  // Stored window.
+  std::size_t a = i0;
+  while (a > prev_end && log.time_s[i0] - log.time_s[a - 1] <= o.pre_contact_s) --a;
+  std::size_t b = ir;
+  while (b + 1 < next_begin && log.time_s[b + 1] - log.time_s[ir] <= o.post_release_s) ++b;
+  out.window_begin = a;
+  out.window_end = b + 1;
+
+  for (std::size_t i = a; i <= b; ++i) {
+    ev.time_s.push_back(log.time_s[i]);
+    ev.force_n.push_back(log.force_n[i] - ev.tare_n);
+    ev.image_px.push_back(log.image_px[i]);
+  }
+  ev.force_smooth_n = smooth_local_polynomial(ev.time_s, ev.force_n, o.force_smoothing).value;
+  ev.onset = i0 - a;
+  ev.release = ir - a;
+  ev.peak = ev.onset;
+  for (std::size_t k = ev.onset; k <= ev.release; ++k)
+    if (ev.force_smooth_n[k] > ev.force_smooth_n[ev.peak]) ev.peak = k;
+  ev.peak_force_n = ev.force_smooth_n[ev.peak];
+  ev.t_contact_s = ev.time_s[ev.onset];
+  ev.t_peak_s = ev.time_s[ev.peak];
+  ev.t_release_s = ev.time_s[ev.release];
+  ev.contact_px = log.image_px[i0];
+  ev.contact_mm = log.tool_mm[i0];
+
+  // Merged contacts are a double press only if the second one is a real press (prominent
+  // peak): a brief re-touch at the end of the unloading, when viscous tissue catches up with a
+  // retracting tool, is not.
+  if (count_prominent_peaks(ev.force_smooth_n, ev.onset, ev.release + 1,
+                            std::max(o.double_press_prominence * ev.peak_force_n, 10.0 * s.noise_sigma_n)) >= 2)
+    ev.flags |= kPressDouble;
+
+  // Pressing direction: principal axis of the motion while loaded, pointing into the tissue.
+  std::vector<cv::Point3d> loaded(log.tool_mm.begin() + static_cast<long>(i0), log.tool_mm.begin() + static_cast<long>(ir) + 1);
+  ev.direction = principal_direction(loaded, &ev.direction_spread);
+  const cv::Point3d d = log.tool_mm[a + ev.peak] - log.tool_mm[i0];
+  if (ev.direction.dot(cv::Vec3d(d.x, d.y, d.z)) < 0) ev.direction = -ev.direction;
+  for (std::size_t i = a; i <= b; ++i) {
+    const cv::Point3d r = log.tool_mm[i] - log.tool_mm[i0];
+    ev.depth_mm.push_back(ev.direction.dot(cv::Vec3d(r.x, r.y, r.z)));
+  }
+  auto sm = smooth_local_polynomial(ev.time_s, ev.depth_mm, o.depth_smoothing);
+  ev.depth_smooth_mm = std::move(sm.value);
+  ev.velocity_mm_s = std::move(sm.derivative);
+
+  if (ev.peak_force_n < o.min_peak_fraction * o.target_force_n) ev.flags |= kPressWeak;
+  else if (ev.peak_force_n > o.target_force_n + o.target_tolerance_n) ev.flags |= kPressTooHard;
+  else if (ev.peak_force_n < o.target_force_n - o.target_tolerance_n) ev.flags |= kPressTooSoft;
+  return out;
+}
+
+Result<Segmentation> segment_presses(const PalpationLog& log, const ForceStatistics& stats, const SegmentationOptions& o) {
+  if (auto ok = check_log(log); !ok) return Result<Segmentation>::failure(ok.error());
+  const std::size_t n = log.size();
+  if (n < 3) return too_short_log();
+  Segmentation seg;
+  seg.noise_sigma_n = stats.noise_sigma_n;
+  seg.baseline_n = stats.baseline_n;
+  seg.contact_threshold_n = stats.contact_threshold_n;
+  const auto contacts = find_contacts(log.time_s, log.force_n, stats, o);
   if (contacts.empty()) {
-    seg.warnings.push_back("no presses found: force never rose " + std::to_string(on) + " N above the tare");
+    seg.warnings.push_back("no presses found: force never rose " + std::to_string(stats.contact_threshold_n) +
+                           " N above the tare");
     return seg;
   }
-
   std::size_t prev_end = 0;  // events never reach into the previous one
   for (std::size_t ci = 0; ci < contacts.size(); ++ci) {
-    const Contact& c = contacts[ci];
     const std::size_t next_begin = ci + 1 < contacts.size() ? contacts[ci + 1].begin : n;
-    PressEvent ev;
-    ev.index = static_cast<int>(ci) + 1;
-    // Merged contacts are a double press only if the second one is a real press (prominent
-    // peak, below): a brief re-touch at the end of the unloading, when viscous tissue catches
-    // up with a retracting tool, is not.
-    if (c.begin == 0 || c.end >= n) ev.flags |= kPressTruncated;
-
-    // Local tare from the quiet window before the press (FBG baselines drift with temperature).
-    std::vector<double> quiet;
-    for (std::size_t i = c.begin; i-- > prev_end;) {
-      if (log.time_s[c.begin] - log.time_s[i] > o.tare_window_s) break;
-      if (tared[i] < off) quiet.push_back(log.force_n[i]);
-    }
-    ev.tare_n = quiet.size() >= 5 ? median(quiet) : seg.baseline_n;
-
-    // Onset: back from where the force left the release level to where it is within the noise.
-    std::size_t i0 = c.begin;
-    while (i0 > prev_end && log.force_n[i0 - 1] - ev.tare_n > onset_level) --i0;
-    std::size_t ir = c.end;
-    while (ir + 1 < next_begin && log.force_n[ir] - ev.tare_n > onset_level) ++ir;
-    ir = std::min(ir, n - 1);
-
-    // Stored window.
-    std::size_t a = i0;
-    while (a > prev_end && log.time_s[i0] - log.time_s[a - 1] <= o.pre_contact_s) --a;
-    std::size_t b = ir;
-    while (b + 1 < next_begin && log.time_s[b + 1] - log.time_s[ir] <= o.post_release_s) ++b;
-    prev_end = b + 1;
-
-    for (std::size_t i = a; i <= b; ++i) {
-      ev.time_s.push_back(log.time_s[i]);
-      ev.force_n.push_back(log.force_n[i] - ev.tare_n);
-      ev.image_px.push_back(log.image_px[i]);
-    }
-    ev.force_smooth_n = smooth_local_polynomial(ev.time_s, ev.force_n, o.force_smoothing).value;
-    ev.onset = i0 - a;
-    ev.release = ir - a;
-    ev.peak = ev.onset;
-    for (std::size_t k = ev.onset; k <= ev.release; ++k)
-      if (ev.force_smooth_n[k] > ev.force_smooth_n[ev.peak]) ev.peak = k;
-    ev.peak_force_n = ev.force_smooth_n[ev.peak];
-    ev.t_contact_s = ev.time_s[ev.onset];
-    ev.t_peak_s = ev.time_s[ev.peak];
-    ev.t_release_s = ev.time_s[ev.release];
-    ev.contact_px = log.image_px[i0];
-    ev.contact_mm = log.tool_mm[i0];
-
-    if (count_prominent_peaks(ev.force_smooth_n, ev.onset, ev.release + 1,
-                              std::max(o.double_press_prominence * ev.peak_force_n, 10.0 * seg.noise_sigma_n)) >= 2)
-      ev.flags |= kPressDouble;
-
-    // Pressing direction: principal axis of the motion while loaded, pointing into the tissue.
-    std::vector<cv::Point3d> loaded(log.tool_mm.begin() + static_cast<long>(i0), log.tool_mm.begin() + static_cast<long>(ir) + 1);
-    ev.direction = principal_direction(loaded, &ev.direction_spread);
-    const cv::Point3d d = log.tool_mm[a + ev.peak] - log.tool_mm[i0];
-    if (ev.direction.dot(cv::Vec3d(d.x, d.y, d.z)) < 0) ev.direction = -ev.direction;
-    for (std::size_t i = a; i <= b; ++i) {
-      const cv::Point3d r = log.tool_mm[i] - log.tool_mm[i0];
-      ev.depth_mm.push_back(ev.direction.dot(cv::Vec3d(r.x, r.y, r.z)));
-    }
-    auto sm = smooth_local_polynomial(ev.time_s, ev.depth_mm, o.depth_smoothing);
-    ev.depth_smooth_mm = std::move(sm.value);
-    ev.velocity_mm_s = std::move(sm.derivative);
-
-    if (ev.peak_force_n < o.min_peak_fraction * o.target_force_n) ev.flags |= kPressWeak;
-    else if (ev.peak_force_n > o.target_force_n + o.target_tolerance_n) ev.flags |= kPressTooHard;
-    else if (ev.peak_force_n < o.target_force_n - o.target_tolerance_n) ev.flags |= kPressTooSoft;
-    seg.presses.push_back(std::move(ev));
+    BuiltPress built = build_press(log, contacts[ci], {prev_end, next_begin, false}, stats, o);
+    built.event.index = static_cast<int>(ci) + 1;
+    prev_end = built.window_end;
+    seg.presses.push_back(std::move(built.event));
   }
   return seg;
+}
+
+Result<Segmentation> segment_presses(const PalpationLog& log, const SegmentationOptions& o) {
+  if (auto ok = check_log(log); !ok) return Result<Segmentation>::failure(ok.error());
+  if (log.size() < 3) return too_short_log();
+  return segment_presses(log, force_statistics(log.force_n, o), o);
 }
 
 }  // namespace palpation::stiffness

@@ -58,4 +58,25 @@ std::vector<cv::Point2f> StereoRectifier::rectify_points(int side, const std::ve
   return out;
 }
 
+std::vector<cv::Point2f> StereoRectifier::raw_points(int side, const std::vector<cv::Point2f>& rectified) const {
+  std::vector<cv::Point2f> out;
+  if (!ready() || rectified.empty()) return out;
+  const cv::Mat& K = side == 0 ? calib_.K1 : calib_.K2;
+  const cv::Mat& D = side == 0 ? calib_.D1 : calib_.D2;
+  const cv::Mat& Ri = side == 0 ? calib_.R1 : calib_.R2;
+  const cv::Mat& P = side == 0 ? calib_.P1 : calib_.P2;
+  // Rectified pixel -> ray in the rectified camera (P's 3x3 part), rotated back by R_i^T
+  // into the raw camera, then projected with its intrinsics and distortion.
+  const double fx = P.at<double>(0, 0), fy = P.at<double>(1, 1), cx = P.at<double>(0, 2), cy = P.at<double>(1, 2);
+  std::vector<cv::Point3d> rays;
+  rays.reserve(rectified.size());
+  for (const auto& p : rectified) rays.emplace_back((p.x - cx) / fx, (p.y - cy) / fy, 1.0);
+  cv::Mat rvec;
+  cv::Rodrigues(Ri.t(), rvec);
+  std::vector<cv::Point2d> projected;
+  cv::projectPoints(rays, rvec, cv::Mat::zeros(3, 1, CV_64F), K, D, projected);
+  for (const auto& p : projected) out.emplace_back(static_cast<float>(p.x), static_cast<float>(p.y));
+  return out;
+}
+
 }  // namespace palpation::tracking

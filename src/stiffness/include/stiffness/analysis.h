@@ -70,6 +70,22 @@ PointAnalysis analyze_press(const PressEvent& press, const AnalysisOptions& opti
 double depth_at_force(const std::vector<double>& force_n, const std::vector<double>& depth_mm, std::size_t begin,
                       std::size_t end, double target_n);
 
+// The options as the analysis applies them: homogeneous_cv < 0 becomes the feature's default
+// (depth and d_max 0.08, hc_k 0.15).
+AnalysisOptions resolved_options(const AnalysisOptions& options);
+
+// The warning line of a flagged or ungrouped point ("press 3 at t=12.4 s: weak (not grouped)",
+// "press 4: no depth value (not grouped)"); empty for a point that is fine. `press` is the
+// press as segmented (the time named is its force onset), `point` its analyze_press result.
+std::string point_warning(const PressEvent& press, const PointAnalysis& point, Feature feature);
+
+// The tail of the analysis, over the points already in `analysis`: grouping of their features,
+// class and cluster per point, status and message, regions and the thesis rectangle (everything
+// but points, warnings and segmentation is recomputed). No points: status NoPresses. Used by
+// analyze_palpation and, after every new point, by the online analysis (online_palpation.h).
+// An empty image_size gives no regions (analyze_palpation refuses it before).
+void group_and_map_points(PalpationAnalysis& analysis, cv::Size image_size, const AnalysisOptions& options);
+
 // image_size: the image the regions are drawn on (positions outside it are kept, clipped by
 // the region mask). The log must have passed prepare_log().
 Result<PalpationAnalysis> analyze_palpation(const PalpationLog& log, cv::Size image_size,

@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -60,6 +61,7 @@ struct ForceCueOptions {
   double tolerance_n = 1.0;       // within target +/- this the cue is green
   cv::Point origin{12, 12};       // top-left corner of the cue box
   double full_scale_fraction = 1.5;  // bar length = this * target
+  double safety_max_n = std::numeric_limits<double>::infinity();  // at or above: red, "OVER MAX" (workstation: 12 N)
 };
 
 // Live force and target cue, e.g. "force: 7.4 N  target 8.0 N" with a bar and a target tick.

@@ -47,7 +47,12 @@ Result<PreparedLog> prepare_log(const PalpationLog& raw, const LogPreparationOpt
 Result<PalpationLog> read_palpation_log_csv(std::istream& in, const std::string& name = "LOG.csv");
 Result<PalpationLog> read_palpation_log_csv_file(const std::string& path);
 
-// Writes the same format (used by tests and the simulator to produce logs).
+inline constexpr const char* kPalpationLogCsvHeader = "time_s,force_N,tool_x_mm,tool_y_mm,tool_z_mm,u_px,v_px";
+
+// Writes the same format (used by tests and the simulator to produce logs, and by the live
+// pipeline to keep what its online analysis read).
 void write_palpation_log_csv(std::ostream& out, const PalpationLog& log);
+// The rows only (no header), in the classic locale: for a log written as it grows.
+void write_palpation_log_rows(std::ostream& out, const PalpationLog& log);
 
 }  // namespace palpation::stiffness

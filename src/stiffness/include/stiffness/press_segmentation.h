@@ -74,6 +74,50 @@ struct Segmentation {
   std::vector<std::string> warnings;
 };
 
+// Force levels of a log (its noise, baseline and the thresholds derived from them). The offline
+// analysis takes them from the whole log; the online one from the recent force history.
+struct ForceStatistics {
+  double noise_sigma_n = 0.0;        // robust_noise_sigma of the force
+  double baseline_n = 0.0;           // global tare (force_baseline)
+  double contact_threshold_n = 0.0;  // tared force above this starts a contact
+  double release_level_n = 0.0;      // ... and below this ends it (release_hysteresis * threshold)
+  double onset_level_n = 0.0;        // onset / release are walked out to within this of the local tare
+};
+
+// Statistics of a force history (at least 3 samples for a noise estimate).
+ForceStatistics force_statistics(const std::vector<double>& force_n, const SegmentationOptions& options = {});
+
+// One contact of the hysteresis threshold: [begin, end) are the samples from where the tared
+// force left the release level to where it fell below it again (end = log size when the log
+// ends inside it). Contacts closer than merge_gap_s are merged into one.
+struct Contact {
+  std::size_t begin = 0, end = 0;
+};
+std::vector<Contact> find_contacts(const std::vector<double>& time_s, const std::vector<double>& force_n,
+                                   const ForceStatistics& stats, const SegmentationOptions& options = {});
+
+// What one press may use of the log: samples [first, next_begin). The previous press's stored
+// window ends before `first`; the next contact begins at `next_begin` (the log size after the
+// last contact). A contact that begins at sample 0 began before the log (truncated) unless
+// `rest_before_log`: the log is a stretch of a longer stream that starts right after a press's
+// stored window, where the force is known to be at rest.
+struct PressLimits {
+  std::size_t first = 0;
+  std::size_t next_begin = 0;
+  bool rest_before_log = false;
+};
+
+// A press and where its stored window lies in the log: samples [window_begin, window_end).
+struct BuiltPress {
+  PressEvent event;
+  std::size_t window_begin = 0, window_end = 0;
+};
+
+// The press of one contact: local tare, onset and release refinement, stored window, smoothed
+// force and depth, pressing direction, flags. event.index is left 0 (the caller numbers).
+BuiltPress build_press(const PalpationLog& log, const Contact& contact, const PressLimits& limits,
+                       const ForceStatistics& stats, const SegmentationOptions& options = {});
+
 // Robust force baseline from the quiet periods: iteratively the median of the samples within
 // 3 sigma of the current estimate, started at the 10th percentile (contacts only push up).
 double force_baseline(const std::vector<double>& force_n, double sigma_n);
@@ -81,8 +125,12 @@ double force_baseline(const std::vector<double>& force_n, double sigma_n);
 // Unit principal direction of the 3-D points (PCA); `spread` = sqrt(lambda2 + lambda3) / sqrt(lambda1).
 cv::Vec3d principal_direction(const std::vector<cv::Point3d>& points, double* spread = nullptr);
 
-// Finds the presses. A log without any contact is not an error: presses is empty and a
-// warning says so.
+// Finds the presses, with the force statistics of the whole log. A log without any contact is
+// not an error: presses is empty and a warning says so.
 Result<Segmentation> segment_presses(const PalpationLog& log, const SegmentationOptions& options = {});
+
+// The same with given statistics (find_contacts, then build_press for each contact in turn).
+Result<Segmentation> segment_presses(const PalpationLog& log, const ForceStatistics& stats,
+                                     const SegmentationOptions& options = {});
 
 }  // namespace palpation::stiffness

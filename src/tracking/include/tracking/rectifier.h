@@ -35,6 +35,8 @@ class StereoRectifier {
   const StereoCalibration& calibration() const { return calib_; }
   // Rectified projection of raw points (for overlays), same as undistortPoints(K, D, R_i, P_i).
   std::vector<cv::Point2f> rectify_points(int side, const std::vector<cv::Point2f>& raw) const;
+  // The inverse: where rectified points lie in the raw image (to draw on raw views).
+  std::vector<cv::Point2f> raw_points(int side, const std::vector<cv::Point2f>& rectified) const;
 
  private:
   StereoCalibration calib_;

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-namespace palpation::cli {
+namespace palpation::pipeline {
 
 struct OptionSpec {
   std::string name;         // without dashes: "seed"
@@ -45,4 +45,4 @@ class Args {
 std::string usage(const std::string& command, const std::string& synopsis, const std::string& summary,
                   const std::vector<OptionSpec>& specs);
 
-}  // namespace palpation::cli
+}  // namespace palpation::pipeline

@@ -1,7 +1,8 @@
 #pragma once
 // Loading a session folder for the stiffness analysis, shared by `palpation analyze --session`
 // and the workstation's palpation panel (docs/stiffness.md, docs/gui.md): force.csv joined
-// with the tool positions of track.csv (palpation track) or truth_tool.csv (simulated).
+// (force_track_join.h) with the tool positions of track.csv (palpation track, palpation live)
+// or truth_tool.csv (simulated).
 
 #include <core/result.h>
 #include <stiffness/analysis.h>
@@ -13,7 +14,11 @@
 #include <string>
 #include <vector>
 
-namespace palpation::cli {
+namespace palpation::pipeline {
+
+// Force samples take a tool position only between track rows at most this far apart (the
+// live pipeline joins with the same value, so live and offline analyses agree).
+constexpr double kMaxTrackGapS = 0.2;
 
 struct SessionInput {
   stiffness::PalpationLog log;
@@ -43,4 +48,4 @@ struct SessionAnalysis {
 // canvas): exactly what `palpation analyze --session DIR` computes before writing files.
 Result<SessionAnalysis> analyze_session(const std::string& dir, const stiffness::AnalysisOptions& options);
 
-}  // namespace palpation::cli
+}  // namespace palpation::pipeline

@@ -1,11 +1,11 @@
-#include "cli/args.h"
+#include <pipeline/command_line.h>
 
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <sstream>
 
-namespace palpation::cli {
+namespace palpation::pipeline {
 
 Result<Args> Args::parse(const std::vector<std::string>& argv, const std::vector<OptionSpec>& specs) {
   Args args;
@@ -111,4 +111,4 @@ std::string usage(const std::string& command, const std::string& synopsis, const
   return os.str();
 }
 
-}  // namespace palpation::cli
+}  // namespace palpation::pipeline

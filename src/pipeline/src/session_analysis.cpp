@@ -1,6 +1,8 @@
-// Session folder -> palpation log (see analyze_session.h); moved out of cmd_analyze.cpp so
+// Session folder -> palpation log (see session_analysis.h); moved out of cmd_analyze.cpp so
 // the workstation runs the very same loading and analysis.
-#include "cli/analyze_session.h"
+#include "pipeline/session_analysis.h"
+
+#include "pipeline/force_track_join.h"
 
 #include <hal/session/session_format.h>
 #include <hal/session/session_reader.h>
@@ -13,7 +15,7 @@
 #include <fstream>
 #include <sstream>
 
-namespace palpation::cli {
+namespace palpation::pipeline {
 namespace {
 
 namespace fs = std::filesystem;
@@ -97,30 +99,6 @@ Result<ToolTrack> read_tool_track(const fs::path& dir) {
                                     "simulator truth_tool.csv)");
 }
 
-// Joins the force samples with the tool track: positions linearly interpolated at each force
-// time between track rows at most max_gap_s apart; elsewhere NaN (prepare_log drops the rows).
-st::PalpationLog join_force_and_track(const std::vector<hal::ForceSample>& force, const ToolTrack& tr, double max_gap_s) {
-  st::PalpationLog log;
-  std::size_t j = 0;
-  const double nan = std::nan("");
-  for (const auto& s : force) {
-    while (j + 1 < tr.time_s.size() && tr.time_s[j + 1] <= s.time_s) ++j;
-    cv::Point3d p(nan, nan, nan);
-    cv::Point2d q(nan, nan);
-    if (j + 1 < tr.time_s.size() && tr.time_s[j] <= s.time_s && tr.time_s[j + 1] - tr.time_s[j] <= max_gap_s) {
-      const double a = (s.time_s - tr.time_s[j]) / (tr.time_s[j + 1] - tr.time_s[j]);
-      p = tr.mm[j] + (tr.mm[j + 1] - tr.mm[j]) * a;
-      q = tr.px[j] + (tr.px[j + 1] - tr.px[j]) * a;
-    }
-    log.time_s.push_back(s.time_s);
-    log.force_n.push_back(s.force_valid ? s.f_n : nan);
-    log.tool_mm.push_back(p);
-    log.image_px.push_back(q);
-  }
-  return log;
-}
-
-
 }  // namespace
 
 // Blank canvas covering every tool position (when no image is given).
@@ -143,7 +121,9 @@ Result<SessionInput> input_from_session(const std::string& dir) {
   auto track = read_tool_track(dir);
   if (!track) return Result<SessionInput>::failure("--session " + dir + ": " + track.error());
   SessionInput in;
-  in.log = join_force_and_track((*reader)->force(), *track, 0.2);
+  std::vector<TrackPoint> points(track->time_s.size());
+  for (std::size_t i = 0; i < points.size(); ++i) points[i] = {track->time_s[i], track->mm[i], track->px[i]};
+  in.log = join_force_and_track((*reader)->force(), points, kMaxTrackGapS);
   in.track_time_s = track->time_s;
   in.disparity_px = track->disparity_px;
   in.notes.push_back("tool positions from " + track->source +
@@ -194,4 +174,4 @@ Result<SessionAnalysis> analyze_session(const std::string& dir, const st::Analys
   return out;
 }
 
-}  // namespace palpation::cli
+}  // namespace palpation::pipeline

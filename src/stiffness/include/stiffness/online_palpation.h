@@ -1,0 +1,162 @@
+#pragma once
+// Online (incremental) press analysis for the live loop: rows arrive in time order, a palpated
+// point is shown a fraction of a second after the tool leaves the tissue, and the result is the
+// one the offline analysis, analyze_palpation(prepare_log(log)), gives for the whole log.
+//
+// How it stays equal to the offline analysis:
+//  - prepare_log's rules are applied row by row (a row with a position gap waits until the gap
+//    is known to be bridgeable or not, at most max_position_gap_s);
+//  - the presses come from the same functions (find_contacts, build_press, analyze_press,
+//    group_and_map_points) on a bounded buffer that starts right after the last finalised
+//    press's stored window, which is exactly where the offline segmentation lets the next press
+//    start;
+//  - a press is final only when no later sample can change it: no later contact can be merged
+//    into it (merge_gap_s) and its stored window (release walk + post_release_s) ended before any
+//    sample that could belong to a next contact. The smoothing stays inside the stored window,
+//    so it needs no later samples. This is checked on the buffer, not assumed from settle_s;
+//  - the only thing that differs is the force statistics (noise sigma, baseline, contact
+//    threshold): the offline analysis takes them from the whole log, the online one from the
+//    last statistics_window_s. They are robust medians, so on a stationary sensor they agree to
+//    a few thousandths of a newton, and the presses agree to a sample (docs/stiffness.md, "Online
+//    (live) analysis", for the measured differences).
+//
+// Not thread-safe (one owner, e.g. the live analysis thread); no Qt, no devices.
+
+#include <stiffness/analysis.h>
+#include <stiffness/palpation_log.h>
+#include <stiffness/press_segmentation.h>
+
+#include <core/result.h>
+
+#include <opencv2/core.hpp>
+
+#include <cstddef>
+#include <deque>
+
+namespace palpation::stiffness {
+
+struct OnlinePalpationOptions {
+  AnalysisOptions analysis;           // same meaning as offline
+  LogPreparationOptions preparation;  // position-gap bridging as prepare_log (min_samples does not apply)
+  // Force history the baseline / noise estimate uses, and the longest the buffer of rows goes
+  // back (bounded memory: rate * this rows).
+  double statistics_window_s = 60.0;
+  double min_statistics_s = 1.0;      // no contact detection before this much force history
+  // When a press is first checked for being final: once the tared force has stayed below the
+  // release level this long after the contact. 0.2 s = merge_gap_s (0.15: no later contact can
+  // be merged into it) + post_release_s (0.05: the stored window is complete); the release walk
+  // to the onset level takes a few samples and fits in the same time because the merge test
+  // counts from the contact's last sample above the release level. The local-polynomial
+  // smoothing needs nothing more (it uses only the stored window). A smaller value cannot change
+  // a result, only cost retries (every 0.05 s until the press is final); a larger one only delays
+  // the point.
+  double settle_s = 0.2;
+};
+
+// The incremental analysis. Typical use: append() the rows of each 30 ms tick, redraw when it
+// returns > 0, finish() at stop, reset() on "Reset map".
+//
+// Cost, measured roughly (RelWithDebInfo, shared 2-core machine, 1 kHz, 20 presses, 60 s
+// history): a finalisation takes ~X ms (statistics over the history ~Y ms, segmentation and the
+// press's fits ~Z ms, grouping with the contrast Monte Carlo and the regions ~W ms, which grow
+// with the number of points); an append of 33 rows without a finalisation a few microseconds.
+//
+// A press longer than the retained window (a contact held for more than statistics_window_s
+// without a finalised press before it) is capped: the buffer never holds more than
+// statistics_window_s, so the press loses its start and, when it ends, is finalised from the
+// samples still held, flagged truncated (rejected, not grouped), like a press cut by the start
+// of a log. (Such a hold also pulls the windowed baseline towards its force; presses in the
+// first seconds after it are then found late, with the next finalisation.)
+class OnlinePalpation {
+ public:
+  // image_size: the image the map is drawn on (analyze_palpation's); an empty size gives points
+  // and grouping but no regions (create() refuses it).
+  explicit OnlinePalpation(cv::Size image_size, OnlinePalpationOptions options = {});
+  // The same with the arguments checked: a non-empty image, statistics_window_s >
+  // min_statistics_s >= 0, settle_s >= 0, max_position_gap_s >= 0.
+  static Result<OnlinePalpation> create(cv::Size image_size, OnlinePalpationOptions options = {});
+
+  // Rows in time order: time_s, force_n (NaN = invalid sample), tool_mm and image_px (NaN where
+  // the tracker had no position). Applies prepare_log's rules incrementally (non-finite time or
+  // force dropped; position gaps <= max_position_gap_s bridged by linear interpolation in time,
+  // longer gaps dropped, each of the two position tracks on its own; rows with time not after
+  // the previous row dropped: prepare_log would sort them in, a live stream does not go back),
+  // then detects presses. Columns of unequal length (a caller's bug) are used up to the
+  // shortest and a warning says so. Returns the number of presses finalised by these rows
+  // (0 most of the time).
+  int append(const PalpationLog& rows);
+
+  // End of stream (stop / end of recording): rows still waiting for a position are dropped (no
+  // later position can bridge them) and every press still open is finalised as the offline
+  // analysis would see it at the end of the log (one still in contact is flagged truncated, not
+  // grouped). Returns the number of presses it finalised. Rows appended afterwards start a new
+  // stream whose points join the same map.
+  int finish();
+
+  // Every point so far + grouping + regions, like analyze_palpation's (segmentation.presses
+  // holds the presses, segmentation's statistics are the latest used).
+  const PalpationAnalysis& analysis() const { return analysis_; }
+  bool in_contact() const { return in_contact_; }  // force above the contact threshold now (hysteresis, for the GUI)
+  double latest_time_s() const { return latest_time_s_; }  // last row accepted (NaN before any)
+  // Rows held (the buffer plus rows waiting for a position): bounded by
+  // rate * (statistics_window_s + max_position_gap_s), whatever the length of the stream.
+  std::size_t retained_samples() const { return rows_.size() + waiting_.size(); }
+  void reset();  // "Reset map": forget points and history (options and image size kept)
+
+ private:
+  struct Row {
+    double time_s, force_n;
+    cv::Point3d tool_mm;
+    cv::Point2d image_px;
+  };
+  enum class Track : unsigned char { Missing, Ok, Dropped };  // a row's position, per track
+  struct WaitingRow {
+    Row row;
+    Track tool, image;
+  };
+  template <typename P>
+  struct Anchor {  // last row with a valid position of one track
+    bool valid = false;
+    double time_s = 0.0;
+    P value{};
+  };
+
+  void accept_row(const Row& row, bool tool_ok, bool image_ok);  // position bridging
+  void release_waiting_rows();
+  void add_prepared_row(const Row& row);  // buffer, running detector, trigger
+  void refresh_statistics(double now_s);
+  int finalise_presses(bool end_of_stream);
+  PalpationLog segment_buffer() const;
+
+  cv::Size image_size_;
+  OnlinePalpationOptions options_;  // analysis options resolved (resolved_options)
+
+  // Preparation.
+  double last_time_s_;               // time of the last row not dropped for its time (-inf at start)
+  double latest_time_s_;
+  std::deque<WaitingRow> waiting_;   // rows whose position gap is not decided yet, in order
+  Anchor<cv::Point3d> tool_anchor_;
+  Anchor<cv::Point2d> image_anchor_;
+
+  // Prepared rows of the last statistics_window_s; rows_[k] is stream row rows_base_ + k.
+  std::deque<Row> rows_;
+  std::size_t rows_base_ = 0;
+  std::size_t segment_start_ = 0;    // stream row where the next press may start
+  bool segment_start_at_rest_ = false;  // ... right after a finalised press's stored window
+  double stream_start_s_;            // first prepared row (NaN before any)
+
+  // Running detector on the latest statistics: a cheap trigger for finalise_presses, which
+  // decides on fresh statistics.
+  ForceStatistics stats_;
+  bool have_stats_ = false;
+  double stats_time_s_;
+  bool in_contact_ = false;
+  bool candidate_ = false;           // a contact (or near one) since the last finalisation attempt
+  bool awaiting_release_ = false;    // ... and its force has not fallen below the release level yet
+  double quiet_since_s_;             // when it did
+  double next_attempt_s_;            // retry time while a press is not final yet
+
+  PalpationAnalysis analysis_;
+};
+
+}  // namespace palpation::stiffness

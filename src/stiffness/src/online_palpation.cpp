@@ -1,0 +1,283 @@
+#include "stiffness/online_palpation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace palpation::stiffness {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+const double kNaN = std::nan("");
+
+// Between finalisations the trigger's statistics are refreshed this often: they only decide
+// when to look, so they may be a few seconds old (each refresh is a pass over the history).
+constexpr double kStatisticsRefreshS = 5.0;
+// A press that was not final yet is looked at again after this much stream time.
+constexpr double kRetryS = 0.05;
+// The trigger watches for the force rising above this fraction of the contact threshold, so a
+// contact that only the fresh statistics put above the threshold is still looked at; 4.8 sigma
+// of noise at the default contact_sigma, which the noise alone practically never reaches.
+constexpr double kCandidateFraction = 0.8;
+
+bool finite_point(const cv::Point3d& p) { return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z); }
+bool finite_point(const cv::Point2d& p) { return std::isfinite(p.x) && std::isfinite(p.y); }
+
+}  // namespace
+
+OnlinePalpation::OnlinePalpation(cv::Size image_size, OnlinePalpationOptions options)
+    : image_size_(image_size), options_(std::move(options)) {
+  options_.analysis = resolved_options(options_.analysis);
+  options_.statistics_window_s = std::max(options_.statistics_window_s, options_.min_statistics_s);
+  reset();
+}
+
+Result<OnlinePalpation> OnlinePalpation::create(cv::Size image_size, OnlinePalpationOptions options) {
+  if (image_size.width <= 0 || image_size.height <= 0)
+    return Result<OnlinePalpation>::failure("image size " + std::to_string(image_size.width) + "x" +
+                                            std::to_string(image_size.height) + " is empty");
+  if (!(options.min_statistics_s >= 0) || !(options.statistics_window_s > options.min_statistics_s))
+    return Result<OnlinePalpation>::failure("statistics_window_s must be longer than min_statistics_s >= 0");
+  if (!(options.settle_s >= 0)) return Result<OnlinePalpation>::failure("settle_s must be >= 0");
+  if (!(options.preparation.max_position_gap_s >= 0))
+    return Result<OnlinePalpation>::failure("max_position_gap_s must be >= 0");
+  return OnlinePalpation(image_size, std::move(options));
+}
+
+void OnlinePalpation::reset() {
+  last_time_s_ = -kInf;
+  latest_time_s_ = kNaN;
+  waiting_.clear();
+  tool_anchor_ = {};
+  image_anchor_ = {};
+  rows_.clear();
+  rows_base_ = 0;
+  segment_start_ = 0;
+  segment_start_at_rest_ = false;  // a contact at the first row began before the stream: truncated
+  stream_start_s_ = kNaN;
+  stats_ = {};
+  have_stats_ = false;
+  stats_time_s_ = -kInf;
+  in_contact_ = false;
+  candidate_ = false;
+  awaiting_release_ = false;
+  quiet_since_s_ = -kInf;
+  next_attempt_s_ = -kInf;
+  analysis_ = PalpationAnalysis{};
+  group_and_map_points(analysis_, image_size_, options_.analysis);
+}
+
+int OnlinePalpation::append(const PalpationLog& rows) {
+  const std::size_t n = std::min({rows.time_s.size(), rows.force_n.size(), rows.tool_mm.size(), rows.image_px.size()});
+  const std::size_t longest = std::max({rows.time_s.size(), rows.force_n.size(), rows.tool_mm.size(), rows.image_px.size()});
+  if (longest != n)
+    analysis_.warnings.push_back("append: columns of unequal length, " + std::to_string(longest - n) +
+                                 " rows beyond the shortest ignored");
+  const std::size_t before = analysis_.points.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    const double t = rows.time_s[i];
+    // prepare_log drops non-finite times, then duplicates (keeping the first, whatever its
+    // force), then non-finite forces: the same order here.
+    if (!std::isfinite(t) || !(t > last_time_s_)) continue;
+    last_time_s_ = t;
+    latest_time_s_ = t;
+    if (!std::isfinite(rows.force_n[i])) continue;
+    accept_row({t, rows.force_n[i], rows.tool_mm[i], rows.image_px[i]}, finite_point(rows.tool_mm[i]),
+               finite_point(rows.image_px[i]));
+  }
+  return static_cast<int>(analysis_.points.size() - before);
+}
+
+// prepare_log's bridging, one row at a time and per track: a missing position is interpolated
+// when the next valid one comes within max_position_gap_s of the previous valid one, and is lost
+// as soon as the gap is longer (then no later position can bridge it).
+void OnlinePalpation::accept_row(const Row& row, bool tool_ok, bool image_ok) {
+  const double max_gap_s = options_.preparation.max_position_gap_s;
+  auto track = [&](auto& anchor, auto value, bool ok, auto member, auto state) {
+    if (ok) {
+      const bool bridge = anchor.valid && row.time_s - anchor.time_s <= max_gap_s;
+      for (auto& w : waiting_) {
+        Track& s = w.*state;
+        if (s != Track::Missing) continue;
+        if (bridge) {
+          const double a = (w.row.time_s - anchor.time_s) / (row.time_s - anchor.time_s);
+          w.row.*member = anchor.value + (value - anchor.value) * a;
+          s = Track::Ok;
+        } else {
+          s = Track::Dropped;
+        }
+      }
+      anchor.valid = true;
+      anchor.time_s = row.time_s;
+      anchor.value = value;
+      return Track::Ok;
+    }
+    if (anchor.valid && row.time_s - anchor.time_s <= max_gap_s) return Track::Missing;
+    for (auto& w : waiting_)
+      if (w.*state == Track::Missing) w.*state = Track::Dropped;
+    return Track::Dropped;
+  };
+  WaitingRow w{row, Track::Ok, Track::Ok};
+  w.tool = track(tool_anchor_, row.tool_mm, tool_ok, &Row::tool_mm, &WaitingRow::tool);
+  w.image = track(image_anchor_, row.image_px, image_ok, &Row::image_px, &WaitingRow::image);
+  waiting_.push_back(w);
+  release_waiting_rows();
+}
+
+void OnlinePalpation::release_waiting_rows() {
+  while (!waiting_.empty()) {
+    const WaitingRow& w = waiting_.front();
+    const bool dropped = w.tool == Track::Dropped || w.image == Track::Dropped;
+    if (!dropped && (w.tool != Track::Ok || w.image != Track::Ok)) break;  // still waiting, keep the order
+    const Row row = w.row;
+    waiting_.pop_front();
+    if (!dropped) add_prepared_row(row);
+  }
+}
+
+void OnlinePalpation::refresh_statistics(double now_s) {
+  std::vector<double> force(rows_.size());
+  for (std::size_t i = 0; i < rows_.size(); ++i) force[i] = rows_[i].force_n;
+  stats_ = force_statistics(force, options_.analysis.segmentation);
+  have_stats_ = true;
+  stats_time_s_ = now_s;
+}
+
+void OnlinePalpation::add_prepared_row(const Row& row) {
+  rows_.push_back(row);
+  if (std::isnan(stream_start_s_)) stream_start_s_ = row.time_s;
+  // Bounded memory: the history never reaches further back than the statistics window. A press
+  // cut by it loses its start and comes out truncated.
+  while (row.time_s - rows_.front().time_s > options_.statistics_window_s) {
+    rows_.pop_front();
+    ++rows_base_;
+  }
+  if (segment_start_ < rows_base_) {
+    segment_start_ = rows_base_;
+    segment_start_at_rest_ = false;
+  }
+  if (row.time_s - stream_start_s_ < options_.min_statistics_s) return;
+  if (!have_stats_) {
+    refresh_statistics(row.time_s);
+    candidate_ = true;  // anything pressed before detection started is looked at now
+  } else if (row.time_s - stats_time_s_ >= kStatisticsRefreshS) {
+    refresh_statistics(row.time_s);
+  }
+
+  const double tared = row.force_n - stats_.baseline_n;
+  if (in_contact_ ? tared < stats_.release_level_n : tared > stats_.contact_threshold_n) in_contact_ = !in_contact_;
+  if (tared > kCandidateFraction * stats_.contact_threshold_n) {
+    candidate_ = true;
+    awaiting_release_ = true;
+  } else if (awaiting_release_ && tared < stats_.release_level_n) {
+    awaiting_release_ = false;
+    quiet_since_s_ = row.time_s;
+  }
+  if (candidate_ && !awaiting_release_ && row.time_s - quiet_since_s_ >= options_.settle_s &&
+      row.time_s >= next_attempt_s_)
+    finalise_presses(false);
+}
+
+PalpationLog OnlinePalpation::segment_buffer() const {
+  PalpationLog log;
+  const std::size_t from = segment_start_ - rows_base_;
+  const std::size_t n = rows_.size() - from;
+  log.time_s.reserve(n);
+  log.force_n.reserve(n);
+  log.tool_mm.reserve(n);
+  log.image_px.reserve(n);
+  for (std::size_t k = from; k < rows_.size(); ++k) {
+    log.time_s.push_back(rows_[k].time_s);
+    log.force_n.push_back(rows_[k].force_n);
+    log.tool_mm.push_back(rows_[k].tool_mm);
+    log.image_px.push_back(rows_[k].image_px);
+  }
+  return log;
+}
+
+// Segments the buffer since the last finalised press with fresh statistics and finalises the
+// presses, in order, that no later sample can change. Returns how many.
+int OnlinePalpation::finalise_presses(bool end_of_stream) {
+  candidate_ = false;
+  next_attempt_s_ = -kInf;
+  if (rows_.size() < 3) return 0;
+  const double now_s = rows_.back().time_s;
+  refresh_statistics(now_s);
+  analysis_.segmentation.noise_sigma_n = stats_.noise_sigma_n;
+  analysis_.segmentation.baseline_n = stats_.baseline_n;
+  analysis_.segmentation.contact_threshold_n = stats_.contact_threshold_n;
+  const SegmentationOptions& so = options_.analysis.segmentation;
+  const PalpationLog log = segment_buffer();
+  const std::size_t n = log.size();
+  if (n < 3) {
+    candidate_ = !end_of_stream;
+    return 0;
+  }
+  const auto contacts = find_contacts(log.time_s, log.force_n, stats_, so);
+  // A contact not seen yet can begin no earlier than the run above the release level that the
+  // buffer ends with (its start walks back only over such samples); `open` = buffer end if none.
+  std::size_t open = n;
+  while (open > 0 && log.force_n[open - 1] - stats_.baseline_n > stats_.release_level_n) --open;
+
+  int finalised = 0;
+  std::size_t first = 0;
+  bool pending = false;
+  for (std::size_t ci = 0; ci < contacts.size(); ++ci) {
+    const Contact& c = contacts[ci];
+    const bool last = ci + 1 == contacts.size();
+    const std::size_t next_begin = !last ? contacts[ci + 1].begin : (end_of_stream ? n : open);
+    if (!end_of_stream) {
+      if (c.end >= n) { pending = true; break; }  // still in contact
+      // A later contact would begin at `open` or after; closer than merge_gap_s it would merge.
+      if (last && log.time_s[std::min(open, n - 1)] - log.time_s[c.end - 1] < so.merge_gap_s) { pending = true; break; }
+    }
+    BuiltPress built = build_press(log, c, {first, next_begin, segment_start_at_rest_}, stats_, so);
+    // The release walk or the stored window ran into `open`: later samples may extend them.
+    if (!end_of_stream && last && built.window_end >= open) { pending = true; break; }
+    built.event.index = static_cast<int>(analysis_.points.size()) + 1;
+    PointAnalysis point = analyze_press(built.event, options_.analysis);
+    if (auto w = point_warning(built.event, point, options_.analysis.feature); !w.empty())
+      analysis_.warnings.push_back(std::move(w));
+    analysis_.segmentation.presses.push_back(std::move(built.event));
+    analysis_.points.push_back(std::move(point));
+    first = built.window_end;
+    ++finalised;
+  }
+  if (finalised > 0) {
+    // finish() said there were none; a stream appended after it may have some.
+    auto& w = analysis_.warnings;
+    w.erase(std::remove_if(w.begin(), w.end(), [](const std::string& x) { return x.rfind("no presses found", 0) == 0; }),
+            w.end());
+    segment_start_ += first;
+    segment_start_at_rest_ = true;
+    group_and_map_points(analysis_, image_size_, options_.analysis);
+  }
+  if (pending) {
+    candidate_ = true;
+    next_attempt_s_ = now_s + kRetryS;
+  }
+  return finalised;
+}
+
+int OnlinePalpation::finish() {
+  for (auto& w : waiting_) {  // no later position: the gaps they wait on are never bridged
+    if (w.tool == Track::Missing) w.tool = Track::Dropped;
+    if (w.image == Track::Missing) w.image = Track::Dropped;
+  }
+  release_waiting_rows();
+  const int finalised = finalise_presses(true);
+  // The next rows are a new stream: nothing of this one is a press start any more.
+  segment_start_ = rows_base_ + rows_.size();
+  segment_start_at_rest_ = false;
+  candidate_ = false;
+  awaiting_release_ = false;
+  in_contact_ = false;
+  if (analysis_.points.empty() && analysis_.warnings.empty()) {
+    analysis_.warnings.push_back(rows_.size() < 3 ? std::string("no presses found: log too short")
+                                                  : "no presses found: force never rose " +
+                                                        std::to_string(stats_.contact_threshold_n) + " N above the tare");
+  }
+  return finalised;
+}
+
+}  // namespace palpation::stiffness
