@@ -114,8 +114,9 @@ void LivePalpationPanel::show_snapshot(const std::shared_ptr<const pipeline::Pal
                                          .arg(regions, QString::fromStdString(a->message))
                                    : tr("Live map: %1 points, no contrast yet - %2").arg(n).arg(QString::fromStdString(a->message)));
     status_->setStyleSheet(a->contrast() ? "color: #2e7d32;" : "color: #555;");
-    const cv::Mat plot = st::render_force_depth_plot(*a, cv::Size(600, 400));
-    plot_->setPixmap(QPixmap::fromImage(to_qimage(plot)).scaled(plot_->size(), Qt::KeepAspectRatio, Qt::SmoothTransformation));
+    if (!snap->force_depth_plot.empty())  // drawn on the pipeline's worker, only scaled here
+      plot_->setPixmap(QPixmap::fromImage(to_qimage(snap->force_depth_plot))
+                           .scaled(plot_->size(), Qt::KeepAspectRatio, Qt::SmoothTransformation));
   }
   export_csv_->setEnabled(n > 0);
   export_png_->setEnabled(n > 0);

@@ -17,6 +17,8 @@
 
 #include <QAction>
 #include <QFile>
+#include <pipeline/right_eye_composer.h>
+
 #include <QSignalSpy>
 #include <QStatusBar>
 #include <QTemporaryDir>
@@ -34,13 +36,6 @@ std::unique_ptr<palpation::gui::MainWindow> make_window(palpation::gui::MainWind
   auto devices = palpation::acquisition::make_rig_devices(options->devices, clock);
   if (!devices) return nullptr;
   return std::make_unique<palpation::gui::MainWindow>(std::move(*devices), clock, wo);
-}
-
-// A textured right frame (so a drawn overlay changes pixels everywhere it is drawn).
-cv::Mat right_frame() {
-  cv::Mat m(480, 640, CV_8UC3);
-  cv::randu(m, cv::Scalar(90, 90, 90), cv::Scalar(140, 140, 140));
-  return m;
 }
 
 }  // namespace
@@ -108,40 +103,60 @@ class PalpationPanelTest : public QObject {
              qPrintable(QString("%1 vs truth %2").arg(panel->published_map()->mean_disparity_px).arg(sum / n)));
   }
 
+  // Captures a few pairs and returns the last frame the live pipeline composed for the right
+  // eye (the right-eye output shown, so it paints it).
+  void capture_a_few_frames(std::shared_ptr<const palpation::pipeline::LiveFrame>& out) {
+    window_->right_eye_output()->show();
+    window_->session().start_capturing();
+    QTest::qWait(100);
+    const auto started = window_->display_stats().frames_shown;
+    QTRY_VERIFY2_WITH_TIMEOUT(window_->display_stats().frames_shown > started + 5, "no live frames", 10000);
+    window_->session().stop_capturing();
+    QTest::qWait(300);  // the queued frames are shown
+    out = window_->last_live_frame();
+  }
+
   void rightEyeShowsTheMovedOverlayAndNoStaleForce() {
     auto* panel = window_->palpation_panel();
     QVERIFY(panel->has_map());
     const auto& map = *panel->published_map();
-    palpation::hal::StereoPair pair;
-    pair.left.image = right_frame();
-    pair.right.image = right_frame();
-    const QImage raw = palpation::gui::to_qimage(pair.right.image);
     const cv::Mat index_before = map.left.stiffness_index.clone();
-    window_->right_eye_output()->show_pair(pair);
+    std::shared_ptr<const palpation::pipeline::LiveFrame> frame;
+    capture_a_few_frames(frame);
+    QVERIFY(frame);
     // Drawing never alters the published map (warp_stiffness_map writes into shared buffers).
     QVERIFY(index_before.empty() || cv::norm(index_before, map.left.stiffness_index, cv::NORM_INF) == 0.0);
-    const QImage shown = window_->right_eye_output()->image();
+    const cv::Mat& raw = frame->right_bgr;
+    const cv::Mat& shown = frame->right_eye_bgr;
     QCOMPARE(shown.size(), raw.size());
-    QVERIFY(shown != raw);
-    // The first palpated point, moved left by the mean disparity, is drawn over.
+    QVERIFY(cv::norm(shown, raw, cv::NORM_INF) > 0);
+    // Every palpated point of the analysed session, moved left by the mean disparity, is drawn over.
     const double d = map.mean_disparity_px;
     int changed_at_points = 0, inside = 0;
     for (const auto& p : map.left.points) {
       const int x = static_cast<int>(std::lround(p.px.x - d)), y = static_cast<int>(std::lround(p.px.y));
-      if (x < 0 || y < 0 || x >= raw.width() || y >= raw.height()) continue;
+      if (x < 0 || y < 0 || x >= raw.cols || y >= raw.rows) continue;
       ++inside;
-      changed_at_points += shown.pixel(x, y) != raw.pixel(x, y) ? 1 : 0;
+      changed_at_points += shown.at<cv::Vec3b>(y, x) != raw.at<cv::Vec3b>(y, x) ? 1 : 0;
     }
     QVERIFY(inside > 0);
     QCOMPARE(changed_at_points, inside);
-    // Same as the overlay drawn with an invalid force, not as with a valid one.
-    palpation::gui::RightEyeStiffnessOverlay overlay;
-    overlay.set_map(map);
-    cv::Mat invalid = pair.right.image.clone(), valid = pair.right.image.clone();
-    overlay.draw(invalid, 0.0, window_->force_panel()->target_n(), false);
-    overlay.draw(valid, 7.5, window_->force_panel()->target_n(), true);
-    QVERIFY(shown == palpation::gui::to_qimage(invalid));
-    QVERIFY(shown != palpation::gui::to_qimage(valid));
+    // Exactly the composer's drawing of that map, the frame's tool and its force (a valid
+    // sample while capturing, within 0.3 s of the pair).
+    QVERIFY(frame->force.has_value());
+    QVERIFY(frame->time_s - frame->force->time_s <= 0.3);
+    palpation::pipeline::RightEyeComposer composer;
+    composer.set_map(map.left, d, 1);
+    palpation::pipeline::RightEyeCueOptions cue;
+    cue.target_n = window_->force_panel()->target_n();
+    cv::Mat expected = raw.clone();
+    composer.draw(expected, frame->tool, frame->force, cue, frame->rectified);
+    QCOMPARE(cv::norm(expected, shown, cv::NORM_INF), 0.0);
+    cv::Mat no_force = raw.clone();
+    composer.draw(no_force, frame->tool, std::nullopt, cue, frame->rectified);
+    QVERIFY(cv::norm(no_force, shown, cv::NORM_INF) > 0);  // the cue shows the number, not "--"
+    // The right-eye window shows that very frame.
+    QVERIFY(window_->right_eye_output()->image() == palpation::gui::to_qimage(shown));
   }
 
   void rightViewShowsTheMapWhenToggled() {
@@ -180,12 +195,15 @@ class PalpationPanelTest : public QObject {
     QVERIFY(panel->result_text().contains("not a folder"));
     QVERIFY(!panel->result_text().contains('\n'));
     // Without a map the right eye shows the frame with only the force cue.
-    palpation::hal::StereoPair pair;
-    pair.right.image = right_frame();
-    window_->right_eye_output()->show_pair(pair);
-    cv::Mat expected = pair.right.image.clone();
-    palpation::stiffness::draw_force_cue(expected, 0.0, window_->force_panel()->target_n(), false);
-    QVERIFY(window_->right_eye_output()->image() == palpation::gui::to_qimage(expected));
+    std::shared_ptr<const palpation::pipeline::LiveFrame> frame;
+    capture_a_few_frames(frame);
+    QVERIFY(frame);
+    palpation::pipeline::RightEyeComposer composer;
+    palpation::pipeline::RightEyeCueOptions cue;
+    cue.target_n = window_->force_panel()->target_n();
+    cv::Mat expected = frame->right_bgr.clone();
+    composer.draw(expected, frame->tool, frame->force, cue, frame->rectified);
+    QCOMPARE(cv::norm(expected, frame->right_eye_bgr, cv::NORM_INF), 0.0);
   }
 
   void rectifyToggleFollowsTheCalibration() {

@@ -591,6 +591,7 @@ class LivePipeline::Impl {
         }
       }
       snap->mean_disparity_px = n > 0 ? sum / n : std::nan("");
+      if (!a->points.empty()) snap->force_depth_plot = st::render_force_depth_plot(*a, cv::Size(600, 400));
       {
         std::lock_guard<std::mutex> lock(stats_mutex_);
         counters_.presses = static_cast<std::int64_t>(a->points.size());

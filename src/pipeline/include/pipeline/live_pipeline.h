@@ -85,6 +85,7 @@ struct PalpationSnapshot {
   std::shared_ptr<const stiffness::PalpationAnalysis> analysis;  // points, grouping, regions
   stiffness::StiffnessMap map;      // in the rectified left image
   double mean_disparity_px = std::nan("");  // of the track at the presses' contacts: left -> right shift
+  cv::Mat force_depth_plot;         // thesis fig. 2.25 of the points (BGR), drawn on the worker
   std::int64_t version = 0;         // increases with every publication
 };
 
