@@ -53,6 +53,12 @@ std::optional<QPointF> EyeView::image_pixel_at(QPointF pos) const {
   return QPointF((pos.x() - r.left()) * sx - 0.5, (pos.y() - r.top()) * sy - 0.5);
 }
 
+QPointF EyeView::widget_pos_of(QPointF px) const {
+  const QRect r = image_rect();
+  if (image_.isNull()) return QPointF(r.center());
+  return QPointF(r.left() + (px.x() + 0.5) * r.width() / image_.width(), r.top() + (px.y() + 0.5) * r.height() / image_.height());
+}
+
 void EyeView::mousePressEvent(QMouseEvent* event) {
   if (auto px = image_pixel_at(event->localPos())) emit imageClicked(*px, event->button());
   else if (event->button() == Qt::RightButton) emit imageClicked(QPointF(-1, -1), event->button());

@@ -38,6 +38,8 @@ class EyeView final : public QWidget {
   const std::optional<ToolMarker>& tool_marker() const { return marker_; }
   // Widget position -> pixel of the shown image (nullopt outside the picture or without one).
   std::optional<QPointF> image_pixel_at(QPointF widget_pos) const;
+  // The inverse: where pixel image_px of the shown image is on the widget.
+  QPointF widget_pos_of(QPointF image_px) const;
 
   const QImage& image() const { return image_; }
   FeedState feed_state() const { return state_; }

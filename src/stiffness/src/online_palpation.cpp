@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <string>
+#include <utility>
 
 namespace palpation::stiffness {
 namespace {
@@ -15,10 +17,16 @@ const double kNaN = std::nan("");
 constexpr double kStatisticsRefreshS = 5.0;
 // A press that was not final yet is looked at again after this much stream time.
 constexpr double kRetryS = 0.05;
-// The trigger watches for the force rising above this fraction of the contact threshold, so a
-// contact that only the fresh statistics put above the threshold is still looked at; 4.8 sigma
-// of noise at the default contact_sigma, which the noise alone practically never reaches.
+// The trigger also opens a candidate when the force rises above this fraction of the contact
+// threshold, so that a contact only the fresh statistics put above the threshold is still
+// looked at; 4.8 sigma of noise at the default contact_sigma, which noise alone practically
+// never reaches.
 constexpr double kCandidateFraction = 0.8;
+// Its settle clock starts at the first dip below the release level + this many sigma: in the
+// slow, noisy end of an unloading the first dip below the release level itself moves by
+// several samples with a slightly different level (the trigger's statistics are older than
+// those finalise_presses uses); starting a little early costs at most a retry.
+constexpr double kQuietMarginSigma = 1.0;
 
 bool finite_point(const cv::Point3d& p) { return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z); }
 bool finite_point(const cv::Point2d& p) { return std::isfinite(p.x) && std::isfinite(p.y); }
@@ -63,16 +71,22 @@ void OnlinePalpation::reset() {
   awaiting_release_ = false;
   quiet_since_s_ = -kInf;
   next_attempt_s_ = -kInf;
+  origins_.clear();
+  frozen_points_ = 0;
+  notes_.clear();
+  no_presses_note_.clear();
   analysis_ = PalpationAnalysis{};
-  group_and_map_points(analysis_, image_size_, options_.analysis);
+  update_analysis();
 }
 
 int OnlinePalpation::append(const PalpationLog& rows) {
   const std::size_t n = std::min({rows.time_s.size(), rows.force_n.size(), rows.tool_mm.size(), rows.image_px.size()});
   const std::size_t longest = std::max({rows.time_s.size(), rows.force_n.size(), rows.tool_mm.size(), rows.image_px.size()});
-  if (longest != n)
-    analysis_.warnings.push_back("append: columns of unequal length, " + std::to_string(longest - n) +
-                                 " rows beyond the shortest ignored");
+  if (longest != n) {
+    notes_.push_back("append: columns of unequal length, " + std::to_string(longest - n) +
+                     " rows beyond the shortest ignored");
+    update_analysis();
+  }
   const std::size_t before = analysis_.points.size();
   for (std::size_t i = 0; i < n; ++i) {
     const double t = rows.time_s[i];
@@ -166,10 +180,13 @@ void OnlinePalpation::add_prepared_row(const Row& row) {
 
   const double tared = row.force_n - stats_.baseline_n;
   if (in_contact_ ? tared < stats_.release_level_n : tared > stats_.contact_threshold_n) in_contact_ = !in_contact_;
-  if (tared > kCandidateFraction * stats_.contact_threshold_n) {
+  // The settle clock restarts only when the force rises above the contact threshold again (a
+  // contact that may merge); the lower candidate level opens a candidate, it does not keep
+  // restarting the clock in a slow unloading tail that hovers there in the noise.
+  if (tared > stats_.contact_threshold_n || (!candidate_ && tared > kCandidateFraction * stats_.contact_threshold_n)) {
     candidate_ = true;
     awaiting_release_ = true;
-  } else if (awaiting_release_ && tared < stats_.release_level_n) {
+  } else if (awaiting_release_ && tared < stats_.release_level_n + kQuietMarginSigma * stats_.noise_sigma_n) {
     awaiting_release_ = false;
     quiet_since_s_ = row.time_s;
   }
@@ -236,21 +253,19 @@ int OnlinePalpation::finalise_presses(bool end_of_stream) {
     if (!end_of_stream && last && built.window_end >= open) { pending = true; break; }
     built.event.index = static_cast<int>(analysis_.points.size()) + 1;
     PointAnalysis point = analyze_press(built.event, options_.analysis);
-    if (auto w = point_warning(built.event, point, options_.analysis.feature); !w.empty())
-      analysis_.warnings.push_back(std::move(w));
+    // Where this press's segmentation started, so that finish() can derive it again.
+    origins_.push_back({segment_start_ + first, first > 0 || segment_start_at_rest_,
+                        point_warning(built.event, point, options_.analysis.feature)});
     analysis_.segmentation.presses.push_back(std::move(built.event));
     analysis_.points.push_back(std::move(point));
     first = built.window_end;
     ++finalised;
   }
   if (finalised > 0) {
-    // finish() said there were none; a stream appended after it may have some.
-    auto& w = analysis_.warnings;
-    w.erase(std::remove_if(w.begin(), w.end(), [](const std::string& x) { return x.rfind("no presses found", 0) == 0; }),
-            w.end());
     segment_start_ += first;
     segment_start_at_rest_ = true;
-    group_and_map_points(analysis_, image_size_, options_.analysis);
+    no_presses_note_.clear();  // finish() said there were none; a stream appended after it has some
+    if (!end_of_stream) update_analysis();  // finish() does it once for all
   }
   if (pending) {
     candidate_ = true;
@@ -259,25 +274,49 @@ int OnlinePalpation::finalise_presses(bool end_of_stream) {
   return finalised;
 }
 
+void OnlinePalpation::update_analysis() {
+  auto& w = analysis_.warnings;
+  w.clear();
+  for (const auto& o : origins_)
+    if (!o.warning.empty()) w.push_back(o.warning);
+  if (!no_presses_note_.empty()) w.push_back(no_presses_note_);
+  w.insert(w.end(), notes_.begin(), notes_.end());
+  group_and_map_points(analysis_, image_size_, options_.analysis);
+}
+
 int OnlinePalpation::finish() {
   for (auto& w : waiting_) {  // no later position: the gaps they wait on are never bridged
     if (w.tool == Track::Missing) w.tool = Track::Dropped;
     if (w.image == Track::Missing) w.image = Track::Dropped;
   }
   release_waiting_rows();
-  const int finalised = finalise_presses(true);
-  // The next rows are a new stream: nothing of this one is a press start any more.
+  const int before = static_cast<int>(analysis_.points.size());
+  // Derive again, with the statistics of the whole history now held, every press whose
+  // segmentation started inside it: a stream no longer than the window then ends exactly as
+  // the offline analysis of the whole log.
+  std::size_t k = frozen_points_;
+  while (k < origins_.size() && origins_[k].anchor < rows_base_) ++k;
+  if (k < origins_.size()) {
+    segment_start_ = origins_[k].anchor;
+    segment_start_at_rest_ = origins_[k].anchor_at_rest;
+    analysis_.points.resize(k);
+    analysis_.segmentation.presses.resize(k);
+    origins_.resize(k);
+  }
+  finalise_presses(true);
+  if (analysis_.points.empty())
+    no_presses_note_ = rows_.size() < 3 ? std::string("no presses found: log too short")
+                                        : "no presses found: force never rose " +
+                                              std::to_string(stats_.contact_threshold_n) + " N above the tare";
+  update_analysis();
+  // The next rows are a new stream: nothing of this one is derived again or starts a press.
+  frozen_points_ = analysis_.points.size();
   segment_start_ = rows_base_ + rows_.size();
   segment_start_at_rest_ = false;
   candidate_ = false;
   awaiting_release_ = false;
   in_contact_ = false;
-  if (analysis_.points.empty() && analysis_.warnings.empty()) {
-    analysis_.warnings.push_back(rows_.size() < 3 ? std::string("no presses found: log too short")
-                                                  : "no presses found: force never rose " +
-                                                        std::to_string(stats_.contact_threshold_n) + " N above the tare");
-  }
-  return finalised;
+  return static_cast<int>(analysis_.points.size()) - before;
 }
 
 }  // namespace palpation::stiffness

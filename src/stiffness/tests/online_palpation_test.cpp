@@ -16,6 +16,7 @@
 #include <cstdio>
 #include <functional>
 #include <random>
+#include <time.h>
 
 using namespace palpation::stiffness;
 namespace syn = palpation::stiffness::synthetic;
@@ -23,6 +24,12 @@ namespace syn = palpation::stiffness::synthetic;
 namespace {
 
 const cv::Size kImage(640, 480);
+
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
+}
 
 PalpationLog slice(const PalpationLog& l, std::size_t a, std::size_t b) {
   PalpationLog s;
@@ -61,73 +68,136 @@ PalpationAnalysis offline(const PalpationLog& log, const AnalysisOptions& o = {}
   return a.value();
 }
 
-// Largest live-vs-offline differences over all comparisons of this test binary.
+// Largest live-vs-offline differences (before finish(), as the GUI shows the points) over all
+// comparisons of this test binary.
 struct Differences {
-  double depth_mm = 0, d_max_mm = 0, time_samples = 0, hc_k_rel = 0, baseline_n = 0, sigma_n = 0;
-  int compared_points = 0;
+  double depth_mm = 0, d_max_mm = 0, hc_k_rel = 0, baseline_n = 0, sigma_n = 0;
+  double onset_s = 0, fitted_contact_s = 0, peak_s = 0, release_s = 0;
+  int points = 0, beyond_one_sample = 0, extrapolation_flips = 0;
+  double latency_s = 0;  // release to the sample that finalised the press (1-sample appends)
 };
-Differences g_max;
+Differences g_live;           // before finish(), as the GUI shows the points
+Differences g_long_finished;  // after finish() on streams longer than the statistics window
+
+// One line of figures per test (CTest runs every test in a process of its own).
+void print_live(const char* test, const Differences& d) {
+  std::printf("[ online ] %s, live vs offline, %d points: depth at target %.4f mm, d_max %.4f mm, HC K %.2e relative; "
+              "onset %.4f s, fitted contact %.4f s, peak %.4f s, release %.4f s; %d points beyond one sample, "
+              "%d depth_extrapolated flips; baseline %.5f N, sigma %.5f N; finalised at most %.3f s after the release\n",
+              test, d.points, d.depth_mm, d.d_max_mm, d.hc_k_rel, d.onset_s, d.fitted_contact_s, d.peak_s, d.release_s,
+              d.beyond_one_sample, d.extrapolation_flips, d.baseline_n, d.sigma_n, d.latency_s);
+}
 
 double abs_diff(double a, double b) {
   if (std::isnan(a) && std::isnan(b)) return 0.0;
   return std::abs(a - b);
 }
 
-void expect_agreement(const PalpationAnalysis& off, const PalpationAnalysis& on, double dt_s, const std::string& what) {
+// The live analysis against the offline one: same presses, flags, classes, clusters, status;
+// peak time within a sample, depths within 0.05 mm; onset and release within 0.03 s and the
+// fitted contact time within pre_contact_s + 0.05 s (the header says why they can move; the
+// largest seen are printed by ReportsTheLargestDifferences).
+void expect_live_agreement(const PalpationAnalysis& off, const PalpationAnalysis& on, double dt_s,
+                           const std::string& what, Differences& g = g_live) {
   SCOPED_TRACE(what);
   ASSERT_EQ(on.points.size(), off.points.size());
+  ASSERT_EQ(on.segmentation.presses.size(), off.segmentation.presses.size());
   EXPECT_EQ(on.status, off.status) << on.message << " | " << off.message;
   EXPECT_EQ(on.grouping.status, off.grouping.status);
   EXPECT_EQ(on.regions.regions.size(), off.regions.regions.size());
   EXPECT_EQ(on.rectangle.has_value(), off.rectangle.has_value());
-  EXPECT_EQ(on.warnings.size(), off.warnings.size());
-  ASSERT_EQ(on.segmentation.presses.size(), off.segmentation.presses.size());
-  g_max.baseline_n = std::max(g_max.baseline_n, std::abs(on.segmentation.baseline_n - off.segmentation.baseline_n));
-  g_max.sigma_n = std::max(g_max.sigma_n, std::abs(on.segmentation.noise_sigma_n - off.segmentation.noise_sigma_n));
-  const double tol_t = dt_s * 1.001;
+  g.baseline_n = std::max(g.baseline_n, std::abs(on.segmentation.baseline_n - off.segmentation.baseline_n));
+  g.sigma_n = std::max(g.sigma_n, std::abs(on.segmentation.noise_sigma_n - off.segmentation.noise_sigma_n));
+  const double sample = dt_s * 1.001;
   for (std::size_t i = 0; i < off.points.size(); ++i) {
     SCOPED_TRACE("point " + std::to_string(i + 1));
     const PointAnalysis &a = on.points[i], &b = off.points[i];
     const PressEvent &sa = on.segmentation.presses[i], &sb = off.segmentation.presses[i];
     EXPECT_EQ(a.press.index, b.press.index);
     EXPECT_EQ(press_flags_to_string(a.press.flags), press_flags_to_string(b.press.flags));
-    EXPECT_EQ(a.depth_extrapolated, b.depth_extrapolated);
+    if (a.depth_extrapolated != b.depth_extrapolated) {  // only where the peak is at the target
+      EXPECT_NEAR(b.press.peak_force_n, off.target_force_n, 0.01);
+      ++g.extrapolation_flips;
+    }
     EXPECT_EQ(a.cls, b.cls);
     EXPECT_EQ(a.cluster, b.cluster);
     EXPECT_EQ(a.used(), b.used());
-    const double dts[] = {abs_diff(sa.t_contact_s, sb.t_contact_s), abs_diff(a.press.t_contact_s, b.press.t_contact_s),
-                          abs_diff(a.press.t_peak_s, b.press.t_peak_s), abs_diff(a.press.t_release_s, b.press.t_release_s)};
-    const char* names[] = {"onset", "fitted contact", "peak", "release"};
-    for (int q = 0; q < 4; ++q) {
-      const double d = dts[q];
-      EXPECT_LE(d, tol_t) << names[q] << " online " << sa.t_contact_s << " " << a.press.t_contact_s << " " << a.press.t_peak_s
-                          << " " << a.press.t_release_s << " offline " << sb.t_contact_s << " " << b.press.t_contact_s << " "
-                          << b.press.t_peak_s << " " << b.press.t_release_s << " tare " << a.press.tare_n << " "
-                          << b.press.tare_n << " base " << on.segmentation.baseline_n << " " << off.segmentation.baseline_n
-                          << " sigma " << on.segmentation.noise_sigma_n << " " << off.segmentation.noise_sigma_n
-                          << " hc " << a.hc.contact_offset_mm << " " << b.hc.contact_offset_mm << " k " << a.hc.k << " " << b.hc.k;
-      g_max.time_samples = std::max(g_max.time_samples, d / dt_s);
-    }
+    const double onset = abs_diff(sa.t_contact_s, sb.t_contact_s), fitted = abs_diff(a.press.t_contact_s, b.press.t_contact_s);
+    const double peak = abs_diff(a.press.t_peak_s, b.press.t_peak_s), release = abs_diff(a.press.t_release_s, b.press.t_release_s);
+    EXPECT_LE(peak, sample);
+    EXPECT_LE(onset, 0.03);
+    EXPECT_LE(release, 0.03);
+    EXPECT_LE(fitted, 0.2);
+    if (onset > sample || release > sample || fitted > sample) ++g.beyond_one_sample;
+    g.onset_s = std::max(g.onset_s, onset);
+    g.fitted_contact_s = std::max(g.fitted_contact_s, fitted);
+    g.peak_s = std::max(g.peak_s, peak);
+    g.release_s = std::max(g.release_s, release);
     const double dd = abs_diff(a.depth_at_target_mm, b.depth_at_target_mm), dm = abs_diff(a.d_max_mm, b.d_max_mm);
     EXPECT_LE(dd, 0.05) << a.depth_at_target_mm << " vs " << b.depth_at_target_mm;
     EXPECT_LE(dm, 0.05) << a.d_max_mm << " vs " << b.d_max_mm;
-    g_max.depth_mm = std::max(g_max.depth_mm, dd);
-    g_max.d_max_mm = std::max(g_max.d_max_mm, dm);
-    if (a.hc.ok() && b.hc.ok()) g_max.hc_k_rel = std::max(g_max.hc_k_rel, std::abs(a.hc.k / b.hc.k - 1));
-    ++g_max.compared_points;
+    g.depth_mm = std::max(g.depth_mm, dd);
+    g.d_max_mm = std::max(g.d_max_mm, dm);
+    if (a.hc.ok() && b.hc.ok()) g.hc_k_rel = std::max(g.hc_k_rel, std::abs(a.hc.k / b.hc.k - 1));
+    ++g.points;
+  }
+}
+
+bool same_number(double a, double b) { return (std::isnan(a) && std::isnan(b)) || a == b; }
+
+// After finish() on a stream no longer than the statistics window: identical, bit for bit.
+void expect_identical(const PalpationAnalysis& off, const PalpationAnalysis& on, const std::string& what) {
+  SCOPED_TRACE(what);
+  ASSERT_EQ(on.points.size(), off.points.size());
+  EXPECT_EQ(on.status, off.status);
+  EXPECT_EQ(on.message, off.message);
+  EXPECT_EQ(on.warnings, off.warnings);
+  EXPECT_EQ(on.segmentation.baseline_n, off.segmentation.baseline_n);
+  EXPECT_EQ(on.segmentation.noise_sigma_n, off.segmentation.noise_sigma_n);
+  EXPECT_EQ(on.segmentation.contact_threshold_n, off.segmentation.contact_threshold_n);
+  EXPECT_TRUE(same_number(on.grouping.p_value, off.grouping.p_value));
+  EXPECT_TRUE(same_number(on.grouping.ratio, off.grouping.ratio));
+  ASSERT_EQ(on.regions.regions.size(), off.regions.regions.size());
+  for (std::size_t r = 0; r < on.regions.regions.size(); ++r) {
+    EXPECT_EQ(on.regions.regions[r].polygon, off.regions.regions[r].polygon);
+    EXPECT_EQ(on.regions.regions[r].supporting_points, off.regions.regions[r].supporting_points);
+  }
+  EXPECT_EQ(on.rectangle.has_value(), off.rectangle.has_value());
+  if (on.rectangle && off.rectangle) {
+    EXPECT_EQ(*on.rectangle, *off.rectangle);
+  }
+  for (std::size_t i = 0; i < off.points.size(); ++i) {
+    SCOPED_TRACE("point " + std::to_string(i + 1));
+    const PointAnalysis &a = on.points[i], &b = off.points[i];
+    EXPECT_EQ(a.press.index, b.press.index);
+    EXPECT_EQ(a.press.flags, b.press.flags);
+    EXPECT_EQ(a.press.time_s, b.press.time_s);
+    EXPECT_EQ(a.press.force_n, b.press.force_n);
+    EXPECT_EQ(a.press.t_contact_s, b.press.t_contact_s);
+    EXPECT_EQ(a.press.t_release_s, b.press.t_release_s);
+    EXPECT_EQ(a.press.contact_px, b.press.contact_px);
+    EXPECT_TRUE(same_number(a.depth_at_target_mm, b.depth_at_target_mm));
+    EXPECT_TRUE(same_number(a.d_max_mm, b.d_max_mm));
+    EXPECT_TRUE(same_number(a.hc.k, b.hc.k));
+    EXPECT_TRUE(same_number(a.feature, b.feature));
+    EXPECT_EQ(a.cls, b.cls);
+    EXPECT_EQ(a.cluster, b.cluster);
   }
 }
 
 // Each press is final by the append that carries the sample settle_s after its release (plus
-// `slack_s`, e.g. a position gap the rows waited on), i.e. within 0.5 s of the release.
-void expect_latency(const std::vector<Finalisation>& fin, const PalpationAnalysis& off, double settle_s, double dt_s,
+// `slack_s`, e.g. a position gap the rows waited on), i.e. within 0.5 s of the release. The
+// release is the live press's own (it can differ from the offline one by a few samples).
+void expect_latency(const std::vector<Finalisation>& fin, const PalpationAnalysis& live, double settle_s, double dt_s,
                     double slack_s = 0.0) {
-  ASSERT_EQ(fin.size(), off.points.size());
+  ASSERT_EQ(fin.size(), live.points.size());
   for (std::size_t i = 0; i < fin.size(); ++i) {
-    const double t_release = off.segmentation.presses[i].t_release_s;
+    const double t_release = live.segmentation.presses[i].t_release_s;
     EXPECT_LE(fin[i].chunk_first_s, t_release + settle_s + dt_s + slack_s + 1e-9) << "press " << i + 1;
     EXPECT_LE(fin[i].chunk_first_s - t_release, 0.5) << "press " << i + 1;
     EXPECT_GE(fin[i].chunk_last_s, t_release) << "press " << i + 1;  // not before it was released
+    if (fin[i].chunk_first_s == fin[i].chunk_last_s)
+      g_live.latency_s = std::max(g_live.latency_s, fin[i].chunk_last_s - t_release);
   }
 }
 
@@ -208,7 +278,13 @@ std::vector<Case> sessions() {
 }  // namespace
 
 TEST(OnlinePalpation, AgreesWithTheOfflineAnalysisWhateverTheChunking) {
+  // Measured (printed): live depths within 0.0092 mm, d_max 0.0126 mm, peak times equal, onset
+  // within 0.016 s, release 0.010 s, fitted contact 0.161 s, 27 of 390 comparisons beyond one
+  // sample, 3 depth_extrapolated flips (peaks at the target); finished: identical within the
+  // window, the 65 s session within 0.006 / 0.008 mm and 0.004 s.
   const OnlinePalpationOptions opt;
+  g_live = {};
+  g_long_finished = {};
   for (const auto& c : sessions()) {
     const auto s = syn::generate(c.o);
     const auto off = offline(s.log);
@@ -217,11 +293,25 @@ TEST(OnlinePalpation, AgreesWithTheOfflineAnalysisWhateverTheChunking) {
     for (std::size_t k = 0; k < ch.size(); ++k) {
       OnlinePalpation online(kImage, opt);
       const auto fin = feed(online, s.log, ch[k]);
-      EXPECT_EQ(online.finish(), 0) << c.name;  // the log ends 0.7 s after the last release
-      expect_agreement(off, online.analysis(), 1.0 / c.o.rate_hz, c.name + ", " + kChunkNames[k]);
-      expect_latency(fin, off, opt.settle_s, 1.0 / c.o.rate_hz);
+      const std::string what = c.name + ", " + kChunkNames[k];
+      expect_live_agreement(off, online.analysis(), 1.0 / c.o.rate_hz, what + ", live");
+      {
+        SCOPED_TRACE(what + ", latency");
+        expect_latency(fin, online.analysis(), opt.settle_s, 1.0 / c.o.rate_hz);
+      }
+      EXPECT_EQ(online.finish(), 0) << what;  // the log ends 0.7 s after the last release
+      if (s.log.time_s.back() - s.log.time_s.front() <= opt.statistics_window_s)
+        expect_identical(off, online.analysis(), what + ", finished");
+      else  // the first presses keep statistics that never saw the end of the log
+        expect_live_agreement(off, online.analysis(), 1.0 / c.o.rate_hz, what + ", finished", g_long_finished);
     }
   }
+  print_live("sessions", g_live);
+  const Differences& l = g_long_finished;
+  std::printf("[ online ] sessions longer than the window, finished, %d points: depth at target %.4f mm, d_max %.4f mm; "
+              "onset %.4f s, fitted contact %.4f s, release %.4f s; %d points beyond one sample\n",
+              l.points, l.depth_mm, l.d_max_mm, l.onset_s, l.fitted_contact_s, l.release_s, l.beyond_one_sample);
+  EXPECT_GT(l.points, 0);
 }
 
 TEST(OnlinePalpation, WeakAndDoublePressesAreFlaggedAsOffline) {
@@ -244,6 +334,7 @@ TEST(OnlinePalpation, WeakAndDoublePressesAreFlaggedAsOffline) {
 
 TEST(OnlinePalpation, BridgesShortPositionGapsAndDropsLongOnesAsPrepareLog) {
   const OnlinePalpationOptions opt;
+  g_live = {};
   for (unsigned seed : {1u, 6u}) {
     syn::Options o;
     o.seed = seed, o.cols = 5, o.rows = 4;
@@ -257,12 +348,19 @@ TEST(OnlinePalpation, BridgesShortPositionGapsAndDropsLongOnesAsPrepareLog) {
     for (std::size_t k = 0; k < ch.size(); ++k) {
       OnlinePalpation online(kImage, opt);
       const auto fin = feed(online, log, ch[k]);
-      online.finish();
-      expect_agreement(off, online.analysis(), 1.0 / o.rate_hz, "gaps seed " + std::to_string(seed) + ", " + kChunkNames[k]);
+      const std::string what = "gaps seed " + std::to_string(seed) + ", " + kChunkNames[k];
+      expect_live_agreement(off, online.analysis(), 1.0 / o.rate_hz, what + ", live");
       // rows behind a position gap wait until it is bridged (at most max_position_gap_s)
-      expect_latency(fin, off, opt.settle_s, 1.0 / o.rate_hz, opt.preparation.max_position_gap_s);
+      {
+        SCOPED_TRACE(what + ", latency");
+        expect_latency(fin, online.analysis(), opt.settle_s, 1.0 / o.rate_hz, opt.preparation.max_position_gap_s);
+      }
+      online.finish();
+      EXPECT_EQ(online.retained_samples(), prepared->log.size());  // the same rows as prepare_log keeps
+      expect_identical(off, online.analysis(), what + ", finished");
     }
   }
+  print_live("position gaps", g_live);
 }
 
 TEST(OnlinePalpation, FinishFinalisesAPressCutByTheEndAsTruncated) {
@@ -280,7 +378,7 @@ TEST(OnlinePalpation, FinishFinalisesAPressCutByTheEndAsTruncated) {
   EXPECT_TRUE(online.in_contact());  // the tool is on the tissue at the end of the log
   EXPECT_EQ(online.finish(), 1);
   EXPECT_TRUE(online.analysis().points[2].press.flags & kPressTruncated);
-  expect_agreement(off, online.analysis(), 1.0 / o.rate_hz, "cut log");
+  expect_identical(off, online.analysis(), "cut log");
   EXPECT_EQ(online.finish(), 0);  // nothing left
 }
 
@@ -300,7 +398,27 @@ TEST(OnlinePalpation, ResetForgetsPointsAndHistory) {
   // the same time base again: accepted after the reset, and the same result as offline
   feed(online, s.log, [] { return std::size_t{50}; });
   online.finish();
-  expect_agreement(offline(s.log), online.analysis(), 1.0 / o.rate_hz, "after reset");
+  expect_identical(offline(s.log), online.analysis(), "after reset");
+}
+
+TEST(OnlinePalpation, DropsRowsThatGoBackInTimeAndSaysWhenColumnsDiffer) {
+  OnlinePalpation online(kImage);
+  PalpationLog l;
+  for (double t : {0.0, 0.001, 0.002, 0.0015, 0.002, 0.003}) {
+    l.time_s.push_back(t);
+    l.force_n.push_back(0.3);
+    l.tool_mm.emplace_back(0, 0, 50);
+    l.image_px.emplace_back(320, 240);
+  }
+  EXPECT_EQ(online.append(l), 0);
+  EXPECT_EQ(online.retained_samples(), 4u);  // 0.0015 goes back, the second 0.002 repeats
+  EXPECT_DOUBLE_EQ(online.latest_time_s(), 0.003);
+  EXPECT_TRUE(online.analysis().warnings.empty());
+  l.time_s = {0.004, 0.005};  // the other columns are longer
+  online.append(l);
+  EXPECT_EQ(online.retained_samples(), 6u);
+  ASSERT_EQ(online.analysis().warnings.size(), 1u);
+  EXPECT_NE(online.analysis().warnings[0].find("unequal length, 4 rows"), std::string::npos);
 }
 
 TEST(OnlinePalpation, CreateChecksItsArguments) {
@@ -367,24 +485,33 @@ struct PeriodicStream {
 
 TEST(OnlinePalpation, MemoryStaysFlatOverTenMinutesAt1kHz) {
   OnlinePalpationOptions opt;
-  opt.analysis.contrast.null_samples = 50;  // 120 points regrouped 120 times: keep the test short
+  // A press every 10 s, regrouped each time with a shorter contrast Monte Carlo: the test stays
+  // short under Debug + ASan (regrouping n points costs ~n * 0.1 ms here).
+  opt.analysis.contrast.null_samples = 50;
   OnlinePalpation online(kImage, opt);
   PeriodicStream stream;
+  stream.period_s = 10.0;
   const std::size_t total = 600 * 1000;
   const std::size_t bound = static_cast<std::size_t>(opt.statistics_window_s * stream.rate_hz) + 2 +
                             static_cast<std::size_t>(opt.preparation.max_position_gap_s * stream.rate_hz);
   std::size_t most = 0;
   const auto t0 = std::chrono::steady_clock::now();
+  double finalising_ms = 0, other_ms = 0;
   for (std::size_t i = 0; i < total; i += 33) {
-    online.append(stream.rows(i, std::min(total, i + 33)));
+    const auto rows = stream.rows(i, std::min(total, i + 33));
+    const double c0 = thread_cpu_ms();
+    const int k = online.append(rows);
+    (k > 0 ? finalising_ms : other_ms) += thread_cpu_ms() - c0;
     most = std::max(most, online.retained_samples());
   }
+  std::printf("[ online ] CPU: finalising appends %.0f ms, others %.0f ms\n", finalising_ms, other_ms);
+
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   online.finish();
   EXPECT_LE(most, bound);
   EXPECT_GE(most, bound - 1000);  // the window is used, not more
   const auto& pts = online.analysis().points;
-  ASSERT_EQ(pts.size(), 120u);
+  ASSERT_EQ(pts.size(), 60u);
   for (const auto& p : pts) EXPECT_FALSE(press_rejected(p.press.flags)) << p.press.index;
   std::printf("[ online ] 600 s at 1 kHz in 33-row appends: %.2f s wall, at most %zu rows held (bound %zu)\n", wall_s,
               most, bound);
@@ -407,19 +534,48 @@ TEST(OnlinePalpation, AHoldLongerThanTheWindowIsCappedAndFlaggedTruncated) {
   EXPECT_LE(most, static_cast<std::size_t>(20.0 * stream.rate_hz) + 2 + 250);
   int ok = 0, truncated = 0;
   for (const auto& p : online.analysis().points) {
-    if (p.press.flags & kPressTruncated) ++truncated;
-    else if (!press_rejected(p.press.flags)) ++ok;
+    if (p.press.flags & kPressTruncated) {
+      ++truncated;
+      // what the window still held of it: from 20 s after the last press before it to its end
+      EXPECT_GE(p.press.time_s.front(), 50.0 - 20.0 - 2.0);
+      EXPECT_NEAR(p.press.t_release_s, 50.0, 0.1);
+      EXPECT_FALSE(p.used());
+    } else if (!press_rejected(p.press.flags)) {
+      ++ok;
+    }
   }
   EXPECT_EQ(ok, 4 + 6);  // every press before and after the hold
-  EXPECT_LE(truncated, 1);
+  EXPECT_EQ(truncated, 1);
 }
 
-TEST(OnlinePalpation, ReportsTheLargestDifferences) {
-  // Runs last (declaration order): the differences of all the comparisons above.
-  // Measured: see the printed line (and docs/stiffness.md).
-  std::printf("[ online ] %d points compared: depth at target %.4f mm, d_max %.4f mm, times %.2f samples, "
-              "HC K %.2e relative, baseline %.4f N, sigma %.4f N\n",
-              g_max.compared_points, g_max.depth_mm, g_max.d_max_mm, g_max.time_samples, g_max.hc_k_rel,
-              g_max.baseline_n, g_max.sigma_n);
-  EXPECT_GT(g_max.compared_points, 0);
+
+TEST(OnlinePalpation, PrintsTheCostOfAFinalisation) {
+  // One rough figure, not a benchmark: thread CPU time of the appends that finalise a press
+  // (33-row ticks, 1 kHz, 20 presses) against those that do not, and the two big parts.
+  syn::Options o;
+  o.seed = 9, o.cols = 5, o.rows = 4, o.rate_hz = 1000;
+  const auto s = syn::generate(o);
+  OnlinePalpation online(kImage);
+  std::vector<double> with, without;
+  for (std::size_t i = 0; i < s.log.size(); i += 33) {
+    const auto rows = slice(s.log, i, i + 33);
+    const double t0 = thread_cpu_ms();
+    const int k = online.append(rows);
+    (k > 0 ? with : without).push_back(thread_cpu_ms() - t0);
+  }
+  ASSERT_EQ(with.size(), 20u);
+  std::vector<double> force(s.log.force_n.begin(), s.log.force_n.end());
+  double t0 = thread_cpu_ms();
+  const auto stats = force_statistics(force);
+  const double stats_ms = thread_cpu_ms() - t0;
+  PalpationAnalysis a = online.analysis();
+  t0 = thread_cpu_ms();
+  group_and_map_points(a, kImage, AnalysisOptions{});
+  const double map_ms = thread_cpu_ms() - t0;
+  std::sort(with.begin(), with.end());
+  std::sort(without.begin(), without.end());
+  std::printf("[ online ] finalising append: median %.2f ms, max %.2f ms CPU (of which statistics over %zu samples "
+              "%.2f ms, grouping + regions of 20 points %.2f ms); other appends median %.3f ms\n",
+              with[with.size() / 2], with.back(), force.size(), stats_ms, map_ms, without[without.size() / 2]);
+  EXPECT_GT(stats.noise_sigma_n, 0.0);
 }

@@ -14,11 +14,20 @@
 //    into it (merge_gap_s) and its stored window (release walk + post_release_s) ended before any
 //    sample that could belong to a next contact. The smoothing stays inside the stored window,
 //    so it needs no later samples. This is checked on the buffer, not assumed from settle_s;
-//  - the only thing that differs is the force statistics (noise sigma, baseline, contact
-//    threshold): the offline analysis takes them from the whole log, the online one from the
-//    last statistics_window_s. They are robust medians, so on a stationary sensor they agree to
-//    a few thousandths of a newton, and the presses agree to a sample (docs/stiffness.md, "Online
-//    (live) analysis", for the measured differences).
+//  - what differs is the force statistics (noise sigma, baseline, contact threshold): the
+//    offline analysis takes them from the whole log, a live press from the history up to its
+//    finalisation (the last statistics_window_s). They are robust medians and agree to ~1e-3 N,
+//    which leaves the depths within ~0.01 mm; but the onset and release are walked out to the
+//    2-sigma noise level, and where the force hovers at that level in the noise a sigma a few
+//    per cent off moves them by several samples (~5 % of the presses, at most 0.02 s measured),
+//    and with the onset the HC contact time, whose zero crossing can sit at the edge of the
+//    pre-contact window (up to 0.15 s). Rarely a flag decided by a force threshold
+//    (depth_extrapolated at a peak right at the target) flips.
+//  - finish() therefore derives again, with the statistics of the whole retained history, every
+//    press whose segmentation started inside that history: a stream no longer than
+//    statistics_window_s then ends identical to the offline analysis, bit for bit; of a longer
+//    one, the presses of the last window are derived with that window's statistics.
+// (docs/stiffness.md, "Online (live) analysis", has the measured differences.)
 //
 // Not thread-safe (one owner, e.g. the live analysis thread); no Qt, no devices.
 
@@ -32,6 +41,8 @@
 
 #include <cstddef>
 #include <deque>
+#include <string>
+#include <vector>
 
 namespace palpation::stiffness {
 
@@ -42,24 +53,30 @@ struct OnlinePalpationOptions {
   // back (bounded memory: rate * this rows).
   double statistics_window_s = 60.0;
   double min_statistics_s = 1.0;      // no contact detection before this much force history
-  // When a press is first checked for being final: once the tared force has stayed below the
-  // release level this long after the contact. 0.2 s = merge_gap_s (0.15: no later contact can
-  // be merged into it) + post_release_s (0.05: the stored window is complete); the release walk
-  // to the onset level takes a few samples and fits in the same time because the merge test
-  // counts from the contact's last sample above the release level. The local-polynomial
-  // smoothing needs nothing more (it uses only the stored window). A smaller value cannot change
-  // a result, only cost retries (every 0.05 s until the press is final); a larger one only delays
-  // the point.
+  // When a press is first checked for being final: this long after its contact ended (the tared
+  // force fell below the release level) without the force rising above the contact threshold
+  // again. 0.2 s = merge_gap_s (0.15: no later contact can be merged into it) + post_release_s
+  // (0.05: the stored window is complete); the release walk to the onset level usually takes a
+  // few samples and fits in the same time because the merge test counts from the contact's
+  // last sample above the release level. The local-polynomial smoothing needs nothing more: it
+  // uses only the stored window, so its half-window does not delay anything. A smaller value
+  // cannot change a result, only cost retries (every 0.05 s until the press is final); a
+  // larger one only delays the point. Measured: a point is out at most 0.202 s after its
+  // release (1-sample appends; plus the append period in the live loop, plus up to
+  // max_position_gap_s when the rows wait on a position gap).
   double settle_s = 0.2;
 };
 
 // The incremental analysis. Typical use: append() the rows of each 30 ms tick, redraw when it
 // returns > 0, finish() at stop, reset() on "Reset map".
 //
-// Cost, measured roughly (RelWithDebInfo, shared 2-core machine, 1 kHz, 20 presses, 60 s
-// history): a finalisation takes ~X ms (statistics over the history ~Y ms, segmentation and the
-// press's fits ~Z ms, grouping with the contrast Monte Carlo and the regions ~W ms, which grow
-// with the number of points); an append of 33 rows without a finalisation a few microseconds.
+// Cost, measured roughly (thread CPU time, RelWithDebInfo, shared 2-core machine, 1 kHz, 20
+// presses, 55 s of history; tests/online_palpation_test.cpp prints it): an append that finalises
+// a press takes 11-14 ms median (max ~20): statistics over the history ~3.5 ms, segmentation
+// of the new press and its fits ~1 ms, regrouping all points (contrast Monte Carlo) and the
+// regions ~11 ms, which grows with the number of points (the same work analyze_palpation does
+// once). An append of 33 rows that finalises nothing: ~2-3 microseconds. finish() derives the
+// retained window again: about one offline analysis of it.
 //
 // A press longer than the retained window (a contact held for more than statistics_window_s
 // without a finalised press before it) is capped: the buffer never holds more than
@@ -87,16 +104,21 @@ class OnlinePalpation {
   int append(const PalpationLog& rows);
 
   // End of stream (stop / end of recording): rows still waiting for a position are dropped (no
-  // later position can bridge them) and every press still open is finalised as the offline
-  // analysis would see it at the end of the log (one still in contact is flagged truncated, not
-  // grouped). Returns the number of presses it finalised. Rows appended afterwards start a new
-  // stream whose points join the same map.
+  // later position can bridge them), the presses whose segmentation started within the retained
+  // history are derived again with its statistics (see above), and every press still open is
+  // finalised as the offline analysis would see it at the end of the log (one still in contact
+  // is flagged truncated, not grouped). Returns the change in the number of points: the
+  // presses it finalised (rarely the derivation again also adds or removes a marginal contact
+  // the earlier statistics judged differently). Rows appended afterwards start a new stream
+  // whose points join the same map; the points of this one are not derived again.
   int finish();
 
   // Every point so far + grouping + regions, like analyze_palpation's (segmentation.presses
   // holds the presses, segmentation's statistics are the latest used).
   const PalpationAnalysis& analysis() const { return analysis_; }
-  bool in_contact() const { return in_contact_; }  // force above the contact threshold now (hysteresis, for the GUI)
+  // Force above the contact threshold now (hysteresis down to the release level, for the GUI;
+  // false during the first min_statistics_s).
+  bool in_contact() const { return in_contact_; }
   double latest_time_s() const { return latest_time_s_; }  // last row accepted (NaN before any)
   // Rows held (the buffer plus rows waiting for a position): bounded by
   // rate * (statistics_window_s + max_position_gap_s), whatever the length of the stream.
@@ -121,19 +143,26 @@ class OnlinePalpation {
     P value{};
   };
 
+  struct PointOrigin {
+    std::size_t anchor;    // stream row where the segmentation that found the point could start
+    bool anchor_at_rest;   // ... right after a press's stored window (PressLimits::rest_before_log)
+    std::string warning;   // point_warning, empty if none
+  };
+
   void accept_row(const Row& row, bool tool_ok, bool image_ok);  // position bridging
   void release_waiting_rows();
   void add_prepared_row(const Row& row);  // buffer, running detector, trigger
   void refresh_statistics(double now_s);
   int finalise_presses(bool end_of_stream);
   PalpationLog segment_buffer() const;
+  void update_analysis();  // warnings in offline order, then grouping and regions
 
   cv::Size image_size_;
   OnlinePalpationOptions options_;  // analysis options resolved (resolved_options)
 
   // Preparation.
-  double last_time_s_;               // time of the last row not dropped for its time (-inf at start)
-  double latest_time_s_;
+  double last_time_s_ = 0.0;         // time of the last row not dropped for its time (-inf after reset)
+  double latest_time_s_ = 0.0;
   std::deque<WaitingRow> waiting_;   // rows whose position gap is not decided yet, in order
   Anchor<cv::Point3d> tool_anchor_;
   Anchor<cv::Point2d> image_anchor_;
@@ -143,20 +172,24 @@ class OnlinePalpation {
   std::size_t rows_base_ = 0;
   std::size_t segment_start_ = 0;    // stream row where the next press may start
   bool segment_start_at_rest_ = false;  // ... right after a finalised press's stored window
-  double stream_start_s_;            // first prepared row (NaN before any)
+  double stream_start_s_ = 0.0;      // first prepared row (NaN before any)
 
   // Running detector on the latest statistics: a cheap trigger for finalise_presses, which
   // decides on fresh statistics.
   ForceStatistics stats_;
   bool have_stats_ = false;
-  double stats_time_s_;
+  double stats_time_s_ = 0.0;
   bool in_contact_ = false;
   bool candidate_ = false;           // a contact (or near one) since the last finalisation attempt
   bool awaiting_release_ = false;    // ... and its force has not fallen below the release level yet
-  double quiet_since_s_;             // when it did
-  double next_attempt_s_;            // retry time while a press is not final yet
+  double quiet_since_s_ = 0.0;       // when it did
+  double next_attempt_s_ = 0.0;      // retry time while a press is not final yet
 
   PalpationAnalysis analysis_;
+  std::vector<PointOrigin> origins_;  // per point
+  std::size_t frozen_points_ = 0;     // points of an earlier stream (before the last finish): never derived again
+  std::vector<std::string> notes_;    // warnings that are no point's (unequal columns)
+  std::string no_presses_note_;       // finish() without any press: the offline warning
 };
 
 }  // namespace palpation::stiffness
