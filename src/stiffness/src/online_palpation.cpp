@@ -290,7 +290,6 @@ int OnlinePalpation::finish() {
     if (w.image == Track::Missing) w.image = Track::Dropped;
   }
   release_waiting_rows();
-  const int before = static_cast<int>(analysis_.points.size());
   // Derive again, with the statistics of the whole history now held, every press whose
   // segmentation started inside it: a stream no longer than the window then ends exactly as
   // the offline analysis of the whole log.
@@ -316,7 +315,7 @@ int OnlinePalpation::finish() {
   candidate_ = false;
   awaiting_release_ = false;
   in_contact_ = false;
-  return static_cast<int>(analysis_.points.size()) - before;
+  return static_cast<int>(analysis_.points.size() - std::min(k, analysis_.points.size()));
 }
 
 }  // namespace palpation::stiffness

@@ -1,7 +1,14 @@
-// The online analysis against the offline one on the same logs: same presses, flags, classes,
-// clusters and status; times within a sample; depths within 0.05 mm (measured differences in
-// the comment of ReportsTheLargestDifferences and in docs/stiffness.md). Plus latency, bounded
-// memory over a long stream, a hold longer than the window, finish() and reset().
+// The online analysis against the offline one, analyze_palpation(prepare_log(log)), on the same
+// logs fed in chunks of 1, 33 and random sizes:
+//  - live (before finish(), what the GUI shows): same presses, flags, classes, clusters, status,
+//    peak times; depths within 0.05 mm; onset and release within 0.03 s, the fitted contact
+//    time within 0.2 s (online_palpation.h says why these can move);
+//  - finished: identical, bit for bit, for streams within the statistics window; the live
+//    tolerances for longer ones;
+//  - latency, prepare_log's rules, bounded memory over ten minutes at 1 kHz, a hold longer than
+//    the window, finish() on a cut log, reset(), create().
+// Measured differences: see the comments of the first and third test (they print them) and
+// docs/stiffness.md.
 
 #include "synthetic_palpation.h"
 
@@ -15,6 +22,7 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <memory>
 #include <random>
 #include <time.h>
 
@@ -68,8 +76,8 @@ PalpationAnalysis offline(const PalpationLog& log, const AnalysisOptions& o = {}
   return a.value();
 }
 
-// Largest live-vs-offline differences (before finish(), as the GUI shows the points) over all
-// comparisons of this test binary.
+// Largest live-vs-offline differences (before finish(), as the GUI shows the points) over the
+// comparisons of the test that runs them (reset at its start).
 struct Differences {
   double depth_mm = 0, d_max_mm = 0, hc_k_rel = 0, baseline_n = 0, sigma_n = 0;
   double onset_s = 0, fitted_contact_s = 0, peak_s = 0, release_s = 0;
@@ -278,10 +286,13 @@ std::vector<Case> sessions() {
 }  // namespace
 
 TEST(OnlinePalpation, AgreesWithTheOfflineAnalysisWhateverTheChunking) {
-  // Measured (printed): live depths within 0.0092 mm, d_max 0.0126 mm, peak times equal, onset
-  // within 0.016 s, release 0.010 s, fitted contact 0.161 s, 27 of 390 comparisons beyond one
-  // sample, 3 depth_extrapolated flips (peaks at the target); finished: identical within the
-  // window, the 65 s session within 0.006 / 0.008 mm and 0.004 s.
+  // Measured (printed; 5 sessions x 3 chunkings = 270 point comparisons): live depth at target
+  // within 0.0061 mm, d_max 0.0082 mm, HC K 0.6 %, peak times equal, onset within 0.016 s,
+  // release 0.004 s, fitted contact 0.161 s (a zero crossing at the edge of the pre-contact
+  // window), 18 comparisons (6 presses) beyond one sample; each point out at most 0.202 s after
+  // its release. Finished: identical for the four sessions within the 60 s window; the 65 s
+  // multi session within 0.0059 mm / 0.0080 mm and 0.0037 s (its first presses keep the
+  // statistics they were finalised with).
   const OnlinePalpationOptions opt;
   g_live = {};
   g_long_finished = {};
@@ -299,11 +310,18 @@ TEST(OnlinePalpation, AgreesWithTheOfflineAnalysisWhateverTheChunking) {
         SCOPED_TRACE(what + ", latency");
         expect_latency(fin, online.analysis(), opt.settle_s, 1.0 / c.o.rate_hz);
       }
-      EXPECT_EQ(online.finish(), 0) << what;  // the log ends 0.7 s after the last release
-      if (s.log.time_s.back() - s.log.time_s.front() <= opt.statistics_window_s)
+      // Every press was final before the end (the log ends 0.7 s after the last release);
+      // finish() derives again those whose segmentation started within the window.
+      const int derived = online.finish();
+      if (s.log.time_s.back() - s.log.time_s.front() <= opt.statistics_window_s) {
+        EXPECT_EQ(derived, static_cast<int>(off.points.size())) << what;
         expect_identical(off, online.analysis(), what + ", finished");
-      else  // the first presses keep statistics that never saw the end of the log
+      } else {  // the first presses keep statistics that never saw the end of the log
+        EXPECT_GT(derived, 0) << what;
+        EXPECT_LT(derived, static_cast<int>(off.points.size())) << what;
         expect_live_agreement(off, online.analysis(), 1.0 / c.o.rate_hz, what + ", finished", g_long_finished);
+      }
+      EXPECT_EQ(online.finish(), 0) << what;  // nothing left to finalise or derive
     }
   }
   print_live("sessions", g_live);
@@ -333,6 +351,10 @@ TEST(OnlinePalpation, WeakAndDoublePressesAreFlaggedAsOffline) {
 }
 
 TEST(OnlinePalpation, BridgesShortPositionGapsAndDropsLongOnesAsPrepareLog) {
+  // Measured (printed; 2 sessions x 3 chunkings = 120 comparisons): live depth at target within
+  // 0.0092 mm, d_max 0.0126 mm, release 0.010 s, fitted contact 0.0066 s, 9 comparisons beyond
+  // one sample, 3 depth_extrapolated flips (one press peaking at 8.00 N); finished: identical,
+  // with exactly prepare_log's rows.
   const OnlinePalpationOptions opt;
   g_live = {};
   for (unsigned seed : {1u, 6u}) {
@@ -376,7 +398,7 @@ TEST(OnlinePalpation, FinishFinalisesAPressCutByTheEndAsTruncated) {
   OnlinePalpation online(kImage);
   EXPECT_EQ(feed(online, log, [] { return std::size_t{33}; }).size(), 2u);
   EXPECT_TRUE(online.in_contact());  // the tool is on the tissue at the end of the log
-  EXPECT_EQ(online.finish(), 1);
+  EXPECT_EQ(online.finish(), 3);  // the cut press finalised, the two before it derived again
   EXPECT_TRUE(online.analysis().points[2].press.flags & kPressTruncated);
   expect_identical(off, online.analysis(), "cut log");
   EXPECT_EQ(online.finish(), 0);  // nothing left
@@ -419,6 +441,17 @@ TEST(OnlinePalpation, DropsRowsThatGoBackInTimeAndSaysWhenColumnsDiffer) {
   EXPECT_EQ(online.retained_samples(), 6u);
   ASSERT_EQ(online.analysis().warnings.size(), 1u);
   EXPECT_NE(online.analysis().warnings[0].find("unequal length, 4 rows"), std::string::npos);
+}
+
+TEST(OnlinePalpation, AnEmptyImageGivesPointsButNoRegions) {
+  syn::Options o;
+  o.cols = 3, o.rows = 2;
+  const auto s = syn::generate(o);
+  OnlinePalpation online(cv::Size(0, 0));
+  feed(online, s.log, [] { return std::size_t{100}; });
+  online.finish();
+  EXPECT_EQ(online.analysis().points.size(), 6u);
+  EXPECT_TRUE(online.analysis().regions.regions.empty());
 }
 
 TEST(OnlinePalpation, CreateChecksItsArguments) {

@@ -16,13 +16,14 @@
 //    so it needs no later samples. This is checked on the buffer, not assumed from settle_s;
 //  - what differs is the force statistics (noise sigma, baseline, contact threshold): the
 //    offline analysis takes them from the whole log, a live press from the history up to its
-//    finalisation (the last statistics_window_s). They are robust medians and agree to ~1e-3 N,
-//    which leaves the depths within ~0.01 mm; but the onset and release are walked out to the
-//    2-sigma noise level, and where the force hovers at that level in the noise a sigma a few
-//    per cent off moves them by several samples (~5 % of the presses, at most 0.02 s measured),
-//    and with the onset the HC contact time, whose zero crossing can sit at the edge of the
-//    pre-contact window (up to 0.15 s). Rarely a flag decided by a force threshold
-//    (depth_extrapolated at a peak right at the target) flips.
+//    finalisation (the last statistics_window_s). They are robust medians and agree to ~3e-4 N,
+//    which leaves the depths within 0.013 mm (measured); but the onset and release are walked
+//    out to the 2-sigma noise level, and where the force hovers at that level in the noise a
+//    sigma a few per cent off (a short history early in a session) moves them by several
+//    samples (7 % of the presses in the tests, at most 0.016 s), and with the onset the HC
+//    contact time, whose zero crossing can sit at the edge of the pre-contact window (up to
+//    0.16 s). Rarely a decision on a force threshold flips (depth_extrapolated of a press that
+//    peaks at the target within 0.01 N).
 //  - finish() therefore derives again, with the statistics of the whole retained history, every
 //    press whose segmentation started inside that history: a stream no longer than
 //    statistics_window_s then ends identical to the offline analysis, bit for bit; of a longer
@@ -55,15 +56,15 @@ struct OnlinePalpationOptions {
   double min_statistics_s = 1.0;      // no contact detection before this much force history
   // When a press is first checked for being final: this long after its contact ended (the tared
   // force fell below the release level) without the force rising above the contact threshold
-  // again. 0.2 s = merge_gap_s (0.15: no later contact can be merged into it) + post_release_s
-  // (0.05: the stored window is complete); the release walk to the onset level usually takes a
-  // few samples and fits in the same time because the merge test counts from the contact's
-  // last sample above the release level. The local-polynomial smoothing needs nothing more: it
-  // uses only the stored window, so its half-window does not delay anything. A smaller value
-  // cannot change a result, only cost retries (every 0.05 s until the press is final); a
-  // larger one only delays the point. Measured: a point is out at most 0.202 s after its
-  // release (1-sample appends; plus the append period in the live loop, plus up to
-  // max_position_gap_s when the rows wait on a position gap).
+  // again. 0.2 s = merge_gap_s + post_release_s: after merge_gap_s (0.15) no later contact can
+  // be merged into it, and its stored window ends post_release_s (0.05) after the release,
+  // which the release walk to the onset level puts a few samples after the contact end (the
+  // 0.05 s the merge test leaves over covers the window). The local-polynomial smoothing needs
+  // nothing more: it uses only the stored window, so its half-window delays nothing. The check
+  // itself is exact, so a smaller value cannot change a result, it only costs retries (every
+  // 0.05 s until the press is final); a larger one only delays the point. Measured: a point is
+  // out at most 0.202 s after its release (1-sample appends; add the append period of the live
+  // loop, and up to max_position_gap_s when the rows wait on a position gap).
   double settle_s = 0.2;
 };
 
@@ -72,10 +73,10 @@ struct OnlinePalpationOptions {
 //
 // Cost, measured roughly (thread CPU time, RelWithDebInfo, shared 2-core machine, 1 kHz, 20
 // presses, 55 s of history; tests/online_palpation_test.cpp prints it): an append that finalises
-// a press takes 11-14 ms median (max ~20): statistics over the history ~3.5 ms, segmentation
-// of the new press and its fits ~1 ms, regrouping all points (contrast Monte Carlo) and the
-// regions ~11 ms, which grows with the number of points (the same work analyze_palpation does
-// once). An append of 33 rows that finalises nothing: ~2-3 microseconds. finish() derives the
+// a press takes 11-16 ms median over several runs (max ~23, with the machine's load):
+// statistics over the history 3.5-4.5 ms, segmentation of the new press and its fits ~1 ms,
+// regrouping all points (contrast Monte Carlo) and the regions ~11 ms, which grows with the
+// number of points (the same work analyze_palpation does once). An append of 33 rows that finalises nothing: ~2-3 microseconds. finish() derives the
 // retained window again: about one offline analysis of it.
 //
 // A press longer than the retained window (a contact held for more than statistics_window_s
@@ -107,10 +108,12 @@ class OnlinePalpation {
   // later position can bridge them), the presses whose segmentation started within the retained
   // history are derived again with its statistics (see above), and every press still open is
   // finalised as the offline analysis would see it at the end of the log (one still in contact
-  // is flagged truncated, not grouped). Returns the change in the number of points: the
-  // presses it finalised (rarely the derivation again also adds or removes a marginal contact
-  // the earlier statistics judged differently). Rows appended afterwards start a new stream
-  // whose points join the same map; the points of this one are not derived again.
+  // is flagged truncated, not grouped). Returns the number of points it finalised or derived
+  // again (the points from the first one derived again to the end; 0: the analysis did not
+  // change, > 0: redraw). Derived again, a point may move by the live differences above, and
+  // rarely a marginal contact the earlier statistics judged differently appears or goes.
+  // Rows appended afterwards start a new stream whose points join the same map; the points of
+  // this one are not derived again.
   int finish();
 
   // Every point so far + grouping + regions, like analyze_palpation's (segmentation.presses
@@ -119,7 +122,7 @@ class OnlinePalpation {
   // Force above the contact threshold now (hysteresis down to the release level, for the GUI;
   // false during the first min_statistics_s).
   bool in_contact() const { return in_contact_; }
-  double latest_time_s() const { return latest_time_s_; }  // last row accepted (NaN before any)
+  double latest_time_s() const { return latest_time_s_; }  // time of the last row taken in (NaN before any)
   // Rows held (the buffer plus rows waiting for a position): bounded by
   // rate * (statistics_window_s + max_position_gap_s), whatever the length of the stream.
   std::size_t retained_samples() const { return rows_.size() + waiting_.size(); }
