@@ -57,8 +57,9 @@ int main(int argc, char** argv) {
   wo.show_stiffness_map = options->show_stiffness_map;
   wo.safety_max_n = options->safety_max_n;
   wo.live_out = options->live_out;
+  wo.show_right_eye_window = options->show_right_eye;
   palpation::gui::MainWindow window(std::move(*devices), clock, wo);
-  window.resize(1280, 860);
+  window.resize(1400, 1000);
   window.show();
   if (options->click)  // exactly what a left click at that rectified-left pixel does
     window.click_rectified(QPointF(options->click->px.x, options->click->px.y), options->click->at_time_s);

@@ -17,6 +17,7 @@
 #include <QHBoxLayout>
 #include <QMenuBar>
 #include <QShortcut>
+#include <QSignalBlocker>
 #include <QStatusBar>
 #include <QVBoxLayout>
 
@@ -117,6 +118,13 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
   start_live_pipeline();
   if (options_.right_eye_screen >= 0) {
     if (Status st = right_eye_->show_on_screen(options_.right_eye_screen); !st) error_label_->setText(QString::fromStdString(st.error()));
+  } else if (options_.show_right_eye_window) {
+    right_eye_->setWindowFlag(Qt::FramelessWindowHint, false);  // a movable window beside the main one
+    right_eye_->show();
+  }
+  {
+    const QSignalBlocker block(right_eye_action_);
+    right_eye_action_->setChecked(right_eye_->isVisible());
   }
   if (options_.autostart) session_->start_capturing();
 }
@@ -246,7 +254,11 @@ std::optional<QPointF> MainWindow::to_view_px(cv::Point2d p, int side) const {
 void MainWindow::update_tool_markers(const pipeline::LiveFrame& f) {
   const auto& t = f.tool;
   if (t.state == pipeline::ToolState::idle) {
-    video_->eye(hal::SourceId::Left)->set_tool_marker(std::nullopt);
+    // The one thing a new user has to know, where they look.
+    ToolMarker hint;
+    hint.colour = QColor(230, 230, 230);
+    hint.label = tr("click the tool tip to track it");
+    video_->eye(hal::SourceId::Left)->set_tool_marker(hint);
     video_->eye(hal::SourceId::Right)->set_tool_marker(std::nullopt);
     return;
   }
@@ -283,7 +295,7 @@ void MainWindow::build_menus() {
   tools->addAction(tr("&Add current pair to calibration"), this, &MainWindow::add_pair_to_calibration,
                    QKeySequence(Qt::Key_F5));
   QMenu* view = menuBar()->addMenu(tr("&View"));
-  QAction* eye = view->addAction(tr("&Right-eye output"));
+  QAction* eye = right_eye_action_ = view->addAction(tr("&Right-eye output"));
   eye->setCheckable(true);
   connect(eye, &QAction::toggled, this, [this](bool on) {
     if (!on) {

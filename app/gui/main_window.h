@@ -43,6 +43,7 @@ struct MainWindowOptions {
   bool rectified = false;        // start with rectified views (if the calibration fits the cameras)
   bool show_stiffness_map = false;  // overlay the stiffness map on the right view
   double safety_max_n = 12.0;       // the right-eye force cue turns red at or above it
+  bool show_right_eye_window = false;  // without a right-eye screen: open the right-eye output as a window
   std::string live_out;             // the live pipeline's files go here on exit (empty: none)
 };
 
@@ -124,6 +125,7 @@ class MainWindow final : public QMainWindow {
   RightEyeStiffnessOverlay view_overlay_;  // main window's right view (map only)
   QAction* rectify_action_ = nullptr;
   QAction* show_map_action_ = nullptr;
+  QAction* right_eye_action_ = nullptr;
   std::optional<tracking::StereoCalibration> active_calibration_;
   std::optional<tracking::StereoRectifier> rectifier_;  // built once the camera size is known
   bool calibration_checked_ = false;

@@ -34,7 +34,7 @@ void DepthPlot::paintEvent(QPaintEvent*) {
   p.drawText(QRect(0, plot.top() - 6, 36, 14), Qt::AlignRight, QStringLiteral("%1").arg(top, 0, 'f', 0));
   p.drawText(QRect(0, plot.bottom() - 8, 36, 14), Qt::AlignRight, QStringLiteral("0"));
   p.drawText(QRect(plot.left(), plot.bottom() + 2, plot.width(), 16), Qt::AlignCenter,
-             tr("indentation depth [mm], last 10 s"));
+             tr("depth [mm], last 10 s"));
   if (points_.empty()) return;
   const double t1 = points_.back().time_s, t0 = t1 - window_s_;
   auto at = [&](const Point& q) {

@@ -26,6 +26,7 @@ const std::vector<pipeline::OptionSpec>& specs() {
       {"click", "X,Y@S", "act as a left click at rectified-left pixel (X,Y) on the first pair at or after S s (session clock)"},
       {"live-out", "DIR", "on exit write the live pipeline's track.csv, palpation_log.csv, points.csv, summary.json, map.png"},
       {"safety-max", "N", "force at which the right-eye cue turns red (default 12 N)"},
+      {"no-right-eye", "", "do not open the right-eye output window at launch (View > Right-eye output opens it)"},
     };
     v.insert(v.end(), own.begin(), own.end());
     return v;
@@ -85,6 +86,7 @@ Result<WorkstationOptions> parse_workstation_options(const std::vector<std::stri
     o.click = *click;
   }
   o.live_out = args->get_or("live-out", "");
+  o.show_right_eye = !args->flag("no-right-eye");
   auto safety = args->get_double("safety-max", 12.0, 0.5, 100.0);
   if (!safety) return Error{safety.error()};
   o.safety_max_n = *safety;

@@ -30,6 +30,7 @@ struct WorkstationOptions {
   std::optional<pipeline::ClickSpec> click;  // --click X,Y@S: a scripted left click (rectified px)
   std::string live_out;                  // --live-out DIR: the live pipeline's files on exit
   double safety_max_n = 12.0;            // --safety-max: the right-eye cue turns red
+  bool show_right_eye = true;            // open the right-eye output as a window (--no-right-eye: not)
   bool help = false;
 };
 

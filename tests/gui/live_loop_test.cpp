@@ -98,7 +98,9 @@ class LiveLoopTest : public QObject {
     // Right click stops tracking.
     QTest::mouseClick(left, Qt::RightButton, {}, left->rect().center());
     QTRY_VERIFY_WITH_TIMEOUT(w.tracking_panel()->state_text().contains("not tracking"), 5000);
-    QVERIFY(!left->tool_marker().has_value());
+    QVERIFY(left->tool_marker().has_value());
+    QVERIFY(!left->tool_marker()->tip_px.has_value());  // only the "click the tool tip" hint
+    QVERIFY(left->tool_marker()->label.contains("click the tool tip"));
     const auto stats = w.live_pipeline().stats();
     std::printf("live loop (GUI): %lld pairs processed, %lld skipped, %lld ok, %lld presses\n",
                 static_cast<long long>(stats.pairs_processed), static_cast<long long>(stats.pairs_skipped),
