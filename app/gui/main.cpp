@@ -5,6 +5,7 @@
 #include "gui/right_eye_output.h"
 #include "gui/workstation_options.h"
 
+#include <pipeline/process_memory.h>
 #include <pipeline/track_csv.h>
 
 #include <QApplication>
@@ -99,8 +100,12 @@ int main(int argc, char** argv) {
       QApplication::quit();
     });
   }
+  // Memory at 5 s (buffers grown) and at the end: flat over a long run (docs/live.md).
+  double rss_start_mb = std::nan("");
+  QTimer::singleShot(5000, &window, [&rss_start_mb] { rss_start_mb = palpation::pipeline::resident_memory_mb(); });
   if (options->quit_after_s > 0) QTimer::singleShot(static_cast<int>(options->quit_after_s * 1000), &app, &QApplication::quit);
   int rc = app.exec();
+  const double rss_end_mb = palpation::pipeline::resident_memory_mb();
   const auto display = window.display_stats();
   if (palpation::Status live = window.finish_live(); !live) {  // stops capturing; writes --live-out
     std::cerr << "palpation-workstation: " << live.error() << "\n";
@@ -130,6 +135,8 @@ int main(int argc, char** argv) {
     lat("right_eye_from_timestamp", display.right_eye_from_timestamp);
     lat("right_eye_from_pipeline", display.right_eye_from_pipeline);
     lat("gui_stall", display.gui_stall);
+    std::cout << "rss_start_mb=" << palpation::pipeline::format_fixed(rss_start_mb, 1)
+              << "\nrss_end_mb=" << palpation::pipeline::format_fixed(rss_end_mb, 1) << "\n";
     std::cout << "live_frames_shown=" << display.frames_shown << "\nlive_frames_coalesced=" << display.frames_coalesced
               << "\n";
   }

@@ -148,7 +148,7 @@ void MainWindow::start_live_pipeline() {
   connect(session_.get(), &CaptureSession::forceSamples, live,
           [live](const std::vector<hal::ForceSample>& s) { live->submit_force(s); }, Qt::DirectConnection);
   // Queued to the GUI thread (the pipeline emits from its workers).
-  connect(live, &pipeline::LivePipeline::frameReady, this, &MainWindow::on_live_frame, Qt::QueuedConnection);
+  connect(live, &pipeline::LivePipeline::frameAvailable, this, &MainWindow::show_latest_live_frame, Qt::QueuedConnection);
   connect(live, &pipeline::LivePipeline::palpationChanged, this,
           [this](std::shared_ptr<const pipeline::PalpationSnapshot> snap) {
             live_palpation_->show_snapshot(snap);
@@ -217,24 +217,15 @@ LiveDisplayStats MainWindow::display_stats() const {
   s.right_eye_from_pipeline = eye_from_pipeline_ms_.stats();
   s.gui_stall = gui_stall_ms_.stats();
   s.frames_shown = frames_shown_;
-  s.frames_coalesced = frames_coalesced_;
+  s.frames_coalesced = live_ ? live_->stats().frames_not_taken : 0;
   return s;
 }
 
-void MainWindow::on_live_frame(std::shared_ptr<const pipeline::LiveFrame> frame) {
-  // Coalesce like the pairs: only the newest frame is drawn if the GUI fell behind.
-  if (latest_frame_) ++frames_coalesced_;
-  latest_frame_ = std::move(frame);
-  if (frame_scheduled_) return;
-  frame_scheduled_ = true;
-  QTimer::singleShot(0, this, &MainWindow::show_latest_live_frame);
-}
-
 void MainWindow::show_latest_live_frame() {
-  frame_scheduled_ = false;
-  if (!latest_frame_) return;
-  shown_frame_ = std::move(latest_frame_);
-  latest_frame_.reset();
+  // The pipeline's mailbox holds only the newest frame: a GUI that fell behind skips to it.
+  auto frame = live_->take_latest_frame();
+  if (!frame) return;
+  shown_frame_ = std::move(frame);
   ++frames_shown_;
   if (right_eye_->isVisible() && !shown_frame_->right_eye_bgr.empty())
     right_eye_->show_composed(shown_frame_->right_eye_bgr, shown_frame_->time_s);

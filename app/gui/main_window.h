@@ -96,7 +96,6 @@ class MainWindow final : public QMainWindow {
   void check_calibration_against(cv::Size camera_size);
   void set_calibration_error(const QString& message);
   void start_live_pipeline();
-  void on_live_frame(std::shared_ptr<const pipeline::LiveFrame> frame);
   void show_latest_live_frame();
   void on_left_view_clicked(QPointF image_px, Qt::MouseButton button);
   std::optional<QPointF> to_view_px(cv::Point2d rectified_px, int side) const;
@@ -135,11 +134,10 @@ class MainWindow final : public QMainWindow {
   std::unique_ptr<pipeline::LivePipeline> live_;
   TrackingPanel* tracking_ = nullptr;
   LivePalpationPanel* live_palpation_ = nullptr;
-  std::shared_ptr<const pipeline::LiveFrame> latest_frame_, shown_frame_;
-  bool frame_scheduled_ = false;
+  std::shared_ptr<const pipeline::LiveFrame> shown_frame_;
   bool live_points_seen_ = false;
   pipeline::LatencyWindow eye_from_timestamp_ms_, eye_from_pipeline_ms_, gui_stall_ms_;
-  std::int64_t frames_shown_ = 0, frames_coalesced_ = 0;
+  std::int64_t frames_shown_ = 0;
   QTimer heartbeat_;
   double heartbeat_last_s_ = -1.0;
   bool live_finished_ = false;

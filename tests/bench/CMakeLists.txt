@@ -23,3 +23,8 @@ if(TARGET bench_tracking)
     target_compile_definitions(bench_tracking PRIVATE PALPATION_HAVE_OPENCV_TRACKING=1)
   endif()
 endif()
+
+# bench_live runs the capture session and the live pipeline (QtCore).
+if(TARGET bench_live)
+  target_link_libraries(bench_live PRIVATE palpation::pipeline palpation::acquisition)
+endif()

@@ -122,7 +122,8 @@ std::string stats_text(const LivePipelineStats& s) {
     << "\npipeline_pairs_tracked_ok=" << s.pairs_tracked_ok << "\npipeline_pairs_lost=" << s.pairs_lost
     << "\npipeline_pairs_reacquired=" << s.pairs_reacquired << "\npipeline_force_samples=" << s.force_samples
     << "\npipeline_force_rows_analysed=" << s.force_rows_analysed << "\npipeline_presses=" << s.presses
-    << "\npipeline_retained_force_rows=" << s.retained_force_rows << "\n";
+    << "\npipeline_retained_force_rows=" << s.retained_force_rows << "\npipeline_frames_not_taken=" << s.frames_not_taken
+    << "\n";
   lat("pipeline_process", s.process);
   lat("pipeline_frame_age", s.frame_age);
   lat("pipeline_press_latency", s.press_latency);
@@ -182,9 +183,17 @@ class LivePipeline::Impl {
   }
 
   void stop_tracking() {
-    std::lock_guard<std::mutex> lock(input_mutex_);
-    click_.reset();
-    stop_tracking_ = true;
+    {
+      std::lock_guard<std::mutex> lock(input_mutex_);
+      click_.reset();
+      stop_tracking_ = true;
+    }
+    input_cv_.notify_one();
+  }
+
+  std::shared_ptr<const LiveFrame> take_latest_frame() {
+    std::lock_guard<std::mutex> lock(mailbox_mutex_);
+    return std::move(mailbox_);
   }
 
   void reset_map() {
@@ -239,6 +248,10 @@ class LivePipeline::Impl {
     s.force_rows_analysed = counters_.force_rows_analysed;
     s.presses = counters_.presses;
     s.retained_force_rows = counters_.retained_force_rows;
+    {
+      std::lock_guard<std::mutex> mailbox_lock(mailbox_mutex_);
+      s.frames_not_taken = frames_not_taken_;
+    }
     s.process = process_ms_.stats();
     s.frame_age = frame_age_ms_.stats();
     s.press_latency = press_latency_ms_.stats();
@@ -454,6 +467,14 @@ class LivePipeline::Impl {
       frame_age_ms_.add_ms((frame->processed_s - frame->time_s) * 1000.0);
     }
     ++frame_count_;
+    bool notify = false;
+    {
+      std::lock_guard<std::mutex> lock(mailbox_mutex_);
+      notify = !mailbox_;
+      if (mailbox_) ++frames_not_taken_;
+      mailbox_ = frame;
+    }
+    if (notify) emit q_->frameAvailable();
     emit q_->frameReady(std::move(frame));
   }
 
@@ -576,10 +597,58 @@ class LivePipeline::Impl {
     return std::abs(it->time_s - t) <= 0.2 ? it->disparity_px : std::nan("");
   }
 
+  // What the display needs of the analysis: every number of every point, the grouping and the
+  // regions, but not the per-sample curves (about 0.2 MB per press at 1 kHz, twice over):
+  // copying them per new press made the snapshot grow with the session (docs/live.md).
+  static std::shared_ptr<st::PalpationAnalysis> display_copy(const st::PalpationAnalysis& full) {
+    auto a = std::make_shared<st::PalpationAnalysis>();
+    a->status = full.status;
+    a->message = full.message;
+    a->warnings = full.warnings;
+    a->segmentation.baseline_n = full.segmentation.baseline_n;
+    a->segmentation.noise_sigma_n = full.segmentation.noise_sigma_n;
+    a->segmentation.contact_threshold_n = full.segmentation.contact_threshold_n;
+    a->grouping = full.grouping;
+    a->regions = full.regions;
+    a->regions.stiffness_index = full.regions.stiffness_index.clone();  // the worker's buffers stay its own
+    a->regions.palpated_mask = full.regions.palpated_mask.clone();
+    a->regions.stiff_mask = full.regions.stiff_mask.clone();
+    a->rectangle = full.rectangle;
+    a->feature = full.feature;
+    a->target_force_n = full.target_force_n;
+    a->points.reserve(full.points.size());
+    for (const auto& p : full.points) {
+      st::PointAnalysis q;
+      q.press.index = p.press.index;
+      q.press.flags = p.press.flags;
+      q.press.t_contact_s = p.press.t_contact_s;
+      q.press.t_peak_s = p.press.t_peak_s;
+      q.press.t_release_s = p.press.t_release_s;
+      q.press.tare_n = p.press.tare_n;
+      q.press.peak_force_n = p.press.peak_force_n;
+      q.press.contact_px = p.press.contact_px;
+      q.press.contact_mm = p.press.contact_mm;
+      q.press.direction = p.press.direction;
+      q.press.direction_spread = p.press.direction_spread;
+      q.d_max_mm = p.d_max_mm;
+      q.depth_at_target_mm = p.depth_at_target_mm;
+      q.depth_extrapolated = p.depth_extrapolated;
+      q.contact_offset_mm = p.contact_offset_mm;
+      q.hc = p.hc;
+      q.kv = p.kv;
+      q.feature = p.feature;
+      q.cls = p.cls;
+      q.cluster = p.cluster;
+      a->points.push_back(std::move(q));
+    }
+    return a;
+  }
+
   void publish() {
     auto snap = std::make_shared<PalpationSnapshot>();
     if (online_) {
-      auto a = std::make_shared<st::PalpationAnalysis>(online_->analysis());
+      const st::PalpationAnalysis& full = online_->analysis();
+      auto a = display_copy(full);
       snap->map = st::make_stiffness_map(*a);
       double sum = 0;
       int n = 0;
@@ -591,7 +660,7 @@ class LivePipeline::Impl {
         }
       }
       snap->mean_disparity_px = n > 0 ? sum / n : std::nan("");
-      if (!a->points.empty()) snap->force_depth_plot = st::render_force_depth_plot(*a, cv::Size(600, 400));
+      if (!full.points.empty()) snap->force_depth_plot = st::render_force_depth_plot(full, cv::Size(600, 400));
       {
         std::lock_guard<std::mutex> lock(stats_mutex_);
         counters_.presses = static_cast<std::int64_t>(a->points.size());
@@ -723,6 +792,11 @@ class LivePipeline::Impl {
   std::int64_t reference_version_ = 0;
   double target_force_n_ = 8.0;
 
+  // mailbox_mutex_ guards the newest frame waiting for the display.
+  mutable std::mutex mailbox_mutex_;
+  std::shared_ptr<const LiveFrame> mailbox_;
+  std::int64_t frames_not_taken_ = 0;
+
   // stats_mutex_ guards the counters, the latency windows and the calibration state.
   mutable std::mutex stats_mutex_;
   struct {
@@ -758,6 +832,7 @@ void LivePipeline::set_target_force_n(double n) { impl_->set_target_force_n(n); 
 Status LivePipeline::finish() { return impl_->finish(); }
 LivePipelineStats LivePipeline::stats() const { return impl_->stats(); }
 std::shared_ptr<const PalpationSnapshot> LivePipeline::snapshot() const { return impl_->snapshot(); }
+std::shared_ptr<const LiveFrame> LivePipeline::take_latest_frame() { return impl_->take_latest_frame(); }
 std::optional<tracking::RectifiedGeometry> LivePipeline::geometry() const { return impl_->geometry(); }
 QString LivePipeline::calibration_error() const { return impl_->calibration_error(); }
 const LivePipelineOptions& LivePipeline::options() const { return impl_->options(); }

@@ -103,6 +103,7 @@ struct LivePipelineStats {
   std::int64_t force_samples = 0;       // received; every one reaches the analysis
   std::int64_t force_rows_analysed = 0; // joined rows handed to the online analysis
   std::int64_t presses = 0;             // points so far (rejected ones included)
+  std::int64_t frames_not_taken = 0;    // frames replaced in the mailbox before the display took them
   LatencyStats process;                 // pair received -> frame ready (worker time per pair)
   LatencyStats frame_age;               // frame timestamp -> frame ready (includes the camera's own delay)
   LatencyStats press_latency;           // press release (force time) -> point published (session clock)
@@ -144,6 +145,10 @@ class LivePipeline final : public QObject {
   // submit_* are ignored.
   Status finish();
 
+  // The newest frame not yet taken (null if none): the display's mailbox. Holding only the
+  // newest bounds what waits for a slow GUI to one frame, however long it stalls.
+  std::shared_ptr<const LiveFrame> take_latest_frame();
+
   LivePipelineStats stats() const;
   std::shared_ptr<const PalpationSnapshot> snapshot() const;  // never null
   std::optional<tracking::RectifiedGeometry> geometry() const;
@@ -153,7 +158,12 @@ class LivePipeline final : public QObject {
   class Impl;
 
  signals:
+  // Every processed frame, emitted on the tracking worker: for direct connections (tests,
+  // benchmarks, a recorder). A display connects frameAvailable instead.
   void frameReady(std::shared_ptr<const palpation::pipeline::LiveFrame> frame);
+  // The mailbox went from empty to holding a frame: take_latest_frame() has one. Not emitted
+  // again until it is taken, so a queued connection never piles frames up.
+  void frameAvailable();
   void palpationChanged(std::shared_ptr<const palpation::pipeline::PalpationSnapshot> snapshot);
   // started: the tracker runs from the click; else message says why not (one line).
   void clickFinished(bool started, const QString& message);

@@ -117,7 +117,8 @@ class OnlinePalpation {
   int finish();
 
   // Every point so far + grouping + regions, like analyze_palpation's (segmentation.presses
-  // holds the presses, segmentation's statistics are the latest used).
+  // holds the presses with their scalars only: the per-sample curves live once, in
+  // points[i].press; segmentation's statistics are the latest used).
   const PalpationAnalysis& analysis() const { return analysis_; }
   // Force above the contact threshold now (hysteresis down to the release level, for the GUI;
   // false during the first min_statistics_s).
