@@ -5,10 +5,24 @@ file(GLOB integration_realdata_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DI
 if(integration_realdata_tests)
   list(REMOVE_ITEM integration_tests ${integration_realdata_tests})
 endif()
+# integration/live_*_test.cpp run the live loop in real time against the truth: their own
+# executable, run alone (RUN_SERIAL), so a parallel test cannot starve the 30 Hz loop.
+file(GLOB integration_live_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/integration/live_*_test.cpp)
+if(integration_live_tests)
+  list(REMOVE_ITEM integration_tests ${integration_live_tests})
+endif()
 set(integration_libs palpation::hal palpation::acquisition palpation::tracking palpation::stiffness
                      palpation::surface palpation_cli_lib)
 if(integration_tests)
   palpation_test(integration_tests SOURCES ${integration_tests} LIBS ${integration_libs} LABELS integration)
+endif()
+if(integration_live_tests)
+  add_executable(integration_live_tests ${integration_live_tests})
+  palpation_warnings(integration_live_tests)
+  target_link_libraries(integration_live_tests PRIVATE ${integration_libs} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(integration_live_tests PRIVATE PALPATION_SHARED_DATA_DIR="${PALPATION_SHARED_DATA_DIR}"
+                                                             PALPATION_SOURCE_DIR="${PALPATION_SOURCE_DIR}")
+  gtest_discover_tests(integration_live_tests PROPERTIES LABELS integration RUN_SERIAL TRUE DISCOVERY_TIMEOUT 60)
 endif()
 if(integration_realdata_tests)
   palpation_test(integration_realdata_tests SOURCES ${integration_realdata_tests} LIBS ${integration_libs}

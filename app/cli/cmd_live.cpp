@@ -13,6 +13,7 @@
 #include <QCoreApplication>
 
 #include <atomic>
+#include <clocale>
 #include <chrono>
 #include <memory>
 #include <mutex>
@@ -88,7 +89,11 @@ int run_live(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   int qt_argc = 1;
   char qt_name[] = "palpation";
   char* qt_argv[] = {qt_name, nullptr};
-  if (!QCoreApplication::instance()) app = std::make_unique<QCoreApplication>(qt_argc, qt_argv);
+  if (!QCoreApplication::instance()) {
+    app = std::make_unique<QCoreApplication>(qt_argc, qt_argv);
+    // Qt adopts the user's locale (setlocale(LC_ALL, "")): the files' numbers must not.
+    std::setlocale(LC_NUMERIC, "C");
+  }
 
   auto clock = std::make_shared<MonotonicClock>();
   auto devices = acquisition::make_rig_devices(*selection, clock);
@@ -100,6 +105,7 @@ int run_live(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   po.palpation.analysis.contrast.homogeneous_cv = -1;  // per-feature default, as palpation analyze
   po.safety_max_n = *safety;
   auto live = std::make_unique<pipeline::LivePipeline>(*calib, clock, po);
+  if (Status o = live->output_status(); !o) return fail(o.error(), 2);  // before the run, not after it
   acquisition::CaptureSession session(std::move(devices->devices), clock);
 
   // The answer to the click arrives from the tracking worker.
@@ -144,15 +150,19 @@ int run_live(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   const auto counters = session.counters();
   if (!refused.empty()) return fail("--click " + *args->get("click") + ": " + refused, 2);
   if (!finished) return fail(finished.error(), 1);
+  std::string device_problem;
+  {
+    std::lock_guard<std::mutex> lock(device_mutex);
+    device_problem = device_error;
+  }
   {
     std::lock_guard<std::mutex> lock(click_mutex);
     if (!click_answer)
-      return fail("--click " + *args->get("click") + ": no pair at or after that time within --seconds", 2);
+      return fail("--click " + *args->get("click") + ": no pair at or after that time within --seconds" +
+                      (device_problem.empty() ? std::string() : " (" + device_problem + ")"),
+                  device_problem.empty() ? 2 : 1);
   }
-  {
-    std::lock_guard<std::mutex> lock(device_mutex);
-    if (!device_error.empty()) err << "palpation live: warning: " << device_error << "\n";
-  }
+  if (!device_problem.empty()) err << "palpation live: warning: " << device_problem << "\n";
   const auto snap = live->snapshot();
   const auto* a = snap->analysis.get();
   out << stats.pairs_processed << " pairs (" << stats.pairs_tracked_ok << " tracked ok, " << stats.pairs_skipped

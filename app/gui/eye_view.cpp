@@ -60,7 +60,8 @@ QPointF EyeView::widget_pos_of(QPointF px) const {
 }
 
 void EyeView::mousePressEvent(QMouseEvent* event) {
-  if (auto px = image_pixel_at(event->localPos())) emit imageClicked(*px, event->button());
+  // A mouse position names a widget pixel; its centre is half a pixel further.
+  if (auto px = image_pixel_at(event->localPos() + QPointF(0.5, 0.5))) emit imageClicked(*px, event->button());
   else if (event->button() == Qt::RightButton) emit imageClicked(QPointF(-1, -1), event->button());
   QWidget::mousePressEvent(event);
 }

@@ -49,7 +49,10 @@ LivePalpationPanel::LivePalpationPanel(QWidget* parent) : QWidget(parent) {
   table_->setHorizontalHeaderLabels(header_labels());
   table_->verticalHeader()->setVisible(false);
   table_->setEditTriggers(QAbstractItemView::NoEditTriggers);
-  table_->horizontalHeader()->setSectionResizeMode(QHeaderView::ResizeToContents);
+  // Widths fitted once to the first row: ResizeToContents would re-measure every row on every
+  // update, a cost on the GUI thread that grows with the session.
+  table_->horizontalHeader()->setSectionResizeMode(QHeaderView::Interactive);
+  table_->horizontalHeader()->setStretchLastSection(true);
   table_->setMinimumHeight(120);
   left->addWidget(table_, 1);
   layout->addLayout(left, 3);
@@ -78,6 +81,7 @@ void LivePalpationPanel::show_snapshot(const std::shared_ptr<const pipeline::Pal
   snapshot_ = snap;
   const st::PalpationAnalysis* a = snap ? snap->analysis.get() : nullptr;
   const int n = a ? static_cast<int>(a->points.size()) : 0;
+  const int had = table_->rowCount();
   table_->setRowCount(n);
   auto num = [](double v, int d) { return std::isfinite(v) ? QString::number(v, 'f', d) : QString(); };
   for (int i = 0; i < n; ++i) {
@@ -95,14 +99,20 @@ void LivePalpationPanel::show_snapshot(const std::shared_ptr<const pipeline::Pal
                                QString::fromUtf8(st::to_string(p.cls)),
                                QString::fromStdString(st::point_flags(p))};
     for (int c = 0; c < cells.size(); ++c) {
-      auto* item = new QTableWidgetItem(cells[c]);
+      // Earlier rows change only where the regrouping moved them: update the text in place.
+      QTableWidgetItem* item = table_->item(i, c);
+      if (!item) {
+        item = new QTableWidgetItem;
+        table_->setItem(i, c, item);
+      }
+      if (item->text() != cells[c]) item->setText(cells[c]);
       if (c == 10) item->setForeground(p.cls == st::StiffnessClass::Stiff ? QColor(200, 30, 30)
                                        : p.cls == st::StiffnessClass::Soft ? QColor(30, 90, 200)
                                                                            : QColor(120, 120, 120));
-      table_->setItem(i, c, item);
     }
   }
-  if (n > 0) table_->scrollToBottom();
+  if (had == 0 && n > 0) table_->resizeColumnsToContents();
+  if (n > had) table_->scrollToBottom();
   if (!a || n == 0) {
     status_->setText(tr("Live map: no points yet (track the tool, then press)"));
     status_->setStyleSheet("");

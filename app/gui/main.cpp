@@ -12,6 +12,7 @@
 #include <QImage>
 #include <QTimer>
 
+#include <clocale>
 #include <cmath>
 #include <iostream>
 
@@ -31,6 +32,9 @@ struct PairStats {
 int main(int argc, char** argv) {
   QApplication app(argc, argv);
   QApplication::setApplicationName("palpation-workstation");
+  // Qt adopts the user's locale (setlocale(LC_ALL, "")); numbers in options and files must
+  // read and write the same in every locale (the GUI formats its labels through QString).
+  std::setlocale(LC_NUMERIC, "C");
   std::vector<std::string> args;
   for (int i = 1; i < QApplication::arguments().size(); ++i) args.push_back(QApplication::arguments()[i].toStdString());
   auto options = palpation::gui::parse_workstation_options(args);
@@ -59,6 +63,7 @@ int main(int argc, char** argv) {
   wo.safety_max_n = options->safety_max_n;
   wo.live_out = options->live_out;
   wo.show_right_eye_window = options->show_right_eye;
+  wo.measure_gui = options->print_stats;
   palpation::gui::MainWindow window(std::move(*devices), clock, wo);
   window.resize(1400, 1000);
   window.show();
@@ -126,15 +131,9 @@ int main(int argc, char** argv) {
               << (stats.with_force ? ms(stats.force_offset_sum_s / stats.with_force) : std::nan(""))
               << "\nforce_pair_offset_max_ms=" << ms(stats.force_offset_max_s) << "\n"
               << palpation::pipeline::stats_text(window.live_pipeline().stats());
-    auto lat = [](const char* name, const palpation::pipeline::LatencyStats& l) {
-      using palpation::pipeline::format_fixed;
-      std::cout << name << "_count=" << l.count << "\n" << name << "_p50_ms=" << format_fixed(l.p50_ms, 3) << "\n"
-                << name << "_p99_ms=" << format_fixed(l.p99_ms, 3) << "\n" << name << "_max_ms=" << format_fixed(l.max_ms, 3)
-                << "\n";
-    };
-    lat("right_eye_from_timestamp", display.right_eye_from_timestamp);
-    lat("right_eye_from_pipeline", display.right_eye_from_pipeline);
-    lat("gui_stall", display.gui_stall);
+    std::cout << palpation::pipeline::latency_text("right_eye_from_timestamp", display.right_eye_from_timestamp)
+              << palpation::pipeline::latency_text("right_eye_from_pipeline", display.right_eye_from_pipeline)
+              << palpation::pipeline::latency_text("gui_stall", display.gui_stall);
     std::cout << "rss_start_mb=" << palpation::pipeline::format_fixed(rss_start_mb, 1)
               << "\nrss_end_mb=" << palpation::pipeline::format_fixed(rss_end_mb, 1) << "\n";
     std::cout << "live_frames_shown=" << display.frames_shown << "\nlive_frames_coalesced=" << display.frames_coalesced

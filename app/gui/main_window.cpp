@@ -86,7 +86,9 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
   // The live pipeline composes the surgeon's frame (map, tool, force cue) on its worker.
   right_eye_->set_force_banner(false);
   right_eye_->set_paint_observer([this](double frame_time_s) {
-    if (!shown_frame_ || shown_frame_->time_s != frame_time_s) return;
+    // Once per frame: later repaints of the same frame (the 50 ms force/stale refresh) are not it.
+    if (!shown_frame_ || shown_frame_->time_s != frame_time_s || frame_time_s == last_painted_time_s_) return;
+    last_painted_time_s_ = frame_time_s;
     const double now = clock_->now_s();
     eye_from_timestamp_ms_.add_ms((now - shown_frame_->time_s) * 1000.0);
     eye_from_pipeline_ms_.add_ms((now - shown_frame_->received_s) * 1000.0);
@@ -140,8 +142,12 @@ void MainWindow::start_live_pipeline() {
   po.palpation.analysis.contrast.homogeneous_cv = -1;  // per-feature default, as palpation analyze
   po.safety_max_n = options_.safety_max_n;
   po.output_dir = options_.live_out;
+  po.output_option = "--live-out";
   live_ = std::make_unique<pipeline::LivePipeline>(active_calibration_, clock_, po);
   pipeline::LivePipeline* live = live_.get();
+  if (Status o = live->output_status(); !o) error_label_->setText(QString::fromStdString(o.error()));
+  connect(live, &pipeline::LivePipeline::pipelineError, this,
+          [this](const QString& msg) { error_label_->setText(tr("live pipeline: %1").arg(msg)); }, Qt::QueuedConnection);
   // Direct: the capture threads only queue into the pipeline (it never blocks them).
   connect(session_.get(), &CaptureSession::pairReady, live, [live](const hal::StereoPair& p) { live->submit_pair(p); },
           Qt::DirectConnection);
@@ -155,7 +161,10 @@ void MainWindow::start_live_pipeline() {
             const bool has_points = snap->analysis && !snap->analysis->points.empty();
             if (has_points) {
               view_overlay_.set_map(PublishedStiffnessMap{snap->map, snap->mean_disparity_px});
-              if (!live_points_seen_) show_map_action_->setChecked(true);  // the map grows on the right view
+              if (!live_points_seen_) {  // the map grows on the right view, in its own (rectified) pixels
+                if (rectify_action_->isEnabled()) rectify_action_->setChecked(true);
+                show_map_action_->setChecked(true);
+              }
               live_points_seen_ = true;
             } else if (live_points_seen_) {  // reset
               live_points_seen_ = false;
@@ -170,6 +179,8 @@ void MainWindow::start_live_pipeline() {
           },
           Qt::QueuedConnection);
   connect(live_palpation_, &LivePalpationPanel::resetRequested, this, [this] { live_->reset_map(); });
+  // The right eye's cue follows the force panel's target (the analysis keeps the one it started with).
+  connect(force_, &ForcePanel::targetChanged, this, [this](double n) { live_->set_target_force_n(n); });
   connect(video_->eye(hal::SourceId::Left), &EyeView::imageClicked, this, &MainWindow::on_left_view_clicked);
   connect(video_->eye(hal::SourceId::Right), &EyeView::imageClicked, this, [this](QPointF, Qt::MouseButton b) {
     if (b == Qt::RightButton) live_->stop_tracking();
@@ -185,7 +196,7 @@ void MainWindow::start_live_pipeline() {
     if (heartbeat_last_s_ >= 0) gui_stall_ms_.add_ms(std::max(0.0, (now - heartbeat_last_s_) * 1000.0 - 5.0));
     heartbeat_last_s_ = now;
   });
-  heartbeat_.start();
+  if (options_.measure_gui) heartbeat_.start();  // 200 wake-ups a second: only when measuring
 }
 
 void MainWindow::click_rectified(QPointF px, double at_time_s) {
@@ -229,6 +240,17 @@ void MainWindow::show_latest_live_frame() {
   ++frames_shown_;
   if (right_eye_->isVisible() && !shown_frame_->right_eye_bgr.empty())
     right_eye_->show_composed(shown_frame_->right_eye_bgr, shown_frame_->time_s);
+  if (rectified_view() && shown_frame_->rectified) {
+    hal::StereoPair shown;
+    shown.index = shown_frame_->pair_index;
+    shown.left.image = shown_frame_->left_bgr;
+    shown.right.image = shown_frame_->right_bgr;
+    shown.left.index = shown_frame_->left_frame;
+    shown.left.time_s = shown.right.time_s = shown_frame_->time_s;
+    shown.right.index = shown_frame_->left_frame;
+    draw_view_map(shown, true);
+    video_->show_pair(shown);
+  }
   tracking_->show_frame(shown_frame_);
   update_tool_markers(*shown_frame_);
 }
@@ -364,21 +386,39 @@ void MainWindow::show_latest_pair() {
   pair_scheduled_ = false;
   if (!latest_pair_) return;
   if (!calibration_checked_ && !latest_pair_->left.image.empty()) check_calibration_against(latest_pair_->left.image.size());
+  if (rectified_view() && live_frames_flowing()) {
+    // The pipeline's rectified frames are on the views (show_latest_live_frame): the very
+    // images it tracked on, not a second remap on the GUI thread.
+    last_shown_pair_ = std::move(latest_pair_);  // raw, for calibration
+    latest_pair_.reset();
+    return;
+  }
   hal::StereoPair shown = *latest_pair_;  // cv::Mat headers: no pixel copy
-  if (rectify_action_->isChecked() && rectifier_ &&
-      rectifier_->rectify(shown.left.image, shown.right.image, rect_left_, rect_right_)) {
+  const bool rectified = rectified_view() && rectifier_->rectify(shown.left.image, shown.right.image, rect_left_, rect_right_);
+  if (rectified) {
     shown.left.image = rect_left_;
     shown.right.image = rect_right_;
   }
-  if (show_map_action_->isChecked() && view_overlay_.has_map() && !shown.right.image.empty()) {
-    if (shown.right.image.channels() == 1) cv::cvtColor(shown.right.image, view_right_, cv::COLOR_GRAY2BGR);
-    else shown.right.image.copyTo(view_right_);
-    if (view_right_.type() == CV_8UC3) view_overlay_.draw_map_only(view_right_);
-    shown.right.image = view_right_;
-  }
+  draw_view_map(shown, rectified || !rectifier_);
   video_->show_pair(shown);
   last_shown_pair_ = std::move(latest_pair_);  // raw, for calibration
   latest_pair_.reset();
+}
+
+bool MainWindow::rectified_view() const { return rectify_action_->isChecked() && rectifier_.has_value(); }
+
+bool MainWindow::live_frames_flowing() const {
+  return shown_frame_ && shown_frame_->rectified && clock_->now_s() - shown_frame_->processed_s < 0.3;
+}
+
+void MainWindow::draw_view_map(hal::StereoPair& shown, bool map_coordinates) {
+  // The map is in the (rectified) left image's pixels: drawn only on views in those pixels
+  // (a raw view of a distorting endoscope would put it in the wrong place).
+  if (!map_coordinates || !show_map_action_->isChecked() || !view_overlay_.has_map() || shown.right.image.empty()) return;
+  if (shown.right.image.channels() == 1) cv::cvtColor(shown.right.image, view_right_, cv::COLOR_GRAY2BGR);
+  else shown.right.image.copyTo(view_right_);
+  if (view_right_.type() == CV_8UC3) view_overlay_.draw_map_only(view_right_);
+  shown.right.image = view_right_;
 }
 
 void MainWindow::open_calibration() {

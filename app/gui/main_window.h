@@ -17,6 +17,7 @@
 #include <QMainWindow>
 #include <QTimer>
 
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -44,6 +45,7 @@ struct MainWindowOptions {
   bool show_stiffness_map = false;  // overlay the stiffness map on the right view
   double safety_max_n = 12.0;       // the right-eye force cue turns red at or above it
   bool show_right_eye_window = false;  // without a right-eye screen: open the right-eye output as a window
+  bool measure_gui = false;         // measure the GUI thread's stalls (a 5 ms heartbeat) for --print-stats
   std::string live_out;             // the live pipeline's files go here on exit (empty: none)
 };
 
@@ -100,6 +102,9 @@ class MainWindow final : public QMainWindow {
   void on_left_view_clicked(QPointF image_px, Qt::MouseButton button);
   std::optional<QPointF> to_view_px(cv::Point2d rectified_px, int side) const;
   void update_tool_markers(const pipeline::LiveFrame& frame);
+  bool rectified_view() const;       // the views show rectified frames
+  bool live_frames_flowing() const;  // the pipeline delivers rectified frames now
+  void draw_view_map(hal::StereoPair& shown, bool map_coordinates);
 
   std::shared_ptr<const Clock> clock_;
   MainWindowOptions options_;
@@ -140,6 +145,7 @@ class MainWindow final : public QMainWindow {
   std::int64_t frames_shown_ = 0;
   QTimer heartbeat_;
   double heartbeat_last_s_ = -1.0;
+  double last_painted_time_s_ = std::numeric_limits<double>::quiet_NaN();
   bool live_finished_ = false;
 };
 

@@ -149,10 +149,5 @@ void RightEyeStiffnessOverlay::draw_map_only(cv::Mat& right_bgr) {
   if (const st::StiffnessMap* m = right_map(right_bgr.size())) st::draw_stiffness_overlay(right_bgr, *m);
 }
 
-void RightEyeStiffnessOverlay::draw(cv::Mat& right_bgr, double force_n, double target_n, bool force_valid,
-                                    bool draw_map) {
-  if (draw_map) draw_map_only(right_bgr);
-  st::draw_force_cue(right_bgr, force_n, target_n, force_valid && std::isfinite(force_n));
-}
 
 }  // namespace palpation::gui

@@ -78,16 +78,14 @@ class PalpationPanel final : public QWidget {
   std::optional<PublishedStiffnessMap> published_;
 };
 
-// Draws the right-eye picture: the map moved to the right frame (a horizontal shift by the
-// mean disparity, [1 0 -d; 0 1 0; 0 0 1]: the sim rig is rectified and the phantom roughly
-// fronto-parallel), the overlay and the live force cue. The moved map is cached per frame
-// size, so a frame costs only the drawing (no per-frame warp, no growing state).
+// Draws a published map on the main window's right view: moved to the right frame (a
+// horizontal shift by the mean disparity, [1 0 -d; 0 1 0; 0 0 1], pipeline::move_map_to_right).
+// The moved map is cached per frame size, so a frame costs only the drawing. (The surgeon's
+// right-eye frame is composed by the live pipeline, pipeline/right_eye_composer.h.)
 class RightEyeStiffnessOverlay {
  public:
   void set_map(const std::optional<PublishedStiffnessMap>& map);
   bool has_map() const { return map_.has_value(); }
-  // force_valid = false (no sample, stale, invalid) draws "force: --".
-  void draw(cv::Mat& right_bgr, double force_n, double target_n, bool force_valid, bool draw_map = true);
   void draw_map_only(cv::Mat& right_bgr);
 
  private:

@@ -87,23 +87,28 @@ QString TrackingPanel::click_text() const { return click_->text(); }
 void TrackingPanel::show_frame(const std::shared_ptr<const pipeline::LiveFrame>& f) {
   if (!f) return;
   const auto& t = f->tool;
-  switch (t.state) {
-    case pipeline::ToolState::idle:
-      state_->setText(tr("Tool: not tracking - click the tool tip in the left view"));
-      state_->setStyleSheet("");
-      break;
-    case pipeline::ToolState::ok:
-      state_->setText(tr("Tool: tracking (ok)"));
-      state_->setStyleSheet("color: #2e7d32;");
-      break;
-    case pipeline::ToolState::reacquired:
-      state_->setText(tr("Tool: reacquired"));
-      state_->setStyleSheet("color: #ef6c00;");
-      break;
-    case pipeline::ToolState::lost:
-      state_->setText(tr("Tool: LOST (%1) - searching").arg(tracking::to_string(t.reason)));
-      state_->setStyleSheet("color: #c62828;");
-      break;
+  // Restyled only when the state changes: setStyleSheet re-polishes the widget every call.
+  if (t.state != last_state_ || t.reason != last_reason_) {
+    last_state_ = t.state;
+    last_reason_ = t.reason;
+    switch (t.state) {
+      case pipeline::ToolState::idle:
+        state_->setText(tr("Tool: not tracking - click the tool tip in the left view"));
+        state_->setStyleSheet("");
+        break;
+      case pipeline::ToolState::ok:
+        state_->setText(tr("Tool: tracking (ok)"));
+        state_->setStyleSheet("color: #2e7d32;");
+        break;
+      case pipeline::ToolState::reacquired:
+        state_->setText(tr("Tool: reacquired"));
+        state_->setStyleSheet("color: #ef6c00;");
+        break;
+      case pipeline::ToolState::lost:
+        state_->setText(tr("Tool: LOST (%1) - searching").arg(tracking::to_string(t.reason)));
+        state_->setStyleSheet("color: #c62828;");
+        break;
+    }
   }
   auto num = [](double v, int d) { return std::isfinite(v) ? QString::number(v, 'f', d) : QStringLiteral("--"); };
   position_->setText(tr("X %1  Y %2  Z %3 mm   depth %4 mm")

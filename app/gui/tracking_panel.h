@@ -56,6 +56,8 @@ class TrackingPanel final : public QWidget {
   QLabel* position_ = nullptr;
   QLabel* click_ = nullptr;
   DepthPlot* plot_ = nullptr;
+  pipeline::ToolState last_state_ = pipeline::ToolState::idle;
+  tracking::LossReason last_reason_ = tracking::LossReason::none;
 };
 
 }  // namespace palpation::gui

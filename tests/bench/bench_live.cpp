@@ -20,6 +20,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <clocale>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -65,6 +66,7 @@ int main(int argc, char** argv) {
 
   int qt_argc = 1;
   QCoreApplication app(qt_argc, argv);
+  std::setlocale(LC_NUMERIC, "C");  // Qt adopted the user's locale
   auto calib = tracking::load_calibration(std::string(PALPATION_SOURCE_DIR) + "/data/calib/sim_rig.yaml");
   if (!calib) {
     std::fprintf(stderr, "bench_live: %s\n", calib.error().c_str());

@@ -10,3 +10,7 @@ foreach(t ${gui_tests})
   add_test(NAME ${n} COMMAND ${n} -platform offscreen)
   set_tests_properties(${n} PROPERTIES LABELS gui ENVIRONMENT "QT_QPA_PLATFORM=offscreen" TIMEOUT 120)
 endforeach()
+# The live loop test runs the 30 Hz loop in real time: alone, so parallel tests cannot starve it.
+if(TEST live_loop_test)
+  set_tests_properties(live_loop_test PROPERTIES RUN_SERIAL TRUE)
+endif()

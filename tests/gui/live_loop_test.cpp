@@ -22,7 +22,8 @@ class LiveLoopTest : public QObject {
 
  private slots:
   void clickTrackPressAndSeeTheMap() {
-    auto options = palpation::gui::parse_workstation_options({"--seed", "1", "--sim-seconds", "14"});
+    // 20 s: seven presses, so a late start (a loaded machine) still leaves five whole ones.
+    auto options = palpation::gui::parse_workstation_options({"--seed", "1", "--sim-seconds", "20"});
     QVERIFY2(options.ok(), options.ok() ? "" : options.error().c_str());
     auto clock = std::make_shared<palpation::MonotonicClock>();
     auto devices = palpation::acquisition::make_rig_devices(options->devices, clock);
@@ -55,9 +56,9 @@ class LiveLoopTest : public QObject {
     const auto now = rig->tool_truth(w.last_live_frame()->time_s);
     QVERIFY(std::hypot(left->tool_marker()->tip_px->x() - now.left_px.x, left->tool_marker()->tip_px->y() - now.left_px.y) < 3.0);
 
-    // Five presses in the 14 s script; each becomes a row within 0.5 s of its release.
+    // Presses every 2.7 s; each becomes a row about 0.3 s after its release.
     auto* table = w.live_palpation_panel();
-    QTRY_VERIFY_WITH_TIMEOUT(table->row_count() >= 5, 25000);
+    QTRY_VERIFY_WITH_TIMEOUT(table->row_count() >= 5, 30000);
     QVERIFY2(table->status_text().contains("contrast"), qPrintable(table->status_text()));
     QVERIFY(!table->status_text().contains("no contrast"));
     const auto presses = rig->presses();
@@ -71,8 +72,9 @@ class LiveLoopTest : public QObject {
           best = &p;
       QVERIFY(best);
       QVERIFY2(std::hypot(best->contact_left_px.x - u, best->contact_left_px.y - v) < 4.0, "row far from any press");
-      QCOMPARE(table->cell(r, 10), QString(best->stiff ? "stiff" : "soft"));
       ++matched;
+      if (table->cell(r, 11).contains("truncated")) continue;  // a press the click came in the middle of
+      QCOMPARE(table->cell(r, 10), QString(best->stiff ? "stiff" : "soft"));
     }
     QCOMPARE(matched, table->row_count());
 

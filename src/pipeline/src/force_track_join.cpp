@@ -7,22 +7,24 @@ namespace palpation::pipeline {
 void ForceTrackJoiner::add_track(const TrackPoint& point) {
   if (!track_.empty() && !(point.time_s > track_.back().time_s)) return;
   track_.push_back(point);
+  // Without force (none configured, or the sensor stopped) rows are kept only as long as a
+  // late sample could still need them.
+  const double oldest_needed = force_.empty() ? point.time_s - kHorizonS : force_.front().time_s;
+  while (track_.size() > 2 && track_[1].time_s <= oldest_needed) track_.pop_front();
 }
 
 void ForceTrackJoiner::add_force(const hal::ForceSample& sample) { force_.push_back(sample); }
-
-void ForceTrackJoiner::reset() {
-  track_.clear();
-  force_.clear();
-}
 
 std::size_t ForceTrackJoiner::take(stiffness::PalpationLog& out, bool finish) {
   const double nan = std::nan("");
   std::size_t n = 0;
   while (!force_.empty()) {
     const hal::ForceSample& s = force_.front();
-    // Final only once a row after the sample exists: a later row may still bracket it.
-    if (!finish && (track_.empty() || !(track_.back().time_s > s.time_s))) break;
+    // Final only once a row after the sample exists: a later row may still bracket it. A
+    // sample kHorizonS older than the newest one has waited long enough (the cameras stalled):
+    // no pair arrives that late, so it is final without a position.
+    const bool expired = force_.back().time_s - s.time_s > kHorizonS;
+    if (!finish && !expired && (track_.empty() || !(track_.back().time_s > s.time_s))) break;
     // Drop rows that no later sample can use: the bracketing row j is the last with t <= s.
     while (track_.size() >= 2 && track_[1].time_s <= s.time_s) track_.pop_front();
     cv::Point3d p(nan, nan, nan);
@@ -45,8 +47,8 @@ std::size_t ForceTrackJoiner::take(stiffness::PalpationLog& out, bool finish) {
 stiffness::PalpationLog join_force_and_track(const std::vector<hal::ForceSample>& force,
                                              const std::vector<TrackPoint>& track, double max_gap_s) {
   ForceTrackJoiner joiner(max_gap_s);
+  for (const auto& s : force) joiner.add_force(s);  // first: the rows are then trimmed against them
   for (const auto& t : track) joiner.add_track(t);
-  for (const auto& s : force) joiner.add_force(s);
   stiffness::PalpationLog log;
   joiner.take(log, true);
   return log;

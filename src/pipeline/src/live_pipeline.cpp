@@ -51,6 +51,7 @@ void register_pipeline_metatypes() {
 
 void LatencyWindow::add_ms(double ms) {
   if (!std::isfinite(ms)) return;
+  if (capacity_ == 0) capacity_ = 1;
   if (values_.size() < capacity_) {
     values_.push_back(ms);
   } else {
@@ -108,17 +109,18 @@ Result<ClickSpec> parse_click_spec(const std::string& text) {
   return c;
 }
 
+std::string latency_text(const std::string& name, const LatencyStats& l) {
+  return name + "_count=" + std::to_string(l.count) + "\n" + name + "_p50_ms=" + format_fixed(l.p50_ms, 3) + "\n" + name +
+         "_p99_ms=" + format_fixed(l.p99_ms, 3) + "\n" + name + "_max_ms=" + format_fixed(l.max_ms, 3) + "\n";
+}
+
 std::string stats_text(const LivePipelineStats& s) {
   std::ostringstream o;
   o.imbue(std::locale::classic());
-  auto lat = [&](const char* name, const LatencyStats& l) {
-    o << name << "_count=" << l.count << "\n"
-      << name << "_p50_ms=" << format_fixed(l.p50_ms, 3) << "\n"
-      << name << "_p99_ms=" << format_fixed(l.p99_ms, 3) << "\n"
-      << name << "_max_ms=" << format_fixed(l.max_ms, 3) << "\n";
-  };
+  auto lat = [&](const char* name, const LatencyStats& l) { o << latency_text(name, l); };
   o << "pipeline_pairs_received=" << s.pairs_received << "\npipeline_pairs_processed=" << s.pairs_processed
-    << "\npipeline_pairs_skipped=" << s.pairs_skipped << "\npipeline_pairs_while_tracking=" << s.pairs_while_tracking
+    << "\npipeline_pairs_skipped=" << s.pairs_skipped << "\npipeline_pairs_invalid=" << s.pairs_invalid
+    << "\npipeline_worker_errors=" << s.worker_errors << "\npipeline_pairs_while_tracking=" << s.pairs_while_tracking
     << "\npipeline_pairs_tracked_ok=" << s.pairs_tracked_ok << "\npipeline_pairs_lost=" << s.pairs_lost
     << "\npipeline_pairs_reacquired=" << s.pairs_reacquired << "\npipeline_force_samples=" << s.force_samples
     << "\npipeline_force_rows_analysed=" << s.force_rows_analysed << "\npipeline_presses=" << s.presses
@@ -217,19 +219,29 @@ class LivePipeline::Impl {
   }
 
   Status finish() {
+    // One caller at a time, and never a worker (a slot on a direct connection): it joins them.
+    const auto self = std::this_thread::get_id();
+    if (self == tracking_thread_.get_id() || self == analysis_thread_.get_id())
+      return Status::failure("live pipeline: finish() called from its own worker");
+    std::lock_guard<std::mutex> finish_lock(finish_mutex_);
+    if (finished_) return finish_status_;
     {
       std::lock_guard<std::mutex> lock(input_mutex_);
-      if (finished_) return finish_status_;
       finishing_ = true;
     }
     input_cv_.notify_all();
     if (tracking_thread_.joinable()) tracking_thread_.join();  // hands the last rows over with finish
     if (analysis_thread_.joinable()) analysis_thread_.join();
     finish_status_ = write_outputs();
-    std::lock_guard<std::mutex> lock(input_mutex_);
+    {
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      if (finish_status_ && !worker_error_.empty()) finish_status_ = Status::failure(worker_error_);
+    }
     finished_ = true;
     return finish_status_;
   }
+
+  Status output_status() const { return output_error_.empty() ? Status::success() : Status::failure(output_error_); }
 
   LivePipelineStats stats() const {
     LivePipelineStats s;
@@ -241,6 +253,8 @@ class LivePipeline::Impl {
     }
     std::lock_guard<std::mutex> lock(stats_mutex_);
     s.pairs_processed = counters_.pairs_processed;
+    s.pairs_invalid = counters_.pairs_invalid;
+    s.worker_errors = counters_.worker_errors;
     s.pairs_tracked_ok = counters_.pairs_tracked_ok;
     s.pairs_lost = counters_.pairs_lost;
     s.pairs_reacquired = counters_.pairs_reacquired;
@@ -297,32 +311,55 @@ class LivePipeline::Impl {
   // ---------------- tracking worker ----------------
   void tracking_loop() {
     for (;;) {
-      std::deque<QueuedPair> pairs;
+      std::optional<QueuedPair> pair;
       std::vector<hal::ForceSample> force;
       bool stop_tracking = false, finishing = false;
       {
         std::unique_lock<std::mutex> lock(input_mutex_);
         input_cv_.wait(lock, [&] { return finishing_ || !pairs_.empty() || !force_.empty() || stop_tracking_; });
-        pairs.swap(pairs_);
+        // One pair per round: pairs that arrive meanwhile queue behind it, so the queue's
+        // bound (max_pending_pairs) is the most a frame can wait.
+        if (!pairs_.empty()) {
+          pair = std::move(pairs_.front());
+          pairs_.pop_front();
+        }
         force.swap(force_);
         stop_tracking = stop_tracking_;
         stop_tracking_ = false;
-        finishing = finishing_;  // a click waits for its pair (due_click, per pair)
+        finishing = finishing_ && pairs_.empty();  // a click waits for its pair (due_click, per pair)
       }
-      if (stop_tracking) {
+      // No exception leaves the worker: a failure is reported, tracking stops, the loop goes on.
+      try {
+        if (stop_tracking) {
+          tracker_.reset();
+          contact_mm_.reset();
+        }
+        for (const auto& s : force) {
+          joiner_.add_force(s);
+          if (s.force_valid && std::isfinite(s.f_n)) latest_force_ = s;
+        }
+        if (pair) process_pair(*pair);
+      } catch (const std::exception& e) {
+        worker_failed(std::string("tracking: ") + e.what());
         tracker_.reset();
-        live_contact_ = false;
       }
-      for (const auto& s : force) {
-        joiner_.add_force(s);
-        if (s.force_valid && std::isfinite(s.f_n)) latest_force_ = s;
-      }
-      for (auto& p : pairs) process_pair(p);
       st::PalpationLog rows;
       joiner_.take(rows, finishing);
       hand_to_analysis(std::move(rows), finishing);
       if (finishing) return;
     }
+  }
+
+  // A worker's unexpected failure (an OpenCV exception on a malformed frame, out of memory):
+  // one line for the window and finish(), never a crash of the workstation.
+  void worker_failed(const std::string& what) {
+    const std::string line = what.substr(0, what.find('\n'));
+    {
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      if (worker_error_.empty()) worker_error_ = line;
+      ++counters_.worker_errors;
+    }
+    emit q_->pipelineError(QString::fromStdString(line));
   }
 
   std::optional<Click> due_click(double pair_time_s) {
@@ -385,7 +422,7 @@ class LivePipeline::Impl {
       return;
     }
     tracker_ = std::move(tracker);
-    live_contact_ = false;
+    contact_mm_.reset();
     sample = *init;
     have_sample = true;
     answer(true, std::string("tracking the tool tip from ") + where + " (mask: " + tracker_->mask_source() + ")");
@@ -393,7 +430,14 @@ class LivePipeline::Impl {
 
   void process_pair(const QueuedPair& qp) {
     const hal::StereoPair& pair = qp.pair;
-    if (pair.left.image.empty() || pair.right.image.empty() || pair.left.image.size() != pair.right.image.size()) return;
+    if (pair.left.image.empty() || pair.right.image.empty() || pair.left.image.size() != pair.right.image.size() ||
+        pair.left.image.depth() != CV_8U || pair.right.image.depth() != CV_8U ||
+        (pair.left.image.channels() != 1 && pair.left.image.channels() != 3 && pair.left.image.channels() != 4) ||
+        (pair.right.image.channels() != 1 && pair.right.image.channels() != 3 && pair.right.image.channels() != 4)) {
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      ++counters_.pairs_invalid;  // counted, so received = processed + skipped + invalid
+      return;
+    }
     auto frame = std::make_shared<LiveFrame>();
     frame->pair_index = pair.index;
     frame->left_frame = pair.left.index;
@@ -483,13 +527,12 @@ class LivePipeline::Impl {
   void update_live_depth(ToolView& v, const std::optional<hal::ForceSample>& force) {
     const bool has_pos = std::isfinite(v.position_mm.x) && v.state != ToolState::idle;
     const bool pressing = force && force->f_n >= options_.contact_force_n;
-    if (!has_pos || !pressing) {
-      live_contact_ = false;
-      if (has_pos) contact_mm_ = v.position_mm;  // the last free position: where contact begins
+    if (!has_pos) return;  // no number; the reference stays for a short loss
+    if (!pressing) {
+      contact_mm_ = v.position_mm;  // the last free position: where the contact begins
       return;
     }
-    if (!live_contact_) live_contact_ = true;
-    v.depth_mm = cv::norm(v.position_mm - contact_mm_);
+    if (contact_mm_) v.depth_mm = cv::norm(v.position_mm - *contact_mm_);  // none: tracked from mid-press
   }
 
   void compose(cv::Mat& bgr, const LiveFrame& f) {
@@ -562,20 +605,29 @@ class LivePipeline::Impl {
              disparity_history_.back().time_s - disparity_history_.front().time_s > keep_s)
         disparity_history_.pop_front();
       if (log_csv_ && rows.size() > 0) st::write_palpation_log_rows(*log_csv_, rows);  // what the analysis read
-      if (!online_ && size.area() > 0) online_ = std::make_unique<st::OnlinePalpation>(size, options_.palpation);
       int finalised = 0;
-      if (online_) {
-        const double t0 = clock_->now_s();
-        if (rows.size() > 0) finalised += online_->append(rows);
-        if (finishing) finalised += online_->finish();
-        const double t1 = clock_->now_s();
-        std::lock_guard<std::mutex> lock(stats_mutex_);
-        counters_.force_rows_analysed += static_cast<std::int64_t>(rows.size());
-        counters_.retained_force_rows = online_->retained_samples();
-        if (finalised > 0) analysis_ms_.add_ms((t1 - t0) * 1000.0);
+      try {
+        if (!online_ && size.area() > 0) online_ = std::make_unique<st::OnlinePalpation>(size, options_.palpation);
+        if (online_) {
+          const double t0 = clock_->now_s();
+          if (rows.size() > 0) finalised += online_->append(rows);
+          if (finishing) finalised += online_->finish();
+          const double t1 = clock_->now_s();
+          std::lock_guard<std::mutex> lock(stats_mutex_);
+          counters_.force_rows_analysed += static_cast<std::int64_t>(rows.size());
+          counters_.retained_force_rows = online_->retained_samples();
+          if (finalised > 0) analysis_ms_.add_ms((t1 - t0) * 1000.0);
+        }
+      } catch (const std::exception& e) {
+        worker_failed(std::string("analysis: ") + e.what());
+        finalised = 0;
       }
       if (finalised > 0) {
-        publish();
+        try {
+          publish();
+        } catch (const std::exception& e) {
+          worker_failed(std::string("analysis: ") + e.what());
+        }
         const double now = clock_->now_s();
         const auto& pts = online_->analysis().points;
         std::lock_guard<std::mutex> lock(stats_mutex_);
@@ -680,19 +732,19 @@ class LivePipeline::Impl {
     std::error_code ec;
     fs::create_directories(options_.output_dir, ec);
     if (ec || !fs::is_directory(options_.output_dir)) {
-      output_error_ = "--live-out " + options_.output_dir + ": cannot create the folder";
+      output_error_ = options_.output_option + " " + options_.output_dir + ": cannot create the folder";
       return;
     }
     track_csv_ = std::make_unique<std::ofstream>(fs::path(options_.output_dir) / "track.csv", std::ios::binary);
     if (!*track_csv_) {
-      output_error_ = "--live-out " + options_.output_dir + ": cannot write track.csv";
+      output_error_ = options_.output_option + " " + options_.output_dir + ": cannot write track.csv";
       track_csv_.reset();
       return;
     }
     *track_csv_ << kTrackCsvHeader << "\n";
     log_csv_ = std::make_unique<std::ofstream>(fs::path(options_.output_dir) / "palpation_log.csv", std::ios::binary);
     if (!*log_csv_) {
-      output_error_ = "--live-out " + options_.output_dir + ": cannot write palpation_log.csv";
+      output_error_ = options_.output_option + " " + options_.output_dir + ": cannot write palpation_log.csv";
       log_csv_.reset();
       return;
     }
@@ -705,7 +757,7 @@ class LivePipeline::Impl {
     track_csv_->flush();
     log_csv_->flush();
     if (!*track_csv_ || !*log_csv_)
-      return Status::failure("--live-out " + options_.output_dir + ": track.csv or palpation_log.csv write failed");
+      return Status::failure(options_.output_option + " " + options_.output_dir + ": track.csv or palpation_log.csv write failed");
     track_csv_.reset();
     log_csv_.reset();
     st::PalpationAnalysis empty;
@@ -717,8 +769,12 @@ class LivePipeline::Impl {
       f << text;
       return static_cast<bool>(f);
     };
-    bool ok = write(dir / "points.csv", st::points_csv(a)) && write(dir / "summary.json", st::summary_json(a, notes));
-    if (ok && !canvas_.empty()) {
+    for (const auto& [file, text] : {std::pair<const char*, std::string>{"points.csv", st::points_csv(a)},
+                                     {"summary.json", st::summary_json(a, notes)}})
+      if (!write(dir / file, text))
+        return Status::failure(options_.output_option + " " + options_.output_dir + ": cannot write " + file);
+    bool ok = true;
+    if (!canvas_.empty()) {
       cv::Mat map = canvas_.clone();
       st::OverlayOptions ov;
       ov.draw_rectangle = true;
@@ -729,7 +785,7 @@ class LivePipeline::Impl {
         ok = false;
       }
     }
-    if (!ok) return Status::failure("--live-out " + options_.output_dir + ": cannot write the results");
+    if (!ok) return Status::failure(options_.output_option + " " + options_.output_dir + ": cannot write map.png");
     return Status::success();
   }
 
@@ -746,6 +802,8 @@ class LivePipeline::Impl {
   std::optional<Click> click_;
   bool stop_tracking_ = false;
   bool finishing_ = false;
+  // finish_mutex_ guards the end: finished_ and finish_status_.
+  std::mutex finish_mutex_;
   bool finished_ = false;
   Status finish_status_ = Status::success();
   std::int64_t pairs_received_ = 0, pairs_skipped_ = 0, force_received_ = 0;
@@ -758,8 +816,7 @@ class LivePipeline::Impl {
   std::optional<hal::ForceSample> latest_force_;
   cv::Mat rect_l_, rect_r_, grey_l_, grey_r_;
   double last_time_s_ = 0.0;
-  bool live_contact_ = false;
-  cv::Point3d contact_mm_;
+  std::optional<cv::Point3d> contact_mm_;  // where the tip was when the force last passed contact_force_n
   std::vector<Disparity> disparities_;
   std::unique_ptr<std::ofstream> track_csv_;  // tracking worker writes it
   std::unique_ptr<std::ofstream> log_csv_;    // analysis worker writes it
@@ -801,12 +858,13 @@ class LivePipeline::Impl {
   mutable std::mutex stats_mutex_;
   struct {
     std::int64_t pairs_processed = 0, pairs_tracked_ok = 0, pairs_lost = 0, pairs_reacquired = 0,
-                 pairs_while_tracking = 0, force_rows_analysed = 0, presses = 0;
+                 pairs_while_tracking = 0, force_rows_analysed = 0, presses = 0, pairs_invalid = 0, worker_errors = 0;
     std::size_t retained_force_rows = 0;
   } counters_;
   LatencyWindow process_ms_, frame_age_ms_, press_latency_ms_{2000}, analysis_ms_{2000};
   std::optional<tr::RectifiedGeometry> geometry_;
   QString calibration_error_;
+  std::string worker_error_;  // the first failure of a worker
 
   std::thread tracking_thread_, analysis_thread_;
 };
@@ -830,6 +888,7 @@ void LivePipeline::reset_map() { impl_->reset_map(); }
 void LivePipeline::set_reference_map(const stiffness::StiffnessMap& map, double d) { impl_->set_reference_map(map, d); }
 void LivePipeline::set_target_force_n(double n) { impl_->set_target_force_n(n); }
 Status LivePipeline::finish() { return impl_->finish(); }
+Status LivePipeline::output_status() const { return impl_->output_status(); }
 LivePipelineStats LivePipeline::stats() const { return impl_->stats(); }
 std::shared_ptr<const PalpationSnapshot> LivePipeline::snapshot() const { return impl_->snapshot(); }
 std::shared_ptr<const LiveFrame> LivePipeline::take_latest_frame() { return impl_->take_latest_frame(); }

@@ -38,11 +38,41 @@ std::vector<TrackPoint> track_at_30hz(double t0, double t1) {
 
 bool same(double a, double b) { return (std::isnan(a) && std::isnan(b)) || a == b; }
 
+// The join as palpation analyze --session did it before the joiner existed (an index walk over
+// the whole track), kept here as the independent reference.
+stiffness::PalpationLog reference_join(const std::vector<hal::ForceSample>& force, const std::vector<TrackPoint>& tr,
+                                       double max_gap_s) {
+  stiffness::PalpationLog log;
+  std::size_t j = 0;
+  const double nan = std::nan("");
+  for (const auto& s : force) {
+    while (j + 1 < tr.size() && tr[j + 1].time_s <= s.time_s) ++j;
+    cv::Point3d p(nan, nan, nan);
+    cv::Point2d q(nan, nan);
+    if (j + 1 < tr.size() && tr[j].time_s <= s.time_s && tr[j + 1].time_s - tr[j].time_s <= max_gap_s) {
+      const double a = (s.time_s - tr[j].time_s) / (tr[j + 1].time_s - tr[j].time_s);
+      p = tr[j].mm + (tr[j + 1].mm - tr[j].mm) * a;
+      q = tr[j].px + (tr[j + 1].px - tr[j].px) * a;
+    }
+    log.time_s.push_back(s.time_s);
+    log.force_n.push_back(s.force_valid ? s.f_n : nan);
+    log.tool_mm.push_back(p);
+    log.image_px.push_back(q);
+  }
+  return log;
+}
+
 TEST(ForceTrackJoiner, IncrementalEqualsWholeStreamWhateverTheChunking) {
   const auto force = force_at_1khz(0.0, 3.0);
   const auto track = track_at_30hz(0.05, 2.9);
-  const auto whole = join_force_and_track(force, track, 0.2);
+  const auto whole = reference_join(force, track, 0.2);
   ASSERT_EQ(whole.size(), force.size());
+  const auto offline = join_force_and_track(force, track, 0.2);
+  ASSERT_EQ(offline.size(), whole.size());
+  for (std::size_t i = 0; i < whole.size(); ++i) {
+    ASSERT_TRUE(same(offline.tool_mm[i].y, whole.tool_mm[i].y)) << i;
+    ASSERT_TRUE(same(offline.image_px[i].x, whole.image_px[i].x)) << i;
+  }
   std::mt19937 rng(3);
   for (int trial = 0; trial < 5; ++trial) {
     ForceTrackJoiner j(0.2);
@@ -92,6 +122,27 @@ TEST(ForceTrackJoiner, NeverInventsAPosition) {
   const double t = log.time_s[i];
   EXPECT_NEAR(log.tool_mm[i].x, t, 1e-12);
   EXPECT_NEAR(log.image_px[i].y, 200 - t, 1e-12);
+}
+
+TEST(ForceTrackJoiner, HoldsNothingWithoutBoundWhenOneStreamStops) {
+  ForceTrackJoiner j(0.2);
+  stiffness::PalpationLog out;
+  // No force at all (--force none): track rows are not hoarded.
+  for (int k = 0; k < 3000; ++k) j.add_track({k / 30.0, {1, 2, 3}, {4, 5}});
+  EXPECT_LE(j.held_track_rows(), 2 + static_cast<std::size_t>(ForceTrackJoiner::kHorizonS * 30) + 1);
+  // The cameras stall: force samples wait at most kHorizonS, then go out without a position.
+  std::uint64_t serial = 0;
+  for (int k = 0; k < 10000; ++k) {
+    hal::ForceSample s;
+    s.time_s = 100.0 + k * 0.001;
+    s.serial = serial++;
+    s.force_valid = true;
+    j.add_force(s);
+    j.take(out);
+  }
+  EXPECT_LE(j.pending_force(), static_cast<std::size_t>(ForceTrackJoiner::kHorizonS * 1000) + 2);
+  ASSERT_GT(out.size(), 7000u);
+  for (std::size_t i = 0; i < out.size(); ++i) ASSERT_TRUE(std::isnan(out.tool_mm[i].x));
 }
 
 TEST(ForceTrackJoiner, WaitsForARowAfterTheSample) {

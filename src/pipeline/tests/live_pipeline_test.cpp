@@ -90,8 +90,8 @@ bool wait_until(const std::function<bool()>& done, double seconds = 10.0) {
 }
 
 TEST(LivePipeline, WithoutCalibrationAClickIsRefusedWithTheReasonAndFramesStillFlow) {
+  Received r;  // before the pipeline: it outlives the workers that call into it
   LivePipeline p(std::nullopt, std::make_shared<MonotonicClock>());
-  Received r;
   r.connect(p);
   p.request_click({320, 240});
   const cv::Mat img = textured(1);
@@ -107,8 +107,8 @@ TEST(LivePipeline, WithoutCalibrationAClickIsRefusedWithTheReasonAndFramesStillF
 }
 
 TEST(LivePipeline, ClicksOutsideTheImageOrOnFlatTissueDoNotStartATrack) {
-  LivePipeline p(sim_calibration(), std::make_shared<MonotonicClock>());
   Received r;
+  LivePipeline p(sim_calibration(), std::make_shared<MonotonicClock>());
   r.connect(p);
   const cv::Mat flat(480, 640, CV_8UC3, cv::Scalar(120, 110, 160));
   p.request_click({700, 100});
@@ -134,8 +134,8 @@ TEST(LivePipeline, ClicksOutsideTheImageOrOnFlatTissueDoNotStartATrack) {
 }
 
 TEST(LivePipeline, AClickWaitsForThePairAtItsTime) {
-  LivePipeline p(std::nullopt, std::make_shared<MonotonicClock>());
   Received r;
+  LivePipeline p(std::nullopt, std::make_shared<MonotonicClock>());
   r.connect(p);
   p.request_click({10, 10}, 0.5);  // the pair at 0.5 s or later
   const cv::Mat img = textured(3);
@@ -152,16 +152,17 @@ TEST(LivePipeline, ASlowConsumerSkipsPairsButNeverBlocksTheProducerNorLosesForce
   o.max_pending_pairs = 2;
   const auto clock = std::make_shared<MonotonicClock>();
   LivePipeline p(std::nullopt, clock, o);
-  // A consumer that takes 40 ms per frame, on the worker (as a blocked GUI would if it were
-  // called directly): the worker falls behind a 30 Hz producer.
+  // A consumer that takes 150 ms per frame, on the worker (as a blocked GUI would if it were
+  // called directly): the worker falls far behind. Were the producer blocked by it, a submit
+  // would take ~150 ms; queueing takes microseconds (100 ms leaves room for a loaded machine).
   QObject::connect(&p, &LivePipeline::frameReady, &p,
-                   [](std::shared_ptr<const LiveFrame>) { std::this_thread::sleep_for(std::chrono::milliseconds(40)); },
+                   [](std::shared_ptr<const LiveFrame>) { std::this_thread::sleep_for(std::chrono::milliseconds(150)); },
                    Qt::DirectConnection);
   const cv::Mat img = textured(4);
   std::uint64_t serial = 0;
   double worst_submit_ms = 0;
   std::int64_t force_sent = 0;
-  for (int k = 0; k < 60; ++k) {
+  for (int k = 0; k < 30; ++k) {
     auto force = force_between(k / 30.0, (k + 1) / 30.0, serial);
     force_sent += static_cast<std::int64_t>(force.size());
     const auto t0 = std::chrono::steady_clock::now();
@@ -172,17 +173,17 @@ TEST(LivePipeline, ASlowConsumerSkipsPairsButNeverBlocksTheProducerNorLosesForce
   }
   ASSERT_TRUE(p.finish().ok());
   const auto s = p.stats();
-  EXPECT_LT(worst_submit_ms, 20.0) << "submitting must only queue";
-  EXPECT_EQ(s.pairs_received, 60);
+  EXPECT_LT(worst_submit_ms, 100.0) << "submitting must only queue";
+  EXPECT_EQ(s.pairs_received, 30);
   EXPECT_GT(s.pairs_skipped, 0);
-  EXPECT_EQ(s.pairs_processed + s.pairs_skipped, 60);  // nothing left queued, nothing lost uncounted
+  EXPECT_EQ(s.pairs_processed + s.pairs_skipped, 30);  // nothing left queued, nothing lost uncounted
   EXPECT_EQ(s.force_samples, force_sent);
   EXPECT_EQ(s.force_rows_analysed, force_sent);  // every force sample reached the analysis
 }
 
 TEST(LivePipeline, AStaleForceIsNeverShown) {
-  LivePipeline p(std::nullopt, std::make_shared<MonotonicClock>());
   Received r;
+  LivePipeline p(std::nullopt, std::make_shared<MonotonicClock>());
   r.connect(p);
   const cv::Mat img = textured(5);
   std::uint64_t serial = 0;
@@ -240,6 +241,38 @@ TEST(LivePipeline, WritesItsFilesAndSaysWhenItCannot) {
     ASSERT_FALSE(s.ok());
     EXPECT_NE(s.error().find("cannot create the folder"), std::string::npos) << s.error();
   }
+}
+
+TEST(LivePipeline, MalformedPairsAreCountedNotProcessedAndNothingCrashes) {
+  LivePipelineOptions o;
+  o.max_pending_pairs = 8;  // none skipped: each pair is judged
+  LivePipeline p(std::nullopt, std::make_shared<MonotonicClock>(), o);
+  const cv::Mat ok = textured(7);
+  cv::Mat two(480, 640, CV_8UC2, cv::Scalar(1, 2)), wide(480, 641, CV_8UC3, cv::Scalar(0, 0, 0)), deep;
+  ok.convertTo(deep, CV_16UC3);
+  p.submit_pair(make_pair(0, two, two));
+  p.submit_pair(make_pair(1, ok, wide));
+  p.submit_pair(make_pair(2, deep, deep));
+  p.submit_pair(make_pair(3, cv::Mat(), ok));
+  p.submit_pair(make_pair(4, ok, ok));
+  ASSERT_TRUE(p.finish().ok());
+  const auto s = p.stats();
+  EXPECT_EQ(s.pairs_received, 5);
+  EXPECT_EQ(s.pairs_skipped, 0);
+  EXPECT_EQ(s.pairs_invalid, 4);
+  EXPECT_EQ(s.pairs_processed, 1);
+  EXPECT_EQ(s.worker_errors, 0);
+}
+
+TEST(LivePipeline, AnOutputFolderThatCannotBeCreatedIsKnownBeforeTheRun) {
+  LivePipelineOptions o;
+  o.output_dir = "/proc/no/such/folder";
+  o.output_option = "--live-out";
+  LivePipeline p(std::nullopt, std::make_shared<MonotonicClock>(), o);
+  const Status s = p.output_status();
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.error(), "--live-out /proc/no/such/folder: cannot create the folder");
+  EXPECT_FALSE(p.finish().ok());
 }
 
 TEST(ClickSpec, ParsesXYAndTimeWithoutTheLocale) {

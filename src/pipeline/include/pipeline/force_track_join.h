@@ -23,6 +23,11 @@ struct TrackPoint {
 
 class ForceTrackJoiner {
  public:
+  // Pairs reach the pipeline at most this long after the force samples of their time (the
+  // capture session waits 0.1 s for force; a queue of 4 pairs is 0.13 s): what is pending
+  // beyond it is decided without waiting, so nothing held grows without bound.
+  static constexpr double kHorizonS = 2.0;
+
   explicit ForceTrackJoiner(double max_gap_s = 0.2) : max_gap_s_(max_gap_s) {}
 
   // Track rows in time order (a row not after the previous one is ignored).
@@ -33,7 +38,7 @@ class ForceTrackJoiner {
   // in time order; returns how many.
   std::size_t take(stiffness::PalpationLog& out, bool finish = false);
   std::size_t pending_force() const { return force_.size(); }
-  void reset();
+  std::size_t held_track_rows() const { return track_.size(); }
 
  private:
   double max_gap_s_;

@@ -49,6 +49,7 @@ struct LivePipelineOptions {
   // analysis read, in the LOG.csv format of `palpation analyze --log`; both streamed while
   // running), points.csv, summary.json and map.png (written by finish()); empty: nothing.
   std::string output_dir;
+  std::string output_option = "--out";  // how the folder was named, for the messages ("--live-out" in the GUI)
 };
 
 enum class ToolState { idle, ok, lost, reacquired };
@@ -98,6 +99,8 @@ struct LivePipelineStats {
   std::int64_t pairs_received = 0;
   std::int64_t pairs_processed = 0;
   std::int64_t pairs_skipped = 0;       // dropped from the queue because the tracker fell behind
+  std::int64_t pairs_invalid = 0;       // empty, of unequal sizes or not 8-bit 1/3/4 channels: not processed
+  std::int64_t worker_errors = 0;       // unexpected failures caught in the workers (pipelineError)
   std::int64_t pairs_tracked_ok = 0, pairs_lost = 0, pairs_reacquired = 0;  // while a track runs
   std::int64_t pairs_while_tracking = 0;
   std::int64_t force_samples = 0;       // received; every one reaches the analysis
@@ -144,6 +147,9 @@ class LivePipeline final : public QObject {
   // would at the end of the log, writes the output files (output_dir). Idempotent; after it
   // submit_* are ignored.
   Status finish();
+  // Whether the output folder could be opened (checked at construction): a failure here is
+  // known before the run, not after it.
+  Status output_status() const;
 
   // The newest frame not yet taken (null if none): the display's mailbox. Holding only the
   // newest bounds what waits for a slow GUI to one frame, however long it stalls.
@@ -167,6 +173,8 @@ class LivePipeline final : public QObject {
   void palpationChanged(std::shared_ptr<const palpation::pipeline::PalpationSnapshot> snapshot);
   // started: the tracker runs from the click; else message says why not (one line).
   void clickFinished(bool started, const QString& message);
+  // A worker caught an unexpected failure (one line); the pipeline goes on (tracking stopped).
+  void pipelineError(const QString& message);
 
  private:
   std::unique_ptr<Impl> impl_;
@@ -195,8 +203,10 @@ struct ClickSpec {
 };
 Result<ClickSpec> parse_click_spec(const std::string& text);
 
-// key=value lines of the pipeline's counters and latencies (for --print-stats).
+// key=value lines of the pipeline's counters and latencies (for --print-stats), and of one
+// latency (NAME_count, NAME_p50_ms, NAME_p99_ms, NAME_max_ms).
 std::string stats_text(const LivePipelineStats& s);
+std::string latency_text(const std::string& name, const LatencyStats& l);
 
 void register_pipeline_metatypes();
 
