@@ -37,6 +37,7 @@ LivePalpationPanel::LivePalpationPanel(QWidget* parent) : QWidget(parent) {
   QFont b = status_->font();
   b.setBold(true);
   status_->setFont(b);
+  status_->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Preferred);  // its text must not re-lay out the window
   reset_ = new QPushButton(tr("Reset map"), this);
   export_csv_ = new QPushButton(tr("Export table..."), this);
   export_png_ = new QPushButton(tr("Export map..."), this);
@@ -111,7 +112,7 @@ void LivePalpationPanel::show_snapshot(const std::shared_ptr<const pipeline::Pal
                                                                            : QColor(120, 120, 120));
     }
   }
-  if (had == 0 && n > 0) table_->resizeColumnsToContents();
+  if (n > had) table_->resizeColumnsToContents();  // once per new press, not per frame
   if (n > had) table_->scrollToBottom();
   if (!a || n == 0) {
     status_->setText(tr("Live map: no points yet (track the tool, then press)"));
@@ -126,7 +127,7 @@ void LivePalpationPanel::show_snapshot(const std::shared_ptr<const pipeline::Pal
     status_->setStyleSheet(a->contrast() ? "color: #2e7d32;" : "color: #555;");
     if (!snap->force_depth_plot.empty())  // drawn on the pipeline's worker, only scaled here
       plot_->setPixmap(QPixmap::fromImage(to_qimage(snap->force_depth_plot))
-                           .scaled(plot_->size(), Qt::KeepAspectRatio, Qt::SmoothTransformation));
+                           .scaled(plot_->size(), Qt::KeepAspectRatio, Qt::FastTransformation));
   }
   export_csv_->setEnabled(n > 0);
   export_png_->setEnabled(n > 0);

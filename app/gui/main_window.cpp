@@ -160,7 +160,7 @@ void MainWindow::start_live_pipeline() {
             live_palpation_->show_snapshot(snap);
             const bool has_points = snap->analysis && !snap->analysis->points.empty();
             if (has_points) {
-              view_overlay_.set_map(PublishedStiffnessMap{snap->map, snap->mean_disparity_px});
+              view_overlay_.set_moved_map(PublishedStiffnessMap{snap->map, snap->mean_disparity_px}, snap->right_map);
               if (!live_points_seen_) {  // the map grows on the right view, in its own (rectified) pixels
                 if (rectify_action_->isEnabled()) rectify_action_->setChecked(true);
                 show_map_action_->setChecked(true);
@@ -193,7 +193,8 @@ void MainWindow::start_live_pipeline() {
   heartbeat_.setTimerType(Qt::PreciseTimer);
   connect(&heartbeat_, &QTimer::timeout, this, [this] {
     const double now = clock_->now_s();
-    if (heartbeat_last_s_ >= 0) gui_stall_ms_.add_ms(std::max(0.0, (now - heartbeat_last_s_) * 1000.0 - 5.0));
+    // From 1 s on: the window's creation and first layout are not the running loop.
+    if (heartbeat_last_s_ >= 1.0) gui_stall_ms_.add_ms(std::max(0.0, (now - heartbeat_last_s_) * 1000.0 - 5.0));
     heartbeat_last_s_ = now;
   });
   if (options_.measure_gui) heartbeat_.start();  // 200 wake-ups a second: only when measuring

@@ -135,6 +135,13 @@ void RightEyeStiffnessOverlay::set_map(const std::optional<PublishedStiffnessMap
   warped_.reset();
 }
 
+void RightEyeStiffnessOverlay::set_moved_map(const std::optional<PublishedStiffnessMap>& map,
+                                             const st::StiffnessMap& moved) {
+  map_ = map;
+  warped_ = moved;
+  warped_size_ = moved.image_size;
+}
+
 const st::StiffnessMap* RightEyeStiffnessOverlay::right_map(cv::Size size) {
   if (!map_) return nullptr;
   if (!warped_ || warped_size_ != size) {

@@ -85,6 +85,9 @@ class PalpationPanel final : public QWidget {
 class RightEyeStiffnessOverlay {
  public:
   void set_map(const std::optional<PublishedStiffnessMap>& map);
+  // A map already moved to the right frame (the live pipeline does it on its worker): used
+  // as it is for frames of that size, so a new point costs the GUI thread no warp.
+  void set_moved_map(const std::optional<PublishedStiffnessMap>& map, const stiffness::StiffnessMap& moved);
   bool has_map() const { return map_.has_value(); }
   void draw_map_only(cv::Mat& right_bgr);
 

@@ -68,6 +68,8 @@ TrackingPanel::TrackingPanel(QWidget* parent) : QWidget(parent) {
   position_ = new QLabel(tr("X -- Y -- Z -- mm   depth -- mm"), this);
   click_ = new QLabel(this);
   click_->setWordWrap(true);
+  // Texts that change every frame must not re-lay out the window (their width is not a hint).
+  for (QLabel* l : {state_, position_, click_}) l->setSizePolicy(QSizePolicy::Ignored, QSizePolicy::Preferred);
   auto* hint = new QLabel(tr("Left click: track there (again: re-initialise). Right click or Esc: stop."), this);
   hint->setStyleSheet("color: #666;");
   text->addWidget(state_);

@@ -713,6 +713,7 @@ class LivePipeline::Impl {
       }
       snap->mean_disparity_px = n > 0 ? sum / n : std::nan("");
       if (!full.points.empty()) snap->force_depth_plot = st::render_force_depth_plot(full, cv::Size(600, 400));
+      if (!full.points.empty()) snap->right_map = move_map_to_right(snap->map, snap->mean_disparity_px, snap->map.image_size);
       {
         std::lock_guard<std::mutex> lock(stats_mutex_);
         counters_.presses = static_cast<std::int64_t>(a->points.size());

@@ -86,6 +86,7 @@ struct PalpationSnapshot {
   std::shared_ptr<const stiffness::PalpationAnalysis> analysis;  // points, grouping, regions
   stiffness::StiffnessMap map;      // in the rectified left image
   double mean_disparity_px = std::nan("");  // of the track at the presses' contacts: left -> right shift
+  stiffness::StiffnessMap right_map;  // `map` moved to the right frame (move_map_to_right), on the worker
   cv::Mat force_depth_plot;         // thesis fig. 2.25 of the points (BGR), drawn on the worker
   std::int64_t version = 0;         // increases with every publication
 };
