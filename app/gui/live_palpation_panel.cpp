@@ -112,8 +112,10 @@ void LivePalpationPanel::show_snapshot(const std::shared_ptr<const pipeline::Pal
                                                                            : QColor(120, 120, 120));
     }
   }
-  if (n > had) table_->resizeColumnsToContents();  // once per new press, not per frame
-  if (n > had) table_->scrollToBottom();
+  if (n > had) {  // once per new press, not per frame
+    table_->resizeColumnsToContents();
+    table_->scrollToBottom();
+  }
   if (!a || n == 0) {
     status_->setText(tr("Live map: no points yet (track the tool, then press)"));
     status_->setStyleSheet("");

@@ -94,7 +94,7 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
     eye_from_pipeline_ms_.add_ms((now - shown_frame_->received_s) * 1000.0);
   });
   connect(palpation_, &PalpationPanel::stiffnessMapChanged, this, [this] {
-    if (!live_points_seen_) view_overlay_.set_map(palpation_->published_map());
+    if (!live_points_seen_) show_analysed_map_on_view();
     if (live_) {
       const auto& m = palpation_->published_map();
       live_->set_reference_map(m ? m->left : stiffness::StiffnessMap{}, m ? m->mean_disparity_px : std::nan(""));
@@ -160,7 +160,7 @@ void MainWindow::start_live_pipeline() {
             live_palpation_->show_snapshot(snap);
             const bool has_points = snap->analysis && !snap->analysis->points.empty();
             if (has_points) {
-              view_overlay_.set_moved_map(PublishedStiffnessMap{snap->map, snap->mean_disparity_px}, snap->right_map);
+              view_map_.set_moved_map(snap->map, snap->mean_disparity_px, snap->right_map, ++view_map_key_);
               if (!live_points_seen_) {  // the map grows on the right view, in its own (rectified) pixels
                 if (rectify_action_->isEnabled()) rectify_action_->setChecked(true);
                 show_map_action_->setChecked(true);
@@ -168,7 +168,7 @@ void MainWindow::start_live_pipeline() {
               live_points_seen_ = true;
             } else if (live_points_seen_) {  // reset
               live_points_seen_ = false;
-              view_overlay_.set_map(palpation_->published_map());
+              show_analysed_map_on_view();
             }
           },
           Qt::QueuedConnection);
@@ -211,8 +211,7 @@ void MainWindow::on_left_view_clicked(QPointF px, Qt::MouseButton button) {
     return;
   }
   if (button != Qt::LeftButton) return;
-  const bool rectified_view = rectify_action_->isChecked() && rectifier_;
-  live_->request_click(cv::Point2d(px.x(), px.y()), -std::numeric_limits<double>::infinity(), !rectified_view);
+  live_->request_click(cv::Point2d(px.x(), px.y()), -std::numeric_limits<double>::infinity(), !rectified_view());
 }
 
 Status MainWindow::finish_live() {
@@ -258,8 +257,8 @@ void MainWindow::show_latest_live_frame() {
 
 std::optional<QPointF> MainWindow::to_view_px(cv::Point2d p, int side) const {
   if (!std::isfinite(p.x) || !std::isfinite(p.y)) return std::nullopt;
-  if (rectify_action_->isChecked() && rectifier_) return QPointF(p.x, p.y);
-  if (!rectifier_) return QPointF(p.x, p.y);  // no calibration: the pipeline tracked raw frames (it refuses clicks)
+  // Rectified views, or no calibration (then nothing is tracked: the pipeline refuses clicks).
+  if (rectified_view() || !rectifier_) return QPointF(p.x, p.y);
   const auto raw = rectifier_->raw_points(side, {cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y))});
   if (raw.empty()) return std::nullopt;
   return QPointF(raw[0].x, raw[0].y);
@@ -408,18 +407,26 @@ void MainWindow::show_latest_pair() {
 
 bool MainWindow::rectified_view() const { return rectify_action_->isChecked() && rectifier_.has_value(); }
 
-bool MainWindow::live_frames_flowing() const {
-  return shown_frame_ && shown_frame_->rectified && clock_->now_s() - shown_frame_->processed_s < 0.3;
+bool MainWindow::live_frame_recent() const {
+  return shown_frame_ && clock_->now_s() - shown_frame_->processed_s < kLiveStaleAfterS;
 }
+
+bool MainWindow::live_frames_flowing() const { return live_frame_recent() && shown_frame_->rectified; }
 
 void MainWindow::draw_view_map(hal::StereoPair& shown, bool map_coordinates) {
   // The map is in the (rectified) left image's pixels: drawn only on views in those pixels
   // (a raw view of a distorting endoscope would put it in the wrong place).
-  if (!map_coordinates || !show_map_action_->isChecked() || !view_overlay_.has_map() || shown.right.image.empty()) return;
+  if (!map_coordinates || !show_map_action_->isChecked() || !view_map_.has_map() || shown.right.image.empty()) return;
   if (shown.right.image.channels() == 1) cv::cvtColor(shown.right.image, view_right_, cv::COLOR_GRAY2BGR);
   else shown.right.image.copyTo(view_right_);
-  if (view_right_.type() == CV_8UC3) view_overlay_.draw_map_only(view_right_);
+  view_map_.draw_map(view_right_);
   shown.right.image = view_right_;
+}
+
+void MainWindow::show_analysed_map_on_view() {
+  const auto& m = palpation_->published_map();
+  if (m) view_map_.set_map(m->left, m->mean_disparity_px, ++view_map_key_);
+  else view_map_.clear_map();
 }
 
 void MainWindow::open_calibration() {
@@ -449,10 +456,9 @@ void MainWindow::on_device_status(CaptureThread, const QString&) {
 
 void MainWindow::update_right_eye() {
   if (!right_eye_->isVisible()) return;
-  right_eye_->set_force(force_->current(), force_->target_n());
-  // Stale when the camera stalls, and also when the pipeline stops delivering frames.
-  const bool pipeline_stale = !shown_frame_ || clock_->now_s() - shown_frame_->processed_s > 0.3;
-  right_eye_->set_stale(video_->eye(hal::SourceId::Right)->feed_state() != FeedState::Live || pipeline_stale);
+  // The force is drawn into the composed frame (its own banner is off). Stale when the camera
+  // stalls, and also when the pipeline stops delivering frames.
+  right_eye_->set_stale(video_->eye(hal::SourceId::Right)->feed_state() != FeedState::Live || !live_frame_recent());
 }
 
 }  // namespace palpation::gui

@@ -13,6 +13,7 @@
 #include "gui/palpation_panel.h"
 
 #include <pipeline/live_pipeline.h>
+#include <pipeline/right_eye_composer.h>
 
 #include <QMainWindow>
 #include <QTimer>
@@ -103,7 +104,9 @@ class MainWindow final : public QMainWindow {
   std::optional<QPointF> to_view_px(cv::Point2d rectified_px, int side) const;
   void update_tool_markers(const pipeline::LiveFrame& frame);
   bool rectified_view() const;       // the views show rectified frames
-  bool live_frames_flowing() const;  // the pipeline delivers rectified frames now
+  bool live_frame_recent() const;    // the pipeline delivered a frame within kLiveStaleAfterS
+  bool live_frames_flowing() const;  // ... and it was rectified
+  void show_analysed_map_on_view();  // the palpation panel's map (an analysed session) on the right view
   void draw_view_map(hal::StereoPair& shown, bool map_coordinates);
 
   std::shared_ptr<const Clock> clock_;
@@ -126,7 +129,9 @@ class MainWindow final : public QMainWindow {
   QTimer right_eye_timer_;
 
   PalpationPanel* palpation_ = nullptr;
-  RightEyeStiffnessOverlay view_overlay_;  // main window's right view (map only)
+  pipeline::RightEyeComposer view_map_;  // main window's right view (map only)
+  std::int64_t view_map_key_ = 0;
+  static constexpr double kLiveStaleAfterS = 0.3;
   QAction* rectify_action_ = nullptr;
   QAction* show_map_action_ = nullptr;
   QAction* right_eye_action_ = nullptr;

@@ -1,6 +1,5 @@
 #include "gui/palpation_panel.h"
 
-#include <pipeline/right_eye_composer.h>
 #include <pipeline/session_analysis.h>
 
 #include <QComboBox>
@@ -129,32 +128,5 @@ void PalpationPanel::on_finished() {
   emit stiffnessMapChanged();
   emit analysisFinished(ok);
 }
-
-void RightEyeStiffnessOverlay::set_map(const std::optional<PublishedStiffnessMap>& map) {
-  map_ = map;
-  warped_.reset();
-}
-
-void RightEyeStiffnessOverlay::set_moved_map(const std::optional<PublishedStiffnessMap>& map,
-                                             const st::StiffnessMap& moved) {
-  map_ = map;
-  warped_ = moved;
-  warped_size_ = moved.image_size;
-}
-
-const st::StiffnessMap* RightEyeStiffnessOverlay::right_map(cv::Size size) {
-  if (!map_) return nullptr;
-  if (!warped_ || warped_size_ != size) {
-    // Left -> right of a rectified pair: x_r = x_l - d (docs/gui.md). Unknown d: unmoved.
-    warped_ = pipeline::move_map_to_right(map_->left, map_->mean_disparity_px, size);
-    warped_size_ = size;
-  }
-  return &*warped_;
-}
-
-void RightEyeStiffnessOverlay::draw_map_only(cv::Mat& right_bgr) {
-  if (const st::StiffnessMap* m = right_map(right_bgr.size())) st::draw_stiffness_overlay(right_bgr, *m);
-}
-
 
 }  // namespace palpation::gui

@@ -78,24 +78,4 @@ class PalpationPanel final : public QWidget {
   std::optional<PublishedStiffnessMap> published_;
 };
 
-// Draws a published map on the main window's right view: moved to the right frame (a
-// horizontal shift by the mean disparity, [1 0 -d; 0 1 0; 0 0 1], pipeline::move_map_to_right).
-// The moved map is cached per frame size, so a frame costs only the drawing. (The surgeon's
-// right-eye frame is composed by the live pipeline, pipeline/right_eye_composer.h.)
-class RightEyeStiffnessOverlay {
- public:
-  void set_map(const std::optional<PublishedStiffnessMap>& map);
-  // A map already moved to the right frame (the live pipeline does it on its worker): used
-  // as it is for frames of that size, so a new point costs the GUI thread no warp.
-  void set_moved_map(const std::optional<PublishedStiffnessMap>& map, const stiffness::StiffnessMap& moved);
-  bool has_map() const { return map_.has_value(); }
-  void draw_map_only(cv::Mat& right_bgr);
-
- private:
-  const stiffness::StiffnessMap* right_map(cv::Size size);
-  std::optional<PublishedStiffnessMap> map_;
-  std::optional<stiffness::StiffnessMap> warped_;  // for warped_size_
-  cv::Size warped_size_;
-};
-
 }  // namespace palpation::gui

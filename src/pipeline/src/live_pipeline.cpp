@@ -12,9 +12,6 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include <QMutex>
-#include <QMutexLocker>
-
 #include <algorithm>
 #include <charconv>
 #include <condition_variable>
@@ -208,7 +205,7 @@ class LivePipeline::Impl {
 
   void set_reference_map(const st::StiffnessMap& map, double d) {
     std::lock_guard<std::mutex> lock(snapshot_mutex_);
-    if (map.image_size.area() > 0) reference_ = PublishedMap{map, d};
+    if (map.image_size.area() > 0) reference_ = std::make_shared<const PublishedMap>(PublishedMap{map, d});
     else reference_.reset();
     ++reference_version_;
   }
@@ -430,10 +427,10 @@ class LivePipeline::Impl {
 
   void process_pair(const QueuedPair& qp) {
     const hal::StereoPair& pair = qp.pair;
-    if (pair.left.image.empty() || pair.right.image.empty() || pair.left.image.size() != pair.right.image.size() ||
-        pair.left.image.depth() != CV_8U || pair.right.image.depth() != CV_8U ||
-        (pair.left.image.channels() != 1 && pair.left.image.channels() != 3 && pair.left.image.channels() != 4) ||
-        (pair.right.image.channels() != 1 && pair.right.image.channels() != 3 && pair.right.image.channels() != 4)) {
+    const auto usable = [](const cv::Mat& m) {  // 8-bit grey, BGR or BGRA, as the grabbers deliver
+      return !m.empty() && m.depth() == CV_8U && (m.channels() == 1 || m.channels() == 3 || m.channels() == 4);
+    };
+    if (!usable(pair.left.image) || !usable(pair.right.image) || pair.left.image.size() != pair.right.image.size()) {
       std::lock_guard<std::mutex> lock(stats_mutex_);
       ++counters_.pairs_invalid;  // counted, so received = processed + skipped + invalid
       return;
@@ -537,7 +534,7 @@ class LivePipeline::Impl {
 
   void compose(cv::Mat& bgr, const LiveFrame& f) {
     std::shared_ptr<const PalpationSnapshot> snap;
-    std::optional<PublishedMap> reference;
+    std::shared_ptr<const PublishedMap> reference;  // shared: no copy of the map per frame
     std::int64_t reference_version = 0;
     double target = 8.0;
     {
@@ -552,7 +549,7 @@ class LivePipeline::Impl {
     cue.tolerance_n = options_.target_tolerance_n;
     cue.safety_max_n = options_.safety_max_n;
     const bool live_points = snap->analysis && !snap->analysis->points.empty();
-    if (live_points) composer_.set_map(snap->map, snap->mean_disparity_px, snap->version * 2);
+    if (live_points) composer_.set_moved_map(snap->map, snap->mean_disparity_px, snap->right_map, snap->version * 2);
     else if (reference) composer_.set_map(reference->map, reference->mean_disparity_px, reference_version * 2 + 1);
     else composer_.clear_map();
     composer_.draw(bgr, f.tool, f.force, cue, f.rectified);
@@ -671,17 +668,7 @@ class LivePipeline::Impl {
     a->points.reserve(full.points.size());
     for (const auto& p : full.points) {
       st::PointAnalysis q;
-      q.press.index = p.press.index;
-      q.press.flags = p.press.flags;
-      q.press.t_contact_s = p.press.t_contact_s;
-      q.press.t_peak_s = p.press.t_peak_s;
-      q.press.t_release_s = p.press.t_release_s;
-      q.press.tare_n = p.press.tare_n;
-      q.press.peak_force_n = p.press.peak_force_n;
-      q.press.contact_px = p.press.contact_px;
-      q.press.contact_mm = p.press.contact_mm;
-      q.press.direction = p.press.direction;
-      q.press.direction_spread = p.press.direction_spread;
+      q.press = st::press_without_curves(p.press);
       q.d_max_mm = p.d_max_mm;
       q.depth_at_target_mm = p.depth_at_target_mm;
       q.depth_extrapolated = p.depth_extrapolated;
@@ -846,7 +833,7 @@ class LivePipeline::Impl {
   mutable std::mutex snapshot_mutex_;
   std::shared_ptr<const PalpationSnapshot> snapshot_;
   std::int64_t snapshot_version_ = 0;
-  std::optional<PublishedMap> reference_;
+  std::shared_ptr<const PublishedMap> reference_;
   std::int64_t reference_version_ = 0;
   double target_force_n_ = 8.0;
 

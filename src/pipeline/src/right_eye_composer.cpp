@@ -29,6 +29,14 @@ void RightEyeComposer::set_map(const stiffness::StiffnessMap& left_map, double m
   moved_.reset();
 }
 
+void RightEyeComposer::set_moved_map(const stiffness::StiffnessMap& left_map, double mean_disparity_px,
+                                     const stiffness::StiffnessMap& moved, std::int64_t key) {
+  if (key == key_ && map_) return;
+  set_map(left_map, mean_disparity_px, key);
+  moved_ = moved;
+  moved_size_ = moved.image_size;
+}
+
 void RightEyeComposer::clear_map() {
   map_.reset();
   moved_.reset();
@@ -77,14 +85,15 @@ void draw_tool_marker(cv::Mat& bgr, cv::Point2d tip, const ToolView& tool) {
   if (tool.state == ToolState::reacquired) text(bgr, "REACQUIRED", {p.x + 10, p.y - 10}, 0.5, kReacquired, 1);
 }
 
+void RightEyeComposer::draw_map(cv::Mat& bgr) {
+  if (bgr.empty() || bgr.type() != CV_8UC3) return;
+  if (const auto* m = right_map(bgr.size())) stiffness::draw_stiffness_overlay(bgr, *m);
+}
+
 void RightEyeComposer::draw(cv::Mat& bgr, const ToolView& tool, const std::optional<hal::ForceSample>& force,
                             const RightEyeCueOptions& cue, bool rectified) {
   if (bgr.empty() || bgr.type() != CV_8UC3) return;
-  if (const auto* m = right_map(bgr.size())) {
-    stiffness::OverlayOptions ov;
-    ov.draw_legend = true;
-    stiffness::draw_stiffness_overlay(bgr, *m, ov);
-  }
+  draw_map(bgr);
   if (rectified) draw_tool_marker(bgr, tool.right_px, tool);
   stiffness::ForceCueOptions fc;
   fc.tolerance_n = cue.tolerance_n;

@@ -259,11 +259,7 @@ int OnlinePalpation::finalise_presses(bool end_of_stream) {
     // The point carries the press's curves (for the fits, the plot, the report); the
     // segmentation's copy keeps only its scalars, so a long session does not hold every
     // curve twice (about 0.2 MB per press at 1 kHz).
-    for (auto* v : {&built.event.time_s, &built.event.force_n, &built.event.force_smooth_n, &built.event.depth_mm,
-                    &built.event.depth_smooth_mm, &built.event.velocity_mm_s})
-      std::vector<double>().swap(*v);
-    std::vector<cv::Point2d>().swap(built.event.image_px);
-    analysis_.segmentation.presses.push_back(std::move(built.event));
+    analysis_.segmentation.presses.push_back(press_without_curves(built.event));
     analysis_.points.push_back(std::move(point));
     first = built.window_end;
     ++finalised;

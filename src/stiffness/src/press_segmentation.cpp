@@ -21,6 +21,25 @@ std::string press_flags_to_string(unsigned flags) {
   return s;
 }
 
+PressEvent press_without_curves(const PressEvent& press) {
+  PressEvent p;
+  p.index = press.index;
+  p.flags = press.flags;
+  p.t_contact_s = press.t_contact_s;
+  p.t_peak_s = press.t_peak_s;
+  p.t_release_s = press.t_release_s;
+  p.tare_n = press.tare_n;
+  p.peak_force_n = press.peak_force_n;
+  p.contact_px = press.contact_px;
+  p.contact_mm = press.contact_mm;
+  p.direction = press.direction;
+  p.direction_spread = press.direction_spread;
+  p.onset = press.onset;
+  p.peak = press.peak;
+  p.release = press.release;
+  return p;
+}
+
 double force_baseline(const std::vector<double>& force_n, double sigma_n) {
   if (force_n.empty()) return std::nan("");
   std::vector<double> s = force_n;

@@ -5,6 +5,7 @@
 // marker with its tracking status, and the live force with the target band and the safety
 // maximum. A lost track or an invalid force is written on the image, never drawn as live.
 // Plain OpenCV; the moved map is cached per map and frame size, so a frame costs the drawing.
+// The main window's right view draws its map with one of these too (draw_map).
 
 #include <hal/types.h>
 #include <stiffness/overlay.h>
@@ -28,8 +29,14 @@ class RightEyeComposer {
  public:
   // `key` identifies the map's content: the move is recomputed only when it changes.
   void set_map(const stiffness::StiffnessMap& left_map, double mean_disparity_px, std::int64_t key);
+  // The same with the move already made (the live snapshot's right_map): used as it is for
+  // frames of its size, so neither the worker nor the GUI warps it again.
+  void set_moved_map(const stiffness::StiffnessMap& left_map, double mean_disparity_px,
+                     const stiffness::StiffnessMap& moved, std::int64_t key);
   void clear_map();
   bool has_map() const { return map_.has_value(); }
+  // The map only (the main window's right view: the force panel is beside it).
+  void draw_map(cv::Mat& right_bgr);
   // right_bgr: CV_8UC3. `rectified` false: the tool (in rectified coordinates) is not drawn.
   void draw(cv::Mat& right_bgr, const ToolView& tool, const std::optional<hal::ForceSample>& force,
             const RightEyeCueOptions& cue, bool rectified);

@@ -66,6 +66,10 @@ struct PressEvent {
   std::vector<cv::Point2d> image_px; // tool tip in the image
 };
 
+// The press's scalars (times, indices, force, contact, direction, flags) without its
+// per-sample curves: what is kept of a press once its point holds the curves, or shown.
+PressEvent press_without_curves(const PressEvent& press);
+
 struct Segmentation {
   std::vector<PressEvent> presses;  // accepted and rejected, in time order
   double baseline_n = 0.0;          // global tare
