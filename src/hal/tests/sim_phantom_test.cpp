@@ -328,3 +328,70 @@ TEST(SimPhantom, BadOptionsAreRejectedWithAReason) {
   EXPECT_FALSE(parse_tumor("round").ok());
   EXPECT_EQ(parse_tumor("multi").value(), TumorShape::Multi);
 }
+
+// Issue 9: the variable operator draws per press what a real operator and real tissue vary.
+TEST(SimPhantom, VariableOperatorDrawsEachPressWithinItsRanges) {
+  SimRigOptions o;
+  o.force_noise_n = 0.0;
+  o.operator_error_n = 2.0;
+  o.presses = 24;
+  o.seconds = 0.5 + 24 * 5.25;  // room for the slowest presses: none is compressed
+  o.tumor = TumorShape::None;
+  o.variability = OperatorVariability::variable();
+  const auto rig = make_rig(o);
+  const auto presses = rig->presses();
+  ASSERT_EQ(presses.size(), 24u);
+  const auto& v = o.variability;
+  const double soft_depth = std::pow(o.target_force_n / o.soft_k, 1.0 / o.hc_n);  // 10.08 mm
+  double load_lo = 1e9, load_hi = 0, n_lo = 1e9, n_hi = 0, depth_lo = 1e9, depth_hi = 0;
+  for (std::size_t i = 0; i < presses.size(); ++i) {
+    const auto& p = presses[i];
+    EXPECT_GE(p.load_s, v.load_s_min);
+    EXPECT_LE(p.load_s, v.load_s_max);
+    EXPECT_GE(p.unload_s, v.unload_s_min);
+    EXPECT_LE(p.unload_s, v.unload_s_max);
+    EXPECT_GE(p.hc_n, v.hc_n_min);
+    EXPECT_LE(p.hc_n, v.hc_n_max);
+    EXPECT_GE(p.hc_lambda / p.hc_k, v.lambda_ratio_min - 1e-12);
+    EXPECT_LE(p.hc_lambda / p.hc_k, v.lambda_ratio_max + 1e-12);
+    EXPECT_GE(p.peak_force_n, o.target_force_n - 2.0 - 1e-9);
+    EXPECT_LE(p.peak_force_n, o.target_force_n + 2.0 + 1e-9);
+    // Healthy tissue everywhere: the elastic depth at 8 N is the tissue's within +/-10 %.
+    EXPECT_GE(p.elastic_depth_at_target_mm, 0.9 * soft_depth - 1e-9);
+    EXPECT_LE(p.elastic_depth_at_target_mm, 1.1 * soft_depth + 1e-9);
+    if (i > 0) {
+      EXPECT_GT(p.t_contact_s, presses[i - 1].t_release_s);
+    }
+    // Sampled force and tool truth follow this press's own timing: the force peaks at its peak.
+    const auto s = rig->force_samples(p.t_contact_s, p.t_release_s);
+    const auto best = std::max_element(s.begin(), s.end(), [](auto& a, auto& b) { return a.f_n < b.f_n; });
+    EXPECT_NEAR(best->f_n, p.peak_force_n, 2e-3);
+    EXPECT_NEAR(rig->tool_truth(p.t_peak_s).indentation_mm, p.d_max_mm, 1e-9);
+    EXPECT_NEAR(p.t_release_s - p.t_contact_s, p.load_s + p.unload_s, 1e-9);
+    load_lo = std::min(load_lo, p.load_s), load_hi = std::max(load_hi, p.load_s);
+    n_lo = std::min(n_lo, p.hc_n), n_hi = std::max(n_hi, p.hc_n);
+    depth_lo = std::min(depth_lo, p.elastic_depth_at_target_mm), depth_hi = std::max(depth_hi, p.elastic_depth_at_target_mm);
+  }
+  // ... and they do vary: 24 uniform draws cover most of each range.
+  EXPECT_GT(load_hi - load_lo, 0.6);
+  EXPECT_GT(n_hi - n_lo, 0.25);
+  EXPECT_GT(depth_hi / depth_lo, 1.12);
+  // The same seed presses the same points with or without variability.
+  SimRigOptions steady = o;
+  steady.variability = OperatorVariability{};
+  const auto same = make_rig(steady)->presses();
+  ASSERT_EQ(same.size(), presses.size());
+  for (std::size_t i = 0; i < presses.size(); ++i) EXPECT_NEAR(cv::norm(same[i].contact_mm - presses[i].contact_mm), 0.0, 1e-9);
+}
+
+TEST(SimPhantom, VariableOperatorRejectsEmptyRanges) {
+  SimRigOptions o;
+  o.variability = OperatorVariability::variable();
+  o.variability.load_s_max = 1.0;  // below the minimum
+  const auto rig = SimRig::create(o);
+  ASSERT_FALSE(rig);
+  EXPECT_NE(rig.error().find("load_s"), std::string::npos) << rig.error();
+  EXPECT_TRUE(parse_operator("variable").value());
+  EXPECT_FALSE(parse_operator("steady").value());
+  EXPECT_FALSE(parse_operator("sloppy"));
+}

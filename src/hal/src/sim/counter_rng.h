@@ -55,6 +55,7 @@ enum class RngStream : std::uint64_t {
   Landmarks = 8,
   StageTexture = 9,
   Drift = 10,
+  PressVariability = 11,
 };
 
 inline std::uint64_t stream_key(std::uint64_t seed, RngStream s) { return hash_key(seed, static_cast<std::uint64_t>(s)); }

@@ -109,31 +109,59 @@ Result<std::unique_ptr<PhantomScene>> PhantomScene::create(const SimRigOptions& 
   s->e2_ = r * cv::Vec3d(0, 1, 0);
   s->normal_ = r * cv::Vec3d(0, 0, -1);
 
-  // Press count and timing.
+  // Press count and timing. A variable operator draws each press's loading and unloading times
+  // (and its tissue's n, lambda and depth factor) from a stream of its own, so that the press
+  // positions and peak errors of a seed are the same with and without variability.
+  KeyedSequence rnd(stream_key(options.seed, RngStream::PressScript));
+  KeyedSequence vary(stream_key(options.seed, RngStream::PressVariability));
+  const OperatorVariability& var = options.variability;
   const double usable_s = options.seconds - s->lead_in_s_;
-  const double period = s->timing_.period_s();
   int n = options.presses;
   if (n < 0) return Result<std::unique_ptr<PhantomScene>>::failure("presses must be >= 0, got " + std::to_string(n));
-  if (n == 0) {
-    n = std::max(0, static_cast<int>(std::floor(usable_s / period + 1e-9)));
-  } else if (n * period > usable_s) {
-    const double f = usable_s / (n * period);
-    if (f < 0.6) {
-      return Result<std::unique_ptr<PhantomScene>>::failure(
-          std::to_string(n) + " presses do not fit in " + std::to_string(options.seconds) + " s (need at least " +
-          std::to_string(0.6 * period * n + s->lead_in_s_) + " s)");
+  // Per-press timings: drawn up front for as many presses as could possibly fit.
+  std::vector<PressTiming> timings;
+  const auto draw_timing = [&] {
+    PressTiming t = s->timing_;
+    if (var.enabled) {
+      t.load_s = vary.uniform(var.load_s_min, var.load_s_max);
+      t.unload_s = vary.uniform(var.unload_s_min, var.unload_s_max);
     }
-    s->timing_ = s->timing_.scaled(f);
+    return t;
+  };
+  if (n == 0) {
+    double used = 0.0;
+    for (;;) {
+      PressTiming t = draw_timing();
+      if (used + t.period_s() > usable_s + 1e-9) break;
+      used += t.period_s();
+      timings.push_back(t);
+    }
+    n = static_cast<int>(timings.size());
+  } else {
+    double needed = 0.0;
+    for (int i = 0; i < n; ++i) {
+      timings.push_back(draw_timing());
+      needed += timings.back().period_s();
+    }
+    if (needed > usable_s) {
+      const double f = usable_s / needed;
+      if (f < 0.6) {
+        return Result<std::unique_ptr<PhantomScene>>::failure(
+            std::to_string(n) + " presses do not fit in " + std::to_string(options.seconds) + " s (need at least " +
+            std::to_string(0.6 * needed + s->lead_in_s_) + " s)");
+      }
+      for (auto& t : timings) t = t.scaled(f);
+    }
   }
 
   // Jittered grid over the palpated region, visited in serpentine order.
-  KeyedSequence rnd(stream_key(options.seed, RngStream::PressScript));
   if (n > 0) {
     const int cols = std::max(1, static_cast<int>(std::ceil(std::sqrt(n * kHalfU / kHalfV))));
     const int rows = (n + cols - 1) / cols;
     const double cu = 2.0 * kHalfU / cols, cv = 2.0 * kHalfV / rows;
     const double rot_max = options.tool_rotation_deg * M_PI / 180.0;
     const double sign0 = rnd.uniform() < 0.5 ? -1.0 : 1.0;
+    double t_start = s->lead_in_s_;
     for (int i = 0; i < n; ++i) {
       const int row = i / cols;
       const int col = (row % 2 == 0) ? i % cols : cols - 1 - i % cols;
@@ -146,10 +174,22 @@ Result<std::unique_ptr<PhantomScene>> PhantomScene::create(const SimRigOptions& 
       p.theta = i == 0 ? 0.0 : s->plane_angle_for_image_rotation(p.u, p.v, image_rot, s->plan_.front());
       p.target_n = options.target_force_n + rnd.uniform(-options.operator_error_n, options.operator_error_n);
       p.target_n = std::max(0.5, p.target_n);
-      p.t_start_s = s->lead_in_s_ + i * s->timing_.period_s();
+      p.timing = timings[static_cast<std::size_t>(i)];
+      p.t_start_s = t_start;
+      t_start += p.timing.period_s();
       p.stiff = s->field_.inside(p.u, p.v);
-      const double k = s->field_.stiffness(p.u, p.v, options.soft_k, options.stiff_k);
-      p.hc = HcPress::solve(k, options.hc_n, options.hc_lambda_ratio * k, p.target_n, s->timing_.load_s, s->timing_.unload_s);
+      double k = s->field_.stiffness(p.u, p.v, options.soft_k, options.stiff_k);
+      double hc_n = options.hc_n, lambda_ratio = options.hc_lambda_ratio;
+      if (var.enabled) {
+        // The tissue's elastic depth at the target force, scattered per point, reached with
+        // this point's exponent.
+        const double depth_mm = std::pow(options.target_force_n / k, 1.0 / options.hc_n) *
+                                vary.uniform(1.0 - var.depth_spread, 1.0 + var.depth_spread);
+        hc_n = vary.uniform(var.hc_n_min, var.hc_n_max);
+        lambda_ratio = vary.uniform(var.lambda_ratio_min, var.lambda_ratio_max);
+        k = options.target_force_n / std::pow(depth_mm, hc_n);
+      }
+      p.hc = HcPress::solve(k, hc_n, lambda_ratio * k, p.target_n, p.timing.load_s, p.timing.unload_s);
       s->plan_.push_back(p);
     }
   }
@@ -249,19 +289,21 @@ PhantomScene::Motion PhantomScene::motion(double t_s) const {
     m.pose = pose_at(0.0, 0.0, 0.0, hover_mm_);
     return m;
   }
-  const PressTiming& T = timing_;
-  const double period = T.period_s();
   if (t_s < lead_in_s_) {
     m.pose = pose_at(plan_[0].u, plan_[0].v, plan_[0].theta, hover_mm_);
     return m;
   }
-  const int i = static_cast<int>(std::floor((t_s - lead_in_s_) / period));
-  if (i >= static_cast<int>(plan_.size())) {
-    const PlannedPress& last = plan_.back();
+  // The press whose period holds t: the last one starting at or before it.
+  const auto after = std::upper_bound(plan_.begin(), plan_.end(), t_s,
+                                      [](double t, const PlannedPress& q) { return t < q.t_start_s; });
+  const int i = static_cast<int>(after - plan_.begin()) - 1;
+  const PlannedPress& last = plan_.back();
+  if (t_s >= last.t_start_s + last.timing.period_s()) {
     m.pose = pose_at(last.u, last.v, last.theta, hover_mm_);
     return m;
   }
   const PlannedPress& p = plan_[static_cast<std::size_t>(i)];
+  const PressTiming& T = p.timing;
   const PlannedPress& prev = plan_[static_cast<std::size_t>(std::max(0, i - 1))];
   double tau = t_s - p.t_start_s;
   if (tau < T.travel_s) {
@@ -367,7 +409,7 @@ std::vector<PressTruth> PhantomScene::presses() const {
     const cv::Vec3d c = plane_point(p.u, p.v);
     t.contact_mm = cv::Point3d(c[0], c[1], c[2]);
     t.contact_left_px = model_.project_left(t.contact_mm);
-    t.t_contact_s = p.t_start_s + timing_.travel_s + timing_.descend_s;
+    t.t_contact_s = p.t_start_s + p.timing.travel_s + p.timing.descend_s;
     t.t_peak_s = t.t_contact_s + p.hc.peak_time_s();
     t.t_release_s = t.t_contact_s + p.hc.contact_duration_s();
     t.peak_force_n = p.hc.peak_force_n();
@@ -376,6 +418,9 @@ std::vector<PressTruth> PhantomScene::presses() const {
     t.hc_k = p.hc.k;
     t.hc_n = p.hc.n;
     t.hc_lambda = p.hc.lambda;
+    t.load_s = p.hc.load_s;
+    t.unload_s = p.hc.unload_s;
+    t.elastic_depth_at_target_mm = std::pow(options_.target_force_n / p.hc.k, 1.0 / p.hc.n);
     t.stiff = p.stiff;
     out.push_back(t);
   }

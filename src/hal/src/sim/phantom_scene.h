@@ -63,6 +63,7 @@ class PhantomScene final : public Scene {
     double u = 0, v = 0, theta = 0;  // contact point (plane mm) and in-plane tool angle (rad)
     double target_n = 0;
     double t_start_s = 0;            // start of its travel phase
+    PressTiming timing;              // this press's phases (the same for all unless variable)
     bool stiff = false;
     HcPress hc;
   };

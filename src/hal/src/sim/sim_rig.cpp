@@ -26,6 +26,12 @@ Result<TumorShape> parse_tumor(const std::string& name) {
   return Result<TumorShape>::failure("unknown tumor shape '" + name + "' (expected oval, arbitrary, multi or none)");
 }
 
+Result<bool> parse_operator(const std::string& name) {
+  if (name == "steady") return false;
+  if (name == "variable") return true;
+  return Result<bool>::failure("unknown operator '" + name + "' (expected steady or variable)");
+}
+
 const char* to_string(Scenario s) {
   switch (s) {
     case Scenario::Phantom: return "phantom";
@@ -76,6 +82,15 @@ Status validate(const SimRigOptions& o) {
   if (!(o.occlusion_duration_s > 0)) return bad("occlusion_duration_s must be > 0");
   if (!(o.stage_period_s > 0)) return bad("stage_period_s must be > 0");
   if (o.presses < 0) return bad("presses must be >= 0");
+  if (o.variability.enabled) {
+    const auto& v = o.variability;
+    const auto range = [](double lo, double hi, double min_lo) { return lo >= min_lo && hi >= lo && std::isfinite(hi); };
+    if (!range(v.load_s_min, v.load_s_max, 0.05)) return bad("variability: load_s_min..max must be a range >= 0.05 s");
+    if (!range(v.unload_s_min, v.unload_s_max, 0.05)) return bad("variability: unload_s_min..max must be a range >= 0.05 s");
+    if (!range(v.lambda_ratio_min, v.lambda_ratio_max, 0.0)) return bad("variability: lambda_ratio_min..max must be a range >= 0");
+    if (!range(v.hc_n_min, v.hc_n_max, 0.5) || v.hc_n_max > 5) return bad("variability: hc_n_min..max must be a range within [0.5, 5]");
+    if (!(v.depth_spread >= 0) || v.depth_spread >= 0.5) return bad("variability: depth_spread must be in [0, 0.5)");
+  }
   return Status::success();
 }
 

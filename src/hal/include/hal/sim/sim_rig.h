@@ -30,6 +30,28 @@ namespace palpation::hal::sim {
 enum class Scenario { Phantom, Lung, Stage };
 enum class TumorShape { Oval, Arbitrary, Multi, None };
 
+// How much a press varies from the next one (phantom scenario, issue 9). Steady (the default):
+// every press loads in the same time, one lambda ratio, one exponent, one K per tissue.
+// Variable: drawn per press, uniformly within the ranges, as a real operator and real tissue
+// give them: loading 2-3 s and unloading 0.6-1 s (the indentation speed at the target crossing
+// varies 2x), lambda 4-10 % of K, the HC exponent 1.2-1.6, and the depth a point reaches at the
+// target force +/-10 % around its tissue's (healthy tissue is not uniform). The peak error is
+// operator_error_n either way (+/-1 N; +/-2 N on a bad day).
+struct OperatorVariability {
+  bool enabled = false;
+  double load_s_min = 2.0, load_s_max = 3.0;
+  double unload_s_min = 0.6, unload_s_max = 1.0;
+  double lambda_ratio_min = 0.04, lambda_ratio_max = 0.10;  // lambda / K, s/mm
+  double hc_n_min = 1.2, hc_n_max = 1.6;
+  double depth_spread = 0.10;  // elastic depth at the target force: tissue's * U(1 - s, 1 + s)
+  static OperatorVariability variable() {
+    OperatorVariability v;
+    v.enabled = true;
+    return v;
+  }
+};
+Result<bool> parse_operator(const std::string& name);  // "steady" -> false | "variable" -> true
+
 Result<Scenario> parse_scenario(const std::string& name);     // "phantom" | "lung" | "stage"
 Result<TumorShape> parse_tumor(const std::string& name);      // "oval" | "arbitrary" | "multi" | "none"
 const char* to_string(Scenario s);
@@ -51,6 +73,10 @@ struct SimRigOptions {
   double stiff_k = 0.72;                // HC K inside an inclusion, N / mm^n
   double hc_n = 1.5;                    // HC exponent
   double hc_lambda_ratio = 0.05;        // lambda = ratio * K (s/mm)
+  // Per-press variability of the operator and the tissue. When enabled, soft_k and stiff_k with
+  // hc_n define each tissue's elastic depth at the target force, d = (target / K)^(1 / hc_n);
+  // a press draws its own n and depth factor and takes K = target / (factor d)^n.
+  OperatorVariability variability;
   double tool_rotation_deg = 30.0;      // max in-plane tool rotation during the run
   bool occlusion = false;               // an occluder crosses the tool for a while (tracking tests)
   double occlusion_start_s = -1.0;      // when it fully covers the tracked point; < 0: at 40 % of `seconds`
@@ -87,6 +113,9 @@ struct PressTruth {
   double hc_k = 0.0;           // local K
   double hc_n = 0.0;
   double hc_lambda = 0.0;
+  double load_s = 0.0;         // loading and unloading durations of this press
+  double unload_s = 0.0;
+  double elastic_depth_at_target_mm = 0.0;  // (target_force_n / K)^(1/n): the elastic depth at the target force
   bool stiff = false;          // inside an inclusion
 };
 
