@@ -30,7 +30,7 @@ const std::vector<OptionSpec>& specs() {
       {"log", "LOG.csv", "palpation log: time_s,force_N,tool_x_mm,tool_y_mm,tool_z_mm,u_px,v_px", false},
       {"image", "IMAGE", "image the map is drawn on (u_px,v_px are its pixels); default: a blank canvas", false},
       {"target-force", "N", "force the operator aimed for, newtons (default 8)", false},
-      {"feature", "NAME", "grouping feature: depth (at the target force, default), dmax, hc_k", false},
+      {"feature", "NAME", "grouping feature: elastic_depth (default: the top of the loading curve carried to the target force), depth (on the loading curve at the target force), dmax, hc_k, hc_depth", false},
       {"k", "N", "number of stiffness groups (default 2; a prior from pre-operative imaging)", false},
       {"out", "DIR", "output folder: points.csv, summary.json, map.png, force_depth.png", true},
   };
@@ -47,7 +47,7 @@ bool write_file(const fs::path& p, const std::string& text) {
 
 int run_analyze(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   const std::string synopsis =
-      "(--session DIR | --log LOG.csv [--image IMAGE]) [--target-force N] [--feature depth|dmax|hc_k] [--k N] --out DIR";
+      "(--session DIR | --log LOG.csv [--image IMAGE]) [--target-force N] [--feature elastic_depth|depth|dmax|hc_k|hc_depth] [--k N] --out DIR";
   auto args = Args::parse(argv, specs());
   if (!args) {
     err << "palpation analyze: " << args.error() << "\n";
@@ -69,7 +69,7 @@ int run_analyze(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   if (!target) { err << "palpation analyze: " << target.error() << "\n"; return 2; }
   opt.segmentation.target_force_n = *target;
   if (auto f = args->get("feature"); f && !st::parse_feature(*f, opt.feature)) {
-    err << "palpation analyze: --feature: '" << *f << "' is not one of depth, dmax, hc_k\n";
+    err << "palpation analyze: --feature: '" << *f << "' is not one of elastic_depth, depth, dmax, hc_k, hc_depth\n";
     return 2;
   }
   auto k = args->get_int("k", 2, 2, 8);

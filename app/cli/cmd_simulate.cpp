@@ -38,6 +38,9 @@ const std::vector<OptionSpec> kSpecs = {
     {"scenario", "NAME", "phantom, lung or stage", true},
     {"tumor", "SHAPE", "phantom inclusion: oval (default), arbitrary, multi or none", false},
     {"seed", "N", "random seed, 0 .. 2^63-1 (default 1)", false},
+    {"operator", "NAME", "phantom: steady (default) or variable (per press: loading 2-3 s, unloading 0.6-1 s, "
+                         "lambda 4-10 % of K, n 1.2-1.6, depth at the target +/-10 %)", false},
+    {"operator-error", "N", "phantom: peak force error of the operator, uniform +/- N (default 1; a bad day: 2)", false},
     {"seconds", "S", "length of the run, 0 < S <= 600 (default 30)", false},
     {"out", "DIR", "session folder to create", true},
     {"force", "", "replace DIR if it exists and is not empty", false},
@@ -130,7 +133,7 @@ Status write_static_truth(const SimRig& rig, const fs::path& dir) {
   if (Status s = presses.open(p,
                               "press,t_contact_s,t_peak_s,t_release_s,contact_x_mm,contact_y_mm,contact_z_mm,"
                               "contact_xl_px,contact_yl_px,peak_force_n,d_max_mm,max_indentation_mm,hc_k,hc_n,"
-                              "hc_lambda,stiff");
+                              "hc_lambda,stiff,load_s,unload_s,elastic_depth_at_target_mm");
       !s)
     return s;
   for (const auto& pr : rig.presses()) {
@@ -139,7 +142,7 @@ Status write_static_truth(const SimRig& rig, const fs::path& dir) {
                   << fmt_px(pr.contact_left_px.x) << ',' << fmt_px(pr.contact_left_px.y) << ','
                   << fmt(pr.peak_force_n) << ',' << fmt(pr.d_max_mm) << ',' << fmt(pr.max_indentation_mm) << ','
                   << fmt(pr.hc_k) << ',' << fmt(pr.hc_n) << ',' << fmt(pr.hc_lambda) << ',' << (pr.stiff ? 1 : 0)
-                  << '\n';
+                  << ',' << fmt(pr.load_s) << ',' << fmt(pr.unload_s) << ',' << fmt(pr.elastic_depth_at_target_mm) << '\n';
   }
   if (Status s = presses.close(p); !s) return s;
 
@@ -175,6 +178,19 @@ Result<SimulateOptions> parse_options(const Args& args) {
     auto shape = hal::sim::parse_tumor(*tumor);
     if (!shape) return R::failure("--tumor: " + shape.error());
     o.rig.tumor = *shape;
+  }
+  const bool phantom = o.rig.scenario == hal::sim::Scenario::Phantom;
+  if (auto op = args.get("operator")) {
+    if (!phantom) return R::failure("--operator applies to --scenario phantom only, not " + std::string(hal::sim::to_string(*scenario)));
+    auto variable = hal::sim::parse_operator(*op);
+    if (!variable) return R::failure("--operator: " + variable.error());
+    if (*variable) o.rig.variability = hal::sim::OperatorVariability::variable();
+  }
+  if (args.get("operator-error")) {
+    if (!phantom) return R::failure("--operator-error applies to --scenario phantom only, not " + std::string(hal::sim::to_string(*scenario)));
+    auto err = args.get_double("operator-error", 1.0, 0.0, 4.0);
+    if (!err) return R::failure(err.error());
+    o.rig.operator_error_n = *err;
   }
   auto seed = args.get_int("seed", 1, 0, std::numeric_limits<long long>::max());
   if (!seed) return R::failure(seed.error());
@@ -346,7 +362,7 @@ int run_simulate(const CommandArgs& argv, std::ostream& out, std::ostream& err) 
     return 2;
   }
   if (args->help_requested()) {
-    out << usage("simulate", "--scenario phantom|lung|stage [--tumor SHAPE] [--seed N] [--seconds S] --out DIR",
+    out << usage("simulate", "--scenario phantom|lung|stage [--tumor SHAPE] [--operator steady|variable] [--operator-error N] [--seed N] [--seconds S] --out DIR",
                  "Renders a simulated-rig scenario into a session folder (session.json, left/right FFV1\n"
                  "video, frames.csv, force.csv) with its ground truth files beside them.",
                  kSpecs);

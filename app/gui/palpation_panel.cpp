@@ -69,8 +69,8 @@ PalpationPanel::PalpationPanel(QWidget* parent) : QWidget(parent) {
   target_->setValue(8.0);
   target_->setToolTip(tr("force the operator aimed for"));
   feature_ = new QComboBox(this);
-  feature_->addItems({"depth", "dmax", "hc_k"});
-  feature_->setToolTip(tr("grouping feature: depth at the target force, maximum depth, Hunt-Crossley k"));
+  feature_->addItems({"elastic_depth", "depth", "dmax", "hc_k", "hc_depth"});
+  feature_->setToolTip(tr("grouping feature: elastic depth at the target force (independent of the loading speed and peak), depth on the loading curve at the target force, maximum depth, Hunt-Crossley K, Hunt-Crossley depth at the target"));
   k_ = new QSpinBox(this);
   k_->setRange(2, 8);
   k_->setValue(2);

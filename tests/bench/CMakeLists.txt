@@ -28,3 +28,8 @@ endif()
 if(TARGET bench_live)
   target_link_libraries(bench_live PRIVATE palpation::pipeline palpation::acquisition)
 endif()
+
+# bench_stiffness joins 30 Hz track rows to the force as the live pipeline does.
+if(TARGET bench_stiffness)
+  target_link_libraries(bench_stiffness PRIVATE palpation::pipeline)
+endif()

@@ -9,6 +9,7 @@
 #include "../../src/stiffness/tests/synthetic_palpation.h"
 
 #include <hal/sim/sim_rig.h>
+#include <pipeline/force_track_join.h>
 #include <stiffness/analysis.h>
 #include <stiffness/overlay.h>
 
@@ -54,6 +55,7 @@ struct Case {
   cv::Size image;
   int lumps = 0;                       // inclusion components that at least one press landed in
   double edge_px = 0.0;                // truth K is blended across the inclusion edge over about this
+  std::vector<sim::PressTruth> rig_truth;  // variable-operator rig sessions: per scripted press
   bool any_stiff() const { return std::find(stiff.begin(), stiff.end(), true) != stiff.end(); }
 };
 
@@ -142,6 +144,68 @@ Case from_rig(sim::TumorShape shape, unsigned seed, int presses, double stiff_k,
   c.image = c.mask.size();
   c.lumps = pressed_lumps(c.mask, c.contact_px);
   // The rig blends K logistically with a 0.25 mm scale: membership < 0.1 beyond 0.55 mm outside.
+  std::vector<double> px_per_mm;
+  const auto pr = r.presses();
+  for (std::size_t i = 1; i < pr.size(); ++i) {
+    const double mm = cv::norm(pr[i].contact_mm - pr[i - 1].contact_mm);
+    if (mm > 1.0) px_per_mm.push_back(cv::norm(pr[i].contact_left_px - pr[i - 1].contact_left_px) / mm);
+  }
+  c.edge_px = 0.55 * median(px_per_mm);
+  return c;
+}
+
+// The variable operator (issue 9) on the rig: per press peak error, loading speed, lambda,
+// exponent and tissue depth drawn by the rig; force noise 0.05 N; the tool position as a
+// tracker gives it: at the 30 Hz frames, with Gaussian noise per axis, joined to the 1 kHz
+// force by linear interpolation exactly as the live pipeline does (pipeline::ForceTrackJoiner).
+// Tissues are given by their depth at the target force (soft 10 mm; stiff 6.5 mm = ratio 1.54).
+struct VariableRig {
+  double soft_depth_mm = 10.0;
+  double stiff_depth_mm = 6.5;
+  double operator_error_n = 1.0;
+  double force_noise_n = 0.05;
+  double tracker_noise_mm = 0.05;
+};
+
+Case from_variable_rig(sim::TumorShape shape, unsigned seed, int presses, const VariableRig& v) {
+  sim::SimRigOptions o;
+  o.tumor = shape;
+  o.seed = seed;
+  o.presses = presses;
+  o.seconds = 1.0 + presses * 5.25;  // the slowest presses fit: none is compressed
+  o.soft_k = o.target_force_n / std::pow(v.soft_depth_mm, o.hc_n);
+  o.stiff_k = o.target_force_n / std::pow(v.stiff_depth_mm, o.hc_n);
+  o.operator_error_n = v.operator_error_n;
+  o.force_noise_n = v.force_noise_n;
+  o.variability = sim::OperatorVariability::variable();
+  auto rig = sim::SimRig::create(o);
+  if (!rig) {
+    std::fprintf(stderr, "SimRig: %s\n", rig.error().c_str());
+    std::exit(1);
+  }
+  const auto& r = **rig;
+  std::mt19937 rng(seed * 7919u + 3);
+  std::normal_distribution<double> g(0, v.tracker_noise_mm);
+  std::vector<palpation::pipeline::TrackPoint> track;
+  for (std::int64_t k = 0; k < r.frame_count(); ++k) {
+    const double t = static_cast<double>(k) / o.fps;
+    const auto tt = r.tool_truth(t);
+    palpation::pipeline::TrackPoint p;
+    p.time_s = t;
+    p.mm = cv::Point3d(tt.tip_mm.x + g(rng), tt.tip_mm.y + g(rng), tt.tip_mm.z + g(rng));
+    p.px = tt.left_px;
+    track.push_back(p);
+  }
+  Case c;
+  c.log = palpation::pipeline::join_force_and_track(r.force_samples(0.0, o.seconds), track, 0.2);
+  c.rig_truth = r.presses();
+  for (const auto& p : r.presses()) {
+    c.stiff.push_back(p.stiff);
+    c.contact_px.push_back(p.contact_left_px);
+  }
+  c.mask = r.inclusion_mask_left();
+  c.image = c.mask.size();
+  c.lumps = pressed_lumps(c.mask, c.contact_px);
   std::vector<double> px_per_mm;
   const auto pr = r.presses();
   for (std::size_t i = 1; i < pr.size(); ++i) {
@@ -377,7 +441,220 @@ void hc_recovery(double force_noise, double position_noise, int seeds) {
 
 }  // namespace
 
+// Per-feature spread on truth-labelled points of variable-operator sessions: the relative SD of
+// the feature among healthy points (within one session) and the separation of the stiff mean
+// from the healthy one in healthy SDs.
+struct FeatureSpread {
+  std::vector<double> healthy_cv, separation, ratio;
+};
+
+void feature_spread(const Case& c, const st::AnalysisOptions& opt, FeatureSpread& out) {
+  auto prepared = st::prepare_log(c.log);
+  auto a = st::analyze_palpation(prepared->log, c.image, opt);
+  std::vector<double> soft, stiff;
+  for (const auto& p : a->points) {
+    if (!p.used()) continue;
+    std::size_t best = 0;
+    double bd = HUGE_VAL;
+    for (std::size_t i = 0; i < c.contact_px.size(); ++i) {
+      const double d = cv::norm(c.contact_px[i] - p.press.contact_px);
+      if (d < bd) { bd = d; best = i; }
+    }
+    (c.stiff[best] ? stiff : soft).push_back(p.feature);
+  }
+  auto mean_sd = [](const std::vector<double>& v, double& m, double& sd) {
+    m = 0;
+    for (double x : v) m += x;
+    m /= static_cast<double>(v.size());
+    sd = 0;
+    for (double x : v) sd += (x - m) * (x - m);
+    sd = std::sqrt(sd / static_cast<double>(v.size() - 1));
+  };
+  if (soft.size() < 3) return;
+  double ms, ss;
+  mean_sd(soft, ms, ss);
+  out.healthy_cv.push_back(ss / ms);
+  if (stiff.size() >= 1) {
+    double mt = 0;
+    for (double x : stiff) mt += x;
+    mt /= static_cast<double>(stiff.size());
+    out.separation.push_back(std::abs(mt - ms) / ss);
+    out.ratio.push_back(std::max(mt, ms) / std::min(mt, ms));
+  }
+}
+
+// The variable operator (issue 9), every figure on seeds 1001.. (the decision's thresholds were
+// looked at on seeds 1..150 with --dump; nothing here was tuned to these sessions).
+void variable_operator_section(int seeds) {
+  const unsigned base = 1000;
+  std::printf("Variable operator (rig, 30 Hz track with 0.05 mm noise, force noise 0.05 N; per press: peak 8 +/- 1 N (or 2),\n"
+              "loading 2-3 s, unloading 0.6-1 s, lambda 4-10 %% of K, n 1.2-1.6, depth at 8 N +/-10 %% of the tissue's), %d seeds\n\n", seeds);
+
+  // 1. Candidate features: the whole analysis with each, same sessions.
+  {
+    std::printf("Candidate features (30 presses, peaks +/-2 N; low contrast = oval, depth 6.5 vs 10 mm at 8 N):\n");
+    std::printf("  %-14s %-22s %-22s %-10s %-9s %s\n", "feature", "healthy CV median/p90", "false contrast", "low found", "grouping", "Dice");
+    VariableRig v;
+    v.operator_error_n = 2.0;
+    std::vector<Case> homo, low;
+    const int n = std::min(seeds, 60);
+    for (int seed = 1; seed <= n; ++seed) {
+      homo.push_back(from_variable_rig(sim::TumorShape::None, base + static_cast<unsigned>(seed), 30, v));
+      low.push_back(from_variable_rig(sim::TumorShape::Oval, base + 500 + static_cast<unsigned>(seed), 30, v));
+    }
+    for (auto f : {st::Feature::DepthAtTarget, st::Feature::DMax, st::Feature::HcK, st::Feature::HcDepth, st::Feature::ElasticDepth}) {
+      for (bool gap : {false, true}) {
+        st::AnalysisOptions opt;
+        opt.feature = f;
+        opt.contrast.homogeneous_cv = -1;
+        opt.contrast.require_gap = gap;
+        FeatureSpread hs;
+        ShapeStats h, lo;
+        for (const auto& c : homo) { feature_spread(c, opt, hs); score(c, opt, h); }
+        for (const auto& c : low) score(c, opt, lo);
+        auto p90 = [](std::vector<double> x) { std::sort(x.begin(), x.end()); return x[static_cast<std::size_t>(0.9 * (x.size() - 1))]; };
+        char name[48];
+        std::snprintf(name, sizeof name, "%s%s", st::to_string(f), gap ? "" : " (ratio only)");
+        std::printf("  %-27s %5.3f / %5.3f   %3d/%-3d = %5.1f%%   %3d/%-3d  %5.1f%%   %5.3f\n", name, median(hs.healthy_cv), p90(hs.healthy_cv),
+                    h.contrast, h.sessions, 100.0 * h.contrast / h.sessions, lo.contrast_with_stiff, lo.with_stiff,
+                    100.0 * lo.correct / std::max(lo.points, 1), median_or_nan(lo.dice));
+      }
+    }
+    std::printf("  (ratio only = the decision without the gap test: the group-mean ratio against one tissue of CV 0.08)\n\n");
+  }
+
+  // 2. ROC-style table: contrast called vs the true depth ratio (1 = homogeneous).
+  {
+    std::printf("Contrast called (oval inclusion; ratio = healthy depth / inclusion depth at 8 N; 1.00 = homogeneous), %d sessions each:\n", seeds);
+    std::printf("  %-6s %-9s %-9s %-9s %-9s\n", "ratio", "20 +/-1N", "20 +/-2N", "30 +/-1N", "30 +/-2N");
+    for (double ratio : {1.0, 1.1, 1.2, 1.3, 1.4, 1.54, 2.0}) {
+      std::printf("  %-6.2f", ratio);
+      for (int presses : {20, 30})
+        for (double err : {1.0, 2.0}) {
+          VariableRig v;
+          v.operator_error_n = err;
+          v.stiff_depth_mm = v.soft_depth_mm / ratio;
+          ShapeStats s;
+          for (int seed = 1; seed <= seeds; ++seed)
+            score(from_variable_rig(ratio == 1.0 ? sim::TumorShape::None : sim::TumorShape::Oval,
+                                    base + 2000 + static_cast<unsigned>(seed), presses, v), {}, s);
+          const int called = ratio == 1.0 ? s.contrast : s.contrast_with_stiff;
+          const int of = ratio == 1.0 ? s.sessions : s.with_stiff;
+          std::printf(" %5.1f%%   ", 100.0 * called / std::max(of, 1));
+        }
+      std::printf("\n");
+    }
+    std::printf("  (the row 1.00 is the false-contrast rate; sessions with no press inside the inclusion are left out of the others)\n\n");
+  }
+
+  // 3. Shapes: grouping, Dice, region count.
+  std::printf("%-30s %-9s %4s  %7s  %6s  %-15s   %-15s   %6s  %-9s %7s\n", "source", "shape", "runs", "grouping", "contr.",
+              "Dice ours/rect", "Dice in area", "lumps", "resolved", "ms");
+  for (double ratio : {1.54, 2.0})
+    for (int presses : {20, 30})
+      for (auto shape : {sim::TumorShape::Oval, sim::TumorShape::Arbitrary, sim::TumorShape::Multi}) {
+        VariableRig v;
+        v.stiff_depth_mm = v.soft_depth_mm / ratio;
+        ShapeStats s;
+        for (int seed = 1; seed <= seeds; ++seed) {
+          const std::string tag = "var" + std::to_string(presses) + "_" + sim::to_string(shape) + "_s" + std::to_string(seed);
+          score(from_variable_rig(shape, base + 4000 + static_cast<unsigned>(seed), presses, v), {}, s, tag.c_str());
+        }
+        char src[64];
+        std::snprintf(src, sizeof src, "variable %d presses, ratio %.2f", presses, ratio);
+        print_row(src, sim::to_string(shape), s);
+      }
+  std::printf("\n");
+}
+
+// Calibration runs: BENCH_FEATURE (default elastic_depth), BENCH_ELASTIC_N, BENCH_ELASTIC_BAND.
+st::AnalysisOptions env_options() {
+  st::AnalysisOptions opt;
+  opt.feature = st::Feature::ElasticDepth;
+  if (const char* f = std::getenv("BENCH_FEATURE")) st::parse_feature(f, opt.feature);
+  if (const char* n = std::getenv("BENCH_ELASTIC_N")) opt.elastic_n = std::atof(n);
+  if (const char* b = std::getenv("BENCH_ELASTIC_BAND")) opt.elastic_top_band_mm = std::atof(b);
+  return opt;
+}
+
+// --dump FILE FIRST LAST: per-session statistics of the k = 2 split for the decision's
+// calibration (seeds FIRST..LAST), one CSV row per session.
+void dump_sessions(const char* path, int first, int last, const std::string& mode) {
+  const bool homogeneous_only = mode == "homogeneous", low_only = mode == "low";
+  std::FILE* f = std::fopen(path, "w");
+  std::fprintf(f, "shape,depth_ratio,presses,error_n,seed,n,ratio,gap_sd,r2,n_stiff_group,truth_stiff,contrast\n");
+  const sim::TumorShape shapes[] = {sim::TumorShape::None, sim::TumorShape::Oval, sim::TumorShape::Arbitrary, sim::TumorShape::Multi};
+  for (int presses : {20, 30})
+    for (double err : {1.0, 2.0})
+      for (auto shape : shapes)
+        for (double ratio : shape == sim::TumorShape::None ? std::vector<double>{1.0} : std::vector<double>{1.2, 1.3, 1.54, 2.0}) {
+          if (shape != sim::TumorShape::None && (homogeneous_only || (shape != sim::TumorShape::Oval && ratio != 1.54))) continue;
+          if (low_only && (shape != sim::TumorShape::Oval || ratio != 1.54)) continue;
+          for (int seed = first; seed <= last; ++seed) {
+            VariableRig v;
+            v.operator_error_n = err;
+            v.stiff_depth_mm = v.soft_depth_mm / ratio;
+            const Case c = from_variable_rig(shape, static_cast<unsigned>(seed), presses, v);
+            st::AnalysisOptions opt = env_options();
+            auto a = st::analyze_palpation(st::prepare_log(c.log)->log, c.image, opt);
+            const auto& g = a->grouping;
+            double gap = 0, pooled = 0;
+            int n = 0, small = 0;
+            if (g.groups.size() == 2) {
+              const auto& s0 = g.groups[0];
+              const auto& s1 = g.groups[1];
+              n = s0.size + s1.size;
+              pooled = std::sqrt(((s0.size - 1) * s0.sd * s0.sd + (s1.size - 1) * s1.sd * s1.sd) / std::max(1, n - 2));
+              gap = std::abs(s1.mean - s0.mean) / pooled;
+              small = s0.size;
+            }
+            std::fprintf(f, "%s,%.3f,%d,%.0f,%d,%d,%.5f,%.4f,%.5f,%d,%d,%d\n", sim::to_string(shape), ratio, presses, err, seed, n, g.ratio,
+                         gap, g.explained, small, static_cast<int>(std::count(c.stiff.begin(), c.stiff.end(), true)), a->contrast() ? 1 : 0);
+          }
+          std::fflush(f);
+        }
+  std::fclose(f);
+}
+
+// --points SHAPE PRESSES ERROR_N SEED [DEPTH_RATIO]: every point of one variable-operator session
+// beside the rig's truth.
+void print_points(const char* shape_name, int presses, double err, int seed, double ratio) {
+  VariableRig v;
+  v.operator_error_n = err;
+  v.stiff_depth_mm = v.soft_depth_mm / ratio;
+  const auto shape = sim::parse_tumor(shape_name);
+  sim::SimRigOptions o;
+  const Case c = from_variable_rig(*shape, static_cast<unsigned>(seed), presses, v);
+  st::AnalysisOptions opt = env_options();
+  auto a = st::analyze_palpation(st::prepare_log(c.log)->log, c.image, opt);
+  std::printf("%s\n", a->message.c_str());
+  for (const auto& w : a->warnings) std::printf("  warning: %s\n", w.c_str());
+  std::printf("  #  flags        peak_n  f_top   d_max  n_fit  n_used  elastic  hc_depth  depth@T  class | d_top  f_top  | truth: peak  A_mm  n     lambda/K load_s elastic\n");
+  for (const auto& p : a->points) {
+    std::size_t best = 0;
+    double bd = HUGE_VAL;
+    for (std::size_t i = 0; i < c.contact_px.size(); ++i)
+      if (cv::norm(c.contact_px[i] - p.press.contact_px) < bd) { bd = cv::norm(c.contact_px[i] - p.press.contact_px); best = i; }
+    const auto& t = c.rig_truth[best];
+    std::printf("  %2d %-12s %6.2f  %6.2f  %5.2f  %5.2f  %5.2f   %6.2f   %6.2f   %6.2f  %-5s | %6.2f %6.2f | %5.2f %5.2f %5.2f  %5.3f   %4.2f  %6.2f\n", p.press.index, st::press_flags_to_string(p.press.flags).c_str(),
+                p.press.peak_force_n, p.top_force_n, p.d_max_mm, p.hc.n, p.elastic_n, p.elastic_depth_mm, p.hc_depth_mm, p.depth_at_target_mm,
+                st::to_string(p.cls), p.top_depth_mm, p.top_force_n, t.peak_force_n, t.max_indentation_mm, t.hc_n, t.hc_lambda / t.hc_k, t.load_s, t.elastic_depth_at_target_mm);
+  }
+}
+
 int main(int argc, char** argv) {
+  if (argc > 5 && std::string(argv[1]) == "--points") {
+    print_points(argv[2], std::atoi(argv[3]), std::atof(argv[4]), std::atoi(argv[5]), argc > 6 ? std::atof(argv[6]) : 1.54);
+    return 0;
+  }
+  if (argc > 4 && std::string(argv[1]) == "--dump") {
+    dump_sessions(argv[2], std::atoi(argv[3]), std::atoi(argv[4]), argc > 5 ? argv[5] : "all");
+    return 0;
+  }
+  if (argc > 2 && std::string(argv[1]) == "--variable") {
+    variable_operator_section(std::max(1, std::atoi(argv[2])));
+    return 0;
+  }
   const int seeds = argc > 1 ? std::max(1, std::atoi(argv[1])) : 20;
   g_dump_dir = std::getenv("BENCH_STIFFNESS_DUMP");
   g_diag = std::getenv("BENCH_STIFFNESS_DIAG") != nullptr;

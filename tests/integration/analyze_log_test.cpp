@@ -83,12 +83,14 @@ TEST(AnalyzeLog, OvalPhantomWritesAllFilesWithTheStiffPointsAndOneRegion) {
 
   const auto rows = csv_rows(read(dir / "out" / "points.csv"));
   ASSERT_EQ(rows.size(), s.presses.size() + 1);
-  EXPECT_EQ(rows[0].size(), 15u);
+  EXPECT_EQ(rows[0].size(), 16u);
   EXPECT_EQ(rows[0][0], "point");
   EXPECT_EQ(rows[0][14], "flag");
+  EXPECT_EQ(rows[0][15], "elastic_depth_mm");  // appended (issue 9): the columns before it keep their places
   int correct = 0;
   for (std::size_t i = 0; i < s.presses.size(); ++i) {
-    ASSERT_EQ(rows[i + 1].size(), 15u) << i;
+    ASSERT_EQ(rows[i + 1].size(), 16u) << i;
+    EXPECT_GT(std::stod(rows[i + 1][15]), 0.0) << i;
     EXPECT_NEAR(std::stod(rows[i + 1][1]), s.presses[i].contact_px.x, 3.0);
     EXPECT_NEAR(std::stod(rows[i + 1][2]), s.presses[i].contact_px.y, 3.0);
     correct += (rows[i + 1][13] == (s.presses[i].stiff ? "stiff" : "soft")) ? 1 : 0;

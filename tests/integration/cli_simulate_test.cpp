@@ -303,6 +303,34 @@ TEST(SimulateDeterminism, SameSeedSameFilesOtherSeedOtherFiles) {
   fs::remove_all(c);
 }
 
+// Issue 9: a variable operator's presses, in the truth file (columns appended at the end).
+TEST(SimulateScenarios, VariableOperatorPressesAreInTheTruth) {
+  const fs::path out = scratch("variable");
+  CliRun r = run(cli::run_simulate, {"--scenario", "phantom", "--operator", "variable", "--operator-error", "2", "--seconds", "11",
+                                     "--out", out.string()});
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::istringstream in(slurp(out / "truth_presses.csv"));
+  std::string header, line;
+  std::getline(in, header);
+  EXPECT_NE(header.find(",hc_lambda,stiff,load_s,unload_s,elastic_depth_at_target_mm"), std::string::npos) << header;
+  int rows = 0;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ls(line);
+    for (std::string cell; std::getline(ls, cell, ',');) f.push_back(cell);
+    ASSERT_EQ(f.size(), 19u) << line;
+    const double peak = std::stod(f[9]), load = std::stod(f[16]), unload = std::stod(f[17]);
+    EXPECT_GE(peak, 6.0 - 1e-6);
+    EXPECT_LE(peak, 10.0 + 1e-6);
+    EXPECT_GE(load, 2.0);
+    EXPECT_LE(load, 3.0);
+    EXPECT_GE(unload, 0.6);
+    EXPECT_LE(unload, 1.0);
+    ++rows;
+  }
+  EXPECT_GE(rows, 2);  // 11 s hold two presses of at most 5.2 s
+}
+
 TEST(SimulateBadInput, OneLineErrorExitTwoNothingWritten) {
   const fs::path out = scratch("bad");
   const std::string o = out.string();
@@ -326,6 +354,10 @@ TEST(SimulateBadInput, OneLineErrorExitTwoNothingWritten) {
       {{"--scenario", "phantom"}, "--out"},
       {{"--out", o}, "--scenario"},
       {{"--scenario", "phantom", "--out", o, "--bogus"}, "--bogus"},
+      {{"--scenario", "phantom", "--operator", "sloppy", "--out", o}, "unknown operator 'sloppy'"},
+      {{"--scenario", "lung", "--operator", "variable", "--out", o}, "phantom only"},
+      {{"--scenario", "phantom", "--operator-error", "9", "--out", o}, "--operator-error"},
+      {{"--scenario", "phantom", "--operator-error", "0,5", "--out", o}, "--operator-error"},
       {{"--scenario", "phantom", "--out", o, "extra"}, "extra"},
   };
   for (const auto& c : cases) {

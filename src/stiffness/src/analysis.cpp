@@ -50,6 +50,21 @@ double extrapolate_depth(const std::vector<double>& f, const std::vector<double>
 
 }  // namespace
 
+namespace {
+double median_of(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  const auto mid = v.begin() + static_cast<long>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  if (v.size() % 2) return *mid;
+  return 0.5 * (*mid + *std::max_element(v.begin(), mid));
+}
+}  // namespace
+
+double elastic_depth_at(double depth_mm, double force_n, double target_n, double n) {
+  if (!(depth_mm > 0) || !(force_n > 0) || !(target_n > 0) || !(n > 0)) return std::nan("");
+  return depth_mm * std::pow(target_n / force_n, 1.0 / n);  // F = K x^n through (depth, force)
+}
+
 PointAnalysis analyze_press(const PressEvent& press, const AnalysisOptions& o) {
   PointAnalysis pa;
   pa.press = press;
@@ -80,9 +95,28 @@ PointAnalysis analyze_press(const PressEvent& press, const AnalysisOptions& o) {
 
   // Maximum indentation (thesis 2.5.1): robust, unlike the depth at the force peak, which
   // wanders along the flat top of the force curve with the noise.
-  pa.d_max_mm = *std::max_element(pa.indentation_mm.begin() + static_cast<long>(e.onset),
-                                  pa.indentation_mm.begin() + static_cast<long>(e.release) + 1);
+  const auto deepest = std::max_element(pa.indentation_mm.begin() + static_cast<long>(e.onset),
+                                        pa.indentation_mm.begin() + static_cast<long>(e.release) + 1);
+  pa.d_max_mm = *deepest;
   const double target = o.segmentation.target_force_n;
+  // The top of the loading curve (AnalysisOptions::elastic_top_band_mm): medians of depth and
+  // force over the loading samples near the deepest indentation.
+  {
+    const std::size_t turn = static_cast<std::size_t>(deepest - pa.indentation_mm.begin());
+    std::vector<double> top_d, top_f;
+    for (std::size_t k = e.onset; k <= turn; ++k)
+      if (pa.indentation_mm[k] >= pa.d_max_mm - o.elastic_top_band_mm) {
+        top_d.push_back(pa.indentation_mm[k]);
+        top_f.push_back(e.force_smooth_n[k]);
+      }
+    pa.top_depth_mm = median_of(top_d);
+    pa.top_force_n = median_of(top_f);
+  }
+  pa.elastic_n = o.elastic_n > 0 ? o.elastic_n
+                 : (pa.hc.ok() && pa.hc.n >= o.elastic_n_min && pa.hc.n <= o.elastic_n_max) ? pa.hc.n
+                                                                                               : 1.5;
+  pa.elastic_depth_mm = elastic_depth_at(pa.top_depth_mm, pa.top_force_n, target, pa.elastic_n);
+  if (pa.hc.ok() && pa.hc.k > 0 && pa.hc.n > 0) pa.hc_depth_mm = std::pow(target / pa.hc.k, 1.0 / pa.hc.n);
   pa.depth_at_target_mm = depth_at_force(e.force_smooth_n, pa.indentation_mm, e.onset, e.peak, target);
   if (!std::isfinite(pa.depth_at_target_mm) && e.peak_force_n >= target - o.max_extrapolation_n) {
     pa.depth_at_target_mm = extrapolate_depth(e.force_smooth_n, pa.indentation_mm, e.onset, e.peak, target);
@@ -92,6 +126,8 @@ PointAnalysis analyze_press(const PressEvent& press, const AnalysisOptions& o) {
     case Feature::DepthAtTarget: pa.feature = pa.depth_at_target_mm; break;
     case Feature::DMax: pa.feature = pa.d_max_mm; break;
     case Feature::HcK: pa.feature = pa.hc.ok() ? pa.hc.k : std::nan(""); break;
+    case Feature::ElasticDepth: pa.feature = pa.elastic_depth_mm; break;
+    case Feature::HcDepth: pa.feature = pa.hc_depth_mm; break;
   }
   if (!(pa.feature > 0)) pa.feature = std::nan("");
   return pa;

@@ -14,6 +14,8 @@ const char* to_string(Feature f) {
     case Feature::DepthAtTarget: return "depth";
     case Feature::DMax: return "dmax";
     case Feature::HcK: return "hc_k";
+    case Feature::ElasticDepth: return "elastic_depth";
+    case Feature::HcDepth: return "hc_depth";
   }
   return "?";
 }
@@ -22,6 +24,8 @@ bool parse_feature(const std::string& name, Feature& out) {
   if (name == "depth") out = Feature::DepthAtTarget;
   else if (name == "dmax") out = Feature::DMax;
   else if (name == "hc_k") out = Feature::HcK;
+  else if (name == "elastic_depth") out = Feature::ElasticDepth;
+  else if (name == "hc_depth") out = Feature::HcDepth;
   else return false;
   return true;
 }
@@ -161,6 +165,68 @@ double bimodality_p_value(double explained, int n, const KMeansOptions& km, cons
   return (1.0 + at_least) / (1.0 + o.null_samples);
 }
 
+double group_gap(const KMeansResult& c) {
+  const std::size_t k = c.centers.size();
+  int n = 0;
+  for (int size : c.sizes) n += size;
+  if (k < 2 || n <= static_cast<int>(k)) return 0.0;
+  if (!(c.within_ss > 0)) return c.centers.back() > c.centers.front() ? HUGE_VAL : 0.0;
+  const double pooled_sd = std::sqrt(c.within_ss / (n - static_cast<int>(k)));
+  return std::abs(c.centers.back() - c.centers.front()) / pooled_sd;
+}
+
+namespace {
+
+// The optimal 1-D split in two (what k-means with k = 2 converges to at best): sorted values,
+// prefix sums, every cut. The null distributions use it: exact, and much cheaper than k-means.
+struct TwoSplit {
+  double gap = 0.0;    // group_gap of the split
+  double ratio = 1.0;  // larger / smaller group mean (values > 0)
+};
+TwoSplit best_two_split(std::vector<double>& x) {
+  std::sort(x.begin(), x.end());
+  const std::size_t n = x.size();
+  double total = 0, total_sq = 0;
+  for (double v : x) { total += v; total_sq += v * v; }
+  double best_within = std::numeric_limits<double>::infinity(), best_gap = 0.0, best_ratio = 1.0;
+  double left = 0, left_sq = 0;
+  for (std::size_t i = 1; i < n; ++i) {
+    left += x[i - 1];
+    left_sq += x[i - 1] * x[i - 1];
+    const double nl = static_cast<double>(i), nr = static_cast<double>(n - i);
+    const double within = (left_sq - left * left / nl) + ((total_sq - left_sq) - (total - left) * (total - left) / nr);
+    if (within < best_within) {
+      best_within = within;
+      const double a = left / nl, b = (total - left) / nr;
+      best_gap = std::abs(b - a);
+      best_ratio = std::max(a, b) / std::min(a, b);
+    }
+  }
+  TwoSplit out;
+  out.ratio = best_ratio;
+  if (n >= 3) out.gap = best_within > 0 ? best_gap / std::sqrt(best_within / static_cast<double>(n - 2)) : HUGE_VAL;
+  return out;
+}
+
+}  // namespace
+
+double gap_p_value(double gap, int n, const KMeansOptions& km, const ContrastOptions& o) {
+  if (n < 3 || o.null_samples <= 0) return 1.0;
+  std::mt19937_64 rng(o.seed + 1);
+  std::normal_distribution<double> g(0.0, 1.0);
+  KMeansOptions null_km = km;
+  null_km.restarts = std::min(km.restarts, 3);
+  int at_least = 0;
+  std::vector<double> x(static_cast<std::size_t>(n));
+  for (int s = 0; s < o.null_samples; ++s) {
+    for (double& v : x) v = g(rng);
+    null_km.seed = rng();
+    const double null_gap = km.k == 2 ? best_two_split(x).gap : group_gap(kmeans_1d(x, null_km));
+    if (null_gap >= gap) ++at_least;
+  }
+  return (1.0 + at_least) / (1.0 + o.null_samples);
+}
+
 namespace {
 // Softest vs stiffest cluster mean, >= 1 (the same whichever way the feature runs).
 double group_ratio(const std::vector<double>& centers, bool) {
@@ -182,7 +248,8 @@ double homogeneous_ratio_p_value(double ratio, int n, bool larger_stiffer, const
   for (int s = 0; s < o.null_samples; ++s) {
     for (double& v : x) v = std::max(g(rng), 1e-6);
     null_km.seed = rng();
-    if (group_ratio(kmeans_1d(x, null_km).centers, larger_stiffer) >= ratio) ++at_least;
+    const double null_ratio = km.k == 2 ? best_two_split(x).ratio : group_ratio(kmeans_1d(x, null_km).centers, larger_stiffer);
+    if (null_ratio >= ratio) ++at_least;
   }
   return (1.0 + at_least) / (1.0 + o.null_samples);
 }
@@ -234,14 +301,25 @@ Grouping group_points(const std::vector<double>& values, Feature feature, const 
   ContrastOptions info = co;  // reported only, not decided on: fewer draws
   info.null_samples = std::max(100, co.null_samples / 4);
   g.bimodality_p = bimodality_p_value(g.explained, n, km, info);
+  g.gap = group_gap(g.clusters);
+  g.gap_p = gap_p_value(g.gap, n, km, co);
+  ContrastOptions wide = co;
+  wide.homogeneous_cv = co.homogeneous_cv * co.wide_cv_factor;
+  g.wide_p_value = homogeneous_ratio_p_value(g.ratio, n, larger_is_stiffer(feature), km, wide);
   std::ostringstream msg;
   msg.precision(3);
   msg << n << " points, " << k << " groups: ratio " << g.ratio << ", p " << g.p_value << " (H0: one tissue, CV "
-      << co.homogeneous_cv << ")";
-  const bool contrast = k >= 2 && g.p_value < co.alpha && g.ratio >= co.min_ratio;
+      << co.homogeneous_cv << "); gap " << g.gap << " SD, p " << g.gap_p << " (H0: one group of any spread)";
+  const bool ratio_ok = g.p_value < co.alpha && g.ratio >= co.min_ratio;
+  const bool gap_ok = !co.require_gap || g.gap_p < co.gap_alpha || g.wide_p_value < co.alpha;
+  const bool contrast = k >= 2 && ratio_ok && gap_ok;
   if (!contrast) {
     g.status = GroupingStatus::NoContrast;
-    msg << ": no contrast (" << (g.p_value >= co.alpha ? "groups differ no more than one tissue's scatter" : "group-mean ratio below the minimum") << ")";
+    msg << ": no contrast ("
+        << (g.p_value >= co.alpha ? "groups differ no more than one tissue's scatter"
+            : g.ratio < co.min_ratio ? "group-mean ratio below the minimum"
+                                     : "no evidence of two groups: the gap is what one tissue's scatter gives")
+        << ")";
     g.message = msg.str();
     return g;
   }

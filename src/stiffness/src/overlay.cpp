@@ -71,6 +71,8 @@ StiffnessMap make_stiffness_map(const PalpationAnalysis& a) {
     case Feature::DepthAtTarget: m.legend_title = fmt("depth at %.1f N [mm]", a.target_force_n); break;
     case Feature::DMax: m.legend_title = "max depth [mm]"; break;
     case Feature::HcK: m.legend_title = "HC K [N/mm^n]"; break;
+    case Feature::ElasticDepth: m.legend_title = fmt("elastic depth at %.1f N [mm]", a.target_force_n); break;
+    case Feature::HcDepth: m.legend_title = fmt("HC depth at %.1f N [mm]", a.target_force_n); break;
   }
   const int used = static_cast<int>(std::count_if(a.points.begin(), a.points.end(), [](const PointAnalysis& p) { return p.used(); }));
   switch (a.status) {

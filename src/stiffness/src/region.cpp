@@ -190,7 +190,12 @@ bool soft_point_between(const cv::Point2d& a, const cv::Point2d& b, const cv::Po
 }
 
 std::vector<int> stiff_point_components(const std::vector<cv::Point2d>& p, const std::vector<StiffnessClass>& cls) {
-  const std::size_t n = std::min(p.size(), cls.size());
+  return stiff_point_components(p, cls, std::vector<bool>(p.size(), true));
+}
+
+std::vector<int> stiff_point_components(const std::vector<cv::Point2d>& p, const std::vector<StiffnessClass>& cls,
+                                        const std::vector<bool>& separates) {
+  const std::size_t n = std::min({p.size(), cls.size(), separates.size()});
   std::vector<int> comp(p.size(), -1);
   DisjointSets sets(n);
   for (std::size_t i = 0; i < n; ++i) {
@@ -199,7 +204,7 @@ std::vector<int> stiff_point_components(const std::vector<cv::Point2d>& p, const
       if (cls[j] != StiffnessClass::Stiff) continue;
       bool separated = false;
       for (std::size_t k = 0; k < n && !separated; ++k)
-        separated = cls[k] != StiffnessClass::Stiff && soft_point_between(p[i], p[j], p[k]);
+        separated = cls[k] != StiffnessClass::Stiff && separates[k] && soft_point_between(p[i], p[j], p[k]);
       if (!separated) sets.join(static_cast<int>(i), static_cast<int>(j));
     }
   }
@@ -239,8 +244,12 @@ RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const
 
   // Lumps: stiff points joined unless a soft point lies between them (stiff_point_components).
   std::vector<int> comp(p.size(), -1);
-  if (o.separate_by_soft_points) comp = stiff_point_components(p, cls);
-  else
+  if (o.separate_by_soft_points) {
+    std::vector<bool> separates(p.size());
+    for (std::size_t i = 0; i < p.size(); ++i)
+      separates[i] = (v[i] - soft_mean) / (stiff_mean - soft_mean) <= o.separating_index_max;
+    comp = stiff_point_components(p, cls, separates);
+  } else
     for (std::size_t i = 0; i < p.size(); ++i) comp[i] = cls[i] == StiffnessClass::Stiff ? 0 : -1;
   const int lumps = comp.empty() ? 0 : std::max(0, *std::max_element(comp.begin(), comp.end()) + 1);
   if (lumps == 0) return est;

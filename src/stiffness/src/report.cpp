@@ -63,7 +63,7 @@ std::string point_flags(const PointAnalysis& p) {
 
 std::string points_csv(const PalpationAnalysis& a) {
   std::ostringstream o;
-  o << "point,u_px,v_px,t_contact_s,peak_force_N,d_max_mm,depth_at_target_mm,hc_K,hc_n,hc_lambda,hc_rmse,kv_k,kv_b,group,flag\n";
+  o << "point,u_px,v_px,t_contact_s,peak_force_N,d_max_mm,depth_at_target_mm,hc_K,hc_n,hc_lambda,hc_rmse,kv_k,kv_b,group,flag,elastic_depth_mm\n";
   for (const auto& p : a.points) {
     const auto& e = p.press;
     const bool hc = p.hc.ok(), kv = p.kv.ok();
@@ -71,7 +71,7 @@ std::string points_csv(const PalpationAnalysis& a) {
       << num(e.peak_force_n) << ',' << num(p.d_max_mm) << ',' << num(p.depth_at_target_mm) << ','
       << (hc ? num(p.hc.k) : "") << ',' << (hc ? num(p.hc.n) : "") << ',' << (hc ? num(p.hc.lambda) : "") << ','
       << (hc ? num(p.hc.rmse_n) : "") << ',' << (kv ? num(p.kv.k) : "") << ',' << (kv ? num(p.kv.b) : "") << ','
-      << to_string(p.cls) << ',' << point_flags(p) << '\n';
+      << to_string(p.cls) << ',' << point_flags(p) << ',' << num(p.elastic_depth_mm) << '\n';
   }
   return o.str();
 }

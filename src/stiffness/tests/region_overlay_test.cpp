@@ -140,6 +140,7 @@ TEST(Overlay, DrawsPointsBoundaryAndLegendOnlyWithContrast) {
   const auto g = grid(mask, 40);
   PalpationAnalysis a;
   a.status = AnalysisStatus::Contrast;
+  a.feature = Feature::DepthAtTarget;  // the values below are depths at the target
   a.grouping = group_points(g.depth, Feature::DepthAtTarget);
   ASSERT_TRUE(a.grouping.contrast());
   a.regions = estimate_regions(g.px, g.depth, a.grouping, Feature::DepthAtTarget, mask.size());

@@ -22,12 +22,24 @@ namespace palpation::stiffness {
 struct AnalysisOptions {
   SegmentationOptions segmentation;  // target force lives here (segmentation.target_force_n)
   HuntCrossleyOptions hunt_crossley;
-  Feature feature = Feature::DepthAtTarget;  // what the points are grouped on
+  Feature feature = Feature::ElasticDepth;  // what the points are grouped on (issue 9: independent of speed and peak)
   KMeansOptions kmeans;
   ContrastOptions contrast;          // homogeneous_cv < 0: per-feature default (depth/dmax 0.08, hc_k 0.15)
   RegionOptions region;
   double max_extrapolation_n = 1.5;  // depth at target is extrapolated (power law) from peaks at most this far below it
   bool place_contact_by_fit = true;  // depth zero = the HC fit's contact position (else the force onset)
+  // ElasticDepth (issue 9): the top of the loading curve, where the tool has almost stopped and
+  // the force is elastic, carried to the target force along F = K x^n. The top is the loading
+  // samples (up to the deepest one) within elastic_top_band_mm of the deepest indentation; its
+  // depth and force are their medians. The exact turnaround cannot be used: 30 Hz positions do
+  // not pin it, and a frame after it the force has already collapsed (unloading is fast and
+  // the viscous term then pulls the force down).
+  double elastic_top_band_mm = 0.25;
+  // Exponent of the carry: > 0 is used as given (default: the nominal exponent; the HC fit's n
+  // is biased low on 30 Hz tracks, traded against its contact offset); <= 0 takes the press's
+  // fit n when it converged within [elastic_n_min, elastic_n_max], else 1.5.
+  double elastic_n = 1.5;
+  double elastic_n_min = 1.0, elastic_n_max = 2.5;
 };
 
 enum class AnalysisStatus { Contrast, NoContrast, TooFewPoints, NoPresses };
@@ -37,6 +49,11 @@ struct PointAnalysis {
   PressEvent press;
   double d_max_mm = std::nan("");            // maximum indentation during the press
   double depth_at_target_mm = std::nan("");  // on the loading curve at the target force
+  double top_depth_mm = std::nan("");        // the top of the loading curve (elastic_top_band_mm): median depth
+  double top_force_n = std::nan("");         // ... and median smoothed force there (nearly elastic)
+  double elastic_n = std::nan("");           // the exponent that carried it to the target
+  double elastic_depth_mm = std::nan("");    // top_depth (target / top_force)^(1/n): elastic depth at the target
+  double hc_depth_mm = std::nan("");         // (target / K)^(1/n) of the HC fit
   bool depth_extrapolated = false;           // peak fell short of the target; power-law extrapolation
   double contact_offset_mm = 0.0;            // depth zero relative to the force-onset sample
   std::vector<double> indentation_mm;        // smoothed, relative to the contact, same index as press arrays
@@ -57,7 +74,7 @@ struct PalpationAnalysis {
   Grouping grouping;                   // over `points`
   RegionEstimate regions;
   std::optional<cv::Rect2d> rectangle; // Algorithm 3, only when there is contrast
-  Feature feature = Feature::DepthAtTarget;
+  Feature feature = Feature::ElasticDepth;
   double target_force_n = 8.0;
   bool contrast() const { return status == AnalysisStatus::Contrast; }
 };
@@ -69,6 +86,10 @@ PointAnalysis analyze_press(const PressEvent& press, const AnalysisOptions& opti
 // interpolation between samples); NaN if it never does.
 double depth_at_force(const std::vector<double>& force_n, const std::vector<double>& depth_mm, std::size_t begin,
                       std::size_t end, double target_n);
+
+// Depth at target_n on the elastic curve F = K x^n through (depth_mm, force_n) (eq. 2.19 with
+// xdot = 0): depth (target / force)^(1/n); NaN unless all are positive.
+double elastic_depth_at(double depth_mm, double force_n, double target_n, double n);
 
 // The options as the analysis applies them: homogeneous_cv < 0 becomes the feature's default
 // (depth and d_max 0.08, hc_k 0.15).

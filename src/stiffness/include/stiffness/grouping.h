@@ -29,8 +29,13 @@ struct KMeansResult {
 // k is reduced to the number of distinct values when there are fewer.
 KMeansResult kmeans_1d(const std::vector<double>& values, const KMeansOptions& options = {});
 
-enum class Feature { DepthAtTarget, DMax, HcK };
-const char* to_string(Feature f);           // "depth" | "dmax" | "hc_k"
+// DepthAtTarget: depth on the loading curve where the force crosses the target (thesis 2.6);
+// it depends on the loading speed (the viscous term). DMax: the deepest indentation; it depends
+// on the peak force. HcK: the fitted HC K. ElasticDepth: the deepest indentation carried to the
+// target force along the elastic curve (issue 9): at the deepest point the speed is zero and the
+// force is elastic, F = K x^n. HcDepth: (target / K)^(1/n) from the HC fit.
+enum class Feature { DepthAtTarget, DMax, HcK, ElasticDepth, HcDepth };
+const char* to_string(Feature f);           // "depth" | "dmax" | "hc_k" | "elastic_depth" | "hc_depth"
 bool parse_feature(const std::string& name, Feature& out);
 inline bool larger_is_stiffer(Feature f) { return f == Feature::HcK; }
 
@@ -44,6 +49,16 @@ struct ContrastOptions {
   double min_ratio = 1.15;      // and never call a group-mean ratio below this contrast
   int null_samples = 1000;      // Monte-Carlo draws of the H0 distribution
   int min_points = 4;           // fewer points: no grouping at all
+  // Evidence for two groups, whatever the tissue's scatter (issue 9). Beyond the ratio test,
+  // contrast needs either (a) a gap between the softest and the stiffest group mean, in pooled
+  // within-group SDs, larger than k-means finds in one Gaussian sample of the same size (any
+  // mean and spread) with probability gap_alpha, or (b) a ratio that even one tissue scattering
+  // wide_cv_factor times homogeneous_cv gives with probability below alpha (few points show
+  // little shape, but a ratio of 2 is no scatter). One tissue that scatters more than
+  // homogeneous_cv says passes the ratio test, but neither of these.
+  bool require_gap = true;
+  double gap_alpha = 0.05;
+  double wide_cv_factor = 2.0;
   std::uint64_t seed = 7;       // Monte-Carlo seed (deterministic decision)
 };
 
@@ -74,11 +89,19 @@ struct Grouping {
   double stiff_level = 0.0;           // ... and of the softest cluster labelled stiff (the boundary lies half-way)
   double p_value = 1.0;               // P(ratio >= observed | H0 homogeneous tissue), the decision
   double bimodality_p = 1.0;          // P(R^2 >= observed | one Gaussian of any spread): scale-free, reported only
+  double gap = 0.0;                   // |softest - stiffest group mean| / pooled within-group SD
+  double gap_p = 1.0;                 // P(gap >= observed | one Gaussian of any spread): scale-free, decided on
+  double wide_p_value = 1.0;          // P(ratio >= observed | one tissue of CV wide_cv_factor * homogeneous_cv)
   bool contrast() const { return status == GroupingStatus::Contrast; }
 };
 
 // Monte-Carlo p-value of the k-means R^2 of n values against one Gaussian group (scale-free).
 double bimodality_p_value(double explained, int n, const KMeansOptions& km, const ContrastOptions& options);
+// Gap of a k-means result: |last - first centre| / pooled within-cluster SD (dof n - k); infinite
+// when the clusters have no spread but differ, 0 when undefined.
+double group_gap(const KMeansResult& clusters);
+// Monte-Carlo p-value of that gap for n values against one Gaussian group (scale-free).
+double gap_p_value(double gap, int n, const KMeansOptions& km, const ContrastOptions& options);
 // Monte-Carlo p-value of the group-mean ratio of n values against H0 (one Gaussian, relative SD cv).
 double homogeneous_ratio_p_value(double ratio, int n, bool larger_is_stiffer, const KMeansOptions& km,
                                  const ContrastOptions& options);

@@ -24,6 +24,10 @@ struct RegionOptions {
   double tps_smoothing = 1e-3;       // thin-plate regulariser (relative to the kernel scale); 0 = exact interpolation
   double min_area_px = 12.0;         // smaller components are dropped
   bool separate_by_soft_points = true;  // stiff points with a soft point between them are separate lumps (false: one field)
+  // Only a clearly soft point separates lumps: one whose stiffness index (0 = soft level,
+  // 1 = stiff level) is at most this. A point nearer the boundary level is ambiguous (an edge
+  // press, half on the lump) and does not split one lump into two (issue 9).
+  double separating_index_max = 0.25;
 };
 
 struct StiffRegion {
@@ -62,6 +66,9 @@ bool soft_point_between(const cv::Point2d& a, const cv::Point2d& b, const cv::Po
 // non-stiff point lies between them (soft_point_between), transitively. Returns a lump index
 // 0..m-1 per stiff point (numbered in order of first appearance), -1 for the others.
 std::vector<int> stiff_point_components(const std::vector<cv::Point2d>& points_px, const std::vector<StiffnessClass>& cls);
+// The same where only the non-stiff points with separates[k] true can separate.
+std::vector<int> stiff_point_components(const std::vector<cv::Point2d>& points_px, const std::vector<StiffnessClass>& cls,
+                                        const std::vector<bool>& separates);
 
 // Regions of the stiff class. Needs grouping.contrast(); otherwise returns an estimate with
 // no regions (never a fabricated one). values/points_px/grouping.cls index the same points;
