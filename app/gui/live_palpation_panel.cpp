@@ -25,7 +25,7 @@ namespace st = palpation::stiffness;
 
 QStringList LivePalpationPanel::header_labels() {
   return {"#", "t [s]", "u [px]", "v [px]", "peak [N]", "d_max [mm]", "depth@target [mm]", "HC K", "HC n",
-          "HC lambda", "group", "flags"};
+          "HC lambda", "group", "flags", "elastic@target [mm]"};
 }
 
 LivePalpationPanel::LivePalpationPanel(QWidget* parent) : QWidget(parent) {
@@ -98,7 +98,8 @@ void LivePalpationPanel::show_snapshot(const std::shared_ptr<const pipeline::Pal
                                p.hc.ok() ? num(p.hc.n, 2) : QString(),
                                p.hc.ok() ? num(p.hc.lambda, 4) : QString(),
                                QString::fromUtf8(st::to_string(p.cls)),
-                               QString::fromStdString(st::point_flags(p))};
+                               QString::fromStdString(st::point_flags(p)),
+                               num(p.elastic_depth_mm, 2)};
     for (int c = 0; c < cells.size(); ++c) {
       // Earlier rows change only where the regrouping moved them: update the text in place.
       QTableWidgetItem* item = table_->item(i, c);

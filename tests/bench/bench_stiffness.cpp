@@ -485,13 +485,13 @@ void feature_spread(const Case& c, const st::AnalysisOptions& opt, FeatureSpread
 
 // The variable operator (issue 9), every figure on seeds 1001.. (the decision's thresholds were
 // looked at on seeds 1..150 with --dump; nothing here was tuned to these sessions).
-void variable_operator_section(int seeds) {
+void variable_operator_section(int seeds, bool shapes_only) {
   const unsigned base = 1000;
   std::printf("Variable operator (rig, 30 Hz track with 0.05 mm noise, force noise 0.05 N; per press: peak 8 +/- 1 N (or 2),\n"
               "loading 2-3 s, unloading 0.6-1 s, lambda 4-10 %% of K, n 1.2-1.6, depth at 8 N +/-10 %% of the tissue's), %d seeds\n\n", seeds);
 
   // 1. Candidate features: the whole analysis with each, same sessions.
-  {
+  if (!shapes_only) {
     std::printf("Candidate features (30 presses, peaks +/-2 N; low contrast = oval, depth 6.5 vs 10 mm at 8 N):\n");
     std::printf("  %-14s %-22s %-22s %-10s %-9s %s\n", "feature", "healthy CV median/p90", "false contrast", "low found", "grouping", "Dice");
     VariableRig v;
@@ -524,7 +524,7 @@ void variable_operator_section(int seeds) {
   }
 
   // 2. ROC-style table: contrast called vs the true depth ratio (1 = homogeneous).
-  {
+  if (!shapes_only) {
     std::printf("Contrast called (oval inclusion; ratio = healthy depth / inclusion depth at 8 N; 1.00 = homogeneous), %d sessions each:\n", seeds);
     std::printf("  %-6s %-9s %-9s %-9s %-9s\n", "ratio", "20 +/-1N", "20 +/-2N", "30 +/-1N", "30 +/-2N");
     for (double ratio : {1.0, 1.1, 1.2, 1.3, 1.4, 1.54, 2.0}) {
@@ -553,12 +553,19 @@ void variable_operator_section(int seeds) {
   for (double ratio : {1.54, 2.0})
     for (int presses : {20, 30})
       for (auto shape : {sim::TumorShape::Oval, sim::TumorShape::Arbitrary, sim::TumorShape::Multi}) {
+        if (const char* only = std::getenv("BENCH_SHAPE"); only && std::string(only) != sim::to_string(shape)) continue;
+        if (const char* only = std::getenv("BENCH_PRESSES"); only && std::atoi(only) != presses) continue;
         VariableRig v;
         v.stiff_depth_mm = v.soft_depth_mm / ratio;
         ShapeStats s;
         for (int seed = 1; seed <= seeds; ++seed) {
           const std::string tag = "var" + std::to_string(presses) + "_" + sim::to_string(shape) + "_s" + std::to_string(seed);
-          score(from_variable_rig(shape, base + 4000 + static_cast<unsigned>(seed), presses, v), {}, s, tag.c_str());
+          st::AnalysisOptions opt;
+          if (const char* e = std::getenv("BENCH_TPS_SMOOTHING")) opt.region.tps_smoothing = std::atof(e);
+          if (const char* e = std::getenv("BENCH_SEPARATING")) opt.region.separating_index_max = std::atof(e);
+          if (const char* e = std::getenv("BENCH_LEVEL")) opt.region.level = std::atof(e);
+          const unsigned seed_base = std::getenv("BENCH_SEED_BASE") ? static_cast<unsigned>(std::atoi(std::getenv("BENCH_SEED_BASE"))) : base + 4000;
+          score(from_variable_rig(shape, seed_base + static_cast<unsigned>(seed), presses, v), opt, s, tag.c_str());
         }
         char src[64];
         std::snprintf(src, sizeof src, "variable %d presses, ratio %.2f", presses, ratio);
@@ -629,16 +636,17 @@ void print_points(const char* shape_name, int presses, double err, int seed, dou
   auto a = st::analyze_palpation(st::prepare_log(c.log)->log, c.image, opt);
   std::printf("%s\n", a->message.c_str());
   for (const auto& w : a->warnings) std::printf("  warning: %s\n", w.c_str());
-  std::printf("  #  flags        peak_n  f_top   d_max  n_fit  n_used  elastic  hc_depth  depth@T  class | d_top  f_top  | truth: peak  A_mm  n     lambda/K load_s elastic\n");
+  std::printf("  #  flags        peak_n  f_top   d_max  n_fit  n_used  elastic  hc_depth  depth@T  class | d_top  f_top  | truth: peak  A_mm  n     lambda/K load_s elastic | contact px error\n");
   for (const auto& p : a->points) {
     std::size_t best = 0;
     double bd = HUGE_VAL;
     for (std::size_t i = 0; i < c.contact_px.size(); ++i)
       if (cv::norm(c.contact_px[i] - p.press.contact_px) < bd) { bd = cv::norm(c.contact_px[i] - p.press.contact_px); best = i; }
     const auto& t = c.rig_truth[best];
-    std::printf("  %2d %-12s %6.2f  %6.2f  %5.2f  %5.2f  %5.2f   %6.2f   %6.2f   %6.2f  %-5s | %6.2f %6.2f | %5.2f %5.2f %5.2f  %5.3f   %4.2f  %6.2f\n", p.press.index, st::press_flags_to_string(p.press.flags).c_str(),
+    std::printf("  %2d %-12s %6.2f  %6.2f  %5.2f  %5.2f  %5.2f   %6.2f   %6.2f   %6.2f  %-5s | %6.2f %6.2f | %5.2f %5.2f %5.2f  %5.3f   %4.2f  %6.2f | %5.1f %5.1f\n", p.press.index, st::press_flags_to_string(p.press.flags).c_str(),
                 p.press.peak_force_n, p.top_force_n, p.d_max_mm, p.hc.n, p.elastic_n, p.elastic_depth_mm, p.hc_depth_mm, p.depth_at_target_mm,
-                st::to_string(p.cls), p.top_depth_mm, p.top_force_n, t.peak_force_n, t.max_indentation_mm, t.hc_n, t.hc_lambda / t.hc_k, t.load_s, t.elastic_depth_at_target_mm);
+                st::to_string(p.cls), p.top_depth_mm, p.top_force_n, t.peak_force_n, t.max_indentation_mm, t.hc_n, t.hc_lambda / t.hc_k, t.load_s, t.elastic_depth_at_target_mm,
+                p.press.contact_px.x - t.contact_left_px.x, p.press.contact_px.y - t.contact_left_px.y);
   }
 }
 
@@ -651,8 +659,8 @@ int main(int argc, char** argv) {
     dump_sessions(argv[2], std::atoi(argv[3]), std::atoi(argv[4]), argc > 5 ? argv[5] : "all");
     return 0;
   }
-  if (argc > 2 && std::string(argv[1]) == "--variable") {
-    variable_operator_section(std::max(1, std::atoi(argv[2])));
+  if (argc > 2 && (std::string(argv[1]) == "--variable" || std::string(argv[1]) == "--variable-shapes")) {
+    variable_operator_section(std::max(1, std::atoi(argv[2])), std::string(argv[1]) == "--variable-shapes");
     return 0;
   }
   const int seeds = argc > 1 ? std::max(1, std::atoi(argv[1])) : 20;

@@ -240,7 +240,7 @@ RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const
   // Iso-contour half-way between the soft tissue and the nearest stiff group.
   const double soft_mean = grouping.soft_level;
   const double stiff_mean = grouping.stiff_level;
-  est.threshold_value = 0.5 * (soft_mean + stiff_mean);
+  est.threshold_value = soft_mean + o.level * (stiff_mean - soft_mean);
 
   // Lumps: stiff points joined unless a soft point lies between them (stiff_point_components).
   std::vector<int> comp(p.size(), -1);
@@ -268,7 +268,7 @@ RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const
   // Index: 0 at the soft mean, 1 at the stiff mean, whichever direction the feature runs.
   auto index_of = [&](const cv::Mat& field) -> cv::Mat { return (field - soft_mean) / (stiff_mean - soft_mean); };
   est.stiffness_index = index_of(fields.front());
-  cv::Mat above = est.stiffness_index > 0.5;
+  cv::Mat above = est.stiffness_index > o.level;
   above.setTo(0, est.palpated_mask == 0);
 
   // Each connected component of the plain field above the level belongs to the lump of the
@@ -305,8 +305,8 @@ RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const
       cv::max(best, index, best);
     }
     cv::Mat split = best_lump.clone();
-    split.setTo(-1, best <= 0.5);
-    split.setTo(-1, second > 0.5);
+    split.setTo(-1, best <= o.level);
+    split.setTo(-1, second > o.level);
     split.copyTo(owner, bridged);
     best.copyTo(est.stiffness_index, bridged);
   }

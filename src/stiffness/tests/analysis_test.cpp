@@ -121,3 +121,55 @@ TEST(Analysis, ShortPressIsExtrapolatedToTheTargetAndFlagged) {
   EXPECT_TRUE(std::isnan(a.points[2].depth_at_target_mm));  // 3.5 N short: no number
   EXPECT_TRUE(a.points[2].press.flags & kPressTooSoft);
 }
+
+// Issue 9: the elastic depth does not depend on how fast the operator loads or how hard he
+// presses; the depth on the loading curve at the target does (the viscous term).
+TEST(Analysis, ElasticDepthIsIndependentOfLoadingSpeedAndPeakForce) {
+  auto session = [](double load_s, double lambda_ratio, double peak_n) {
+    syn::Options o;
+    o.seed = 21;
+    o.cols = 4;
+    o.rows = 3;
+    o.shape = syn::Shape::None;
+    o.tissue_cv = 0.0;
+    o.load_s_min = o.load_s_max = load_s;
+    o.lambda_ratio = lambda_ratio;
+    o.peak_override_n.assign(12, peak_n);
+    return syn::generate(o);
+  };
+  auto means = [](const PalpationAnalysis& a, double& elastic, double& at_target) {
+    elastic = at_target = 0;
+    int n = 0;
+    for (const auto& p : a.points) {
+      if (!p.used()) continue;
+      elastic += p.elastic_depth_mm;
+      at_target += p.depth_at_target_mm;
+      ++n;
+    }
+    elastic /= n;
+    at_target /= n;
+    return n;
+  };
+  const auto slow = session(3.0, 0.04, 6.8);   // slow, little damping, peaks short of 8 N
+  const auto fast = session(2.0, 0.10, 9.8);   // fast (the issue's range: 2-3 s), strongly damped, peaks well above
+  double e_slow, t_slow, e_fast, t_fast;
+  ASSERT_EQ(means(run(slow), e_slow, t_slow), 12);
+  ASSERT_EQ(means(run(fast), e_fast, t_fast), 12);
+  const double truth = std::pow(8.0 / slow.presses[0].k, 1.0 / slow.presses[0].n);  // F = K x^n at 8 N
+  RecordProperty("elastic_slow_fast_truth_mm", std::to_string(e_slow) + " " + std::to_string(e_fast) + " " + std::to_string(truth));
+  RecordProperty("at_target_slow_fast_mm", std::to_string(t_slow) + " " + std::to_string(t_fast));
+  EXPECT_NEAR(e_fast / e_slow, 1.0, 0.03);
+  // Both a few percent short of the truth: the fitted contact lies a little after the touch
+  // (the first fraction of a millimetre is within the force noise), the same for every press.
+  EXPECT_NEAR(e_slow, truth, 0.08 * truth);
+  EXPECT_NEAR(e_fast, truth, 0.08 * truth);
+  EXPECT_LT(t_fast / t_slow, 0.92);  // the old feature: the fast presses look stiffer
+}
+
+TEST(Analysis, ElasticDepthAtCarriesAPointAlongThePowerLaw) {
+  // F = 0.25 x^1.5 through (9 mm, 6.75 N): at 8 N x = 9 (8 / 6.75)^(1/1.5).
+  EXPECT_NEAR(elastic_depth_at(9.0, 6.75, 8.0, 1.5), 9.0 * std::pow(8.0 / 6.75, 1.0 / 1.5), 1e-12);
+  EXPECT_DOUBLE_EQ(elastic_depth_at(9.0, 8.0, 8.0, 1.5), 9.0);
+  EXPECT_TRUE(std::isnan(elastic_depth_at(9.0, 0.0, 8.0, 1.5)));
+  EXPECT_TRUE(std::isnan(elastic_depth_at(-1.0, 5.0, 8.0, 1.5)));
+}

@@ -141,3 +141,58 @@ TEST(Grouping, PriorKAboveTheNumberOfLevelsKeepsTheSplitHealthyTissueSoft) {
   for (int i = 24; i < 30; ++i) EXPECT_EQ(g.cls[static_cast<std::size_t>(i)], StiffnessClass::Stiff) << i;
   EXPECT_NEAR(g.stiff_level, 4.5, 0.3);
 }
+
+// Issue 9: one tissue that scatters twice as much as the ratio test assumes (CV 0.16 against
+// 0.08: the real logs that reported four false tumours). The ratio test alone calls contrast in
+// most sessions; with the evidence-for-two-groups requirement it stays at most alpha.
+TEST(Grouping, WiderScatterThanAssumedNeedsEvidenceOfTwoGroups) {
+  std::mt19937_64 rng(99);
+  std::normal_distribution<double> g(9.0, 0.16 * 9.0);
+  ContrastOptions ratio_only;
+  ratio_only.require_gap = false;
+  int false_ratio_only = 0, false_with_gap = 0;
+  const int trials = 60;
+  for (int t = 0; t < trials; ++t) {
+    std::vector<double> x(30);
+    for (double& v : x) v = std::max(1.0, g(rng));
+    false_ratio_only += group_points(x, Feature::ElasticDepth, {}, ratio_only).contrast() ? 1 : 0;
+    const auto with_gap = group_points(x, Feature::ElasticDepth);
+    false_with_gap += with_gap.contrast() ? 1 : 0;
+    if (!with_gap.contrast() && with_gap.p_value < 0.05 && with_gap.ratio >= 1.15) {  // the ratio test alone would call it
+      EXPECT_NE(with_gap.message.find("no evidence of two groups"), std::string::npos) << with_gap.message;
+    }
+  }
+  RecordProperty("false_ratio_only", false_ratio_only);
+  RecordProperty("false_with_gap", false_with_gap);
+  EXPECT_GT(false_ratio_only, trials / 2);
+  // Either branch may fire by chance: the gap test (gap_alpha 0.05) or the ratio against a
+  // tissue of twice the assumed CV, which is exactly this one (alpha 0.05): at most ~10 %.
+  EXPECT_LE(false_with_gap, 6);
+}
+
+// ... while a lump of 1.5x contrast (depth 6.5 vs 10 mm, +/-10 % tissue scatter) among 30
+// points, 6 of them on it, is found.
+TEST(Grouping, LowContrastLumpIsFoundWithTheGapTest) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> spread(0.9, 1.1);
+  int found = 0;
+  const int trials = 40;
+  for (int t = 0; t < trials; ++t) {
+    std::vector<double> x;
+    for (int i = 0; i < 24; ++i) x.push_back(10.0 * spread(rng));
+    for (int i = 0; i < 6; ++i) x.push_back(6.5 * spread(rng));
+    const auto gr = group_points(x, Feature::ElasticDepth);
+    found += gr.contrast() ? 1 : 0;
+    if (gr.contrast()) {
+      EXPECT_TRUE(gr.gap_p < 0.05 || gr.wide_p_value < 0.05) << gr.message;
+    }
+  }
+  EXPECT_GE(found, trials - 1);
+}
+
+TEST(Grouping, GapOfClustersWithoutSpreadIsInfinite) {
+  KMeansResult r = kmeans_1d({4.0, 4.0, 8.0, 8.0, 8.0}, {});
+  EXPECT_TRUE(std::isinf(group_gap(r)));
+  r = kmeans_1d({4.0, 5.0, 8.0, 9.0}, {});
+  EXPECT_NEAR(group_gap(r), 4.0 / std::sqrt(1.0 / 2.0), 1e-9);  // centres 4.5, 8.5; within SS 1, dof 2
+}

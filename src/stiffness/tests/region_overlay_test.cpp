@@ -327,3 +327,44 @@ TEST(Regions, ComponentsThatBridgeNoLumpsAreTheSingleFieldsRegions) {
     EXPECT_EQ(cv::norm(split.stiffness_index, single.stiffness_index, cv::NORM_INF), 0.0);
   }
 }
+
+// Issue 9: with separating_index_max below 0.5, an edge press between two stiff presses of one
+// lump, softer than the boundary level but far from the healthy level, is ambiguous: it does
+// not split the lump in two. (The default, 0.5, lets every soft point separate: on the variable
+// operator's bench 0.25 changed nothing for single lumps and merged some separate ones.)
+TEST(Regions, OnlyAClearlySoftPointSeparatesLumps) {
+  const std::vector<cv::Point2d> p = {{100, 100}, {140, 101}, {180, 100}, {140, 200}};
+  const std::vector<StiffnessClass> c = {StiffnessClass::Stiff, StiffnessClass::Soft, StiffnessClass::Stiff, StiffnessClass::Soft};
+  const auto apart = stiff_point_components(p, c);  // every soft point separates
+  EXPECT_EQ(apart[0], 0);
+  EXPECT_EQ(apart[2], 1);
+  const auto joined = stiff_point_components(p, c, {true, false, true, true});  // the middle one is ambiguous
+  EXPECT_EQ(joined[0], 0);
+  EXPECT_EQ(joined[2], 0);
+  EXPECT_EQ(joined[1], -1);
+
+  // Through estimate_regions: stiff 5 mm, healthy 10 mm; the middle point at 8 mm is soft
+  // (k-means) but its stiffness index 0.4 is above a separating_index_max of 0.25: one lump.
+  std::vector<cv::Point2d> px;
+  std::vector<double> v;
+  for (int y = 20; y <= 260; y += 40)  // rows 60 and 140 pass 40 px from the middle: on the circle, not inside
+    for (int x = 20; x <= 260; x += 40) {
+      if (y == 100 && (x == 100 || x == 140 || x == 180)) continue;
+      px.emplace_back(x, y);
+      v.push_back(10.0);
+    }
+  px.insert(px.end(), {{100, 100}, {140, 100}, {180, 100}});
+  v.insert(v.end(), {5.0, 8.0, 5.0});
+  const auto g = group_points(v, Feature::ElasticDepth);
+  ASSERT_TRUE(g.contrast()) << g.message;
+  ASSERT_EQ(g.cls[v.size() - 2], StiffnessClass::Soft);
+  std::vector<StiffnessClass> cls = g.cls;
+  const auto lumps_strict = stiff_point_components(px, cls);  // the previous rule: every soft point separates
+  EXPECT_NE(lumps_strict[v.size() - 3], lumps_strict[v.size() - 1]);
+  std::vector<bool> separates(px.size());
+  for (std::size_t i = 0; i < px.size(); ++i)
+    separates[i] = (v[i] - g.soft_level) / (g.stiff_level - g.soft_level) <= 0.25;
+  EXPECT_FALSE(separates[v.size() - 2]);
+  const auto lumps = stiff_point_components(px, cls, separates);
+  EXPECT_EQ(lumps[v.size() - 3], lumps[v.size() - 1]);
+}

@@ -42,6 +42,8 @@ struct Options {
   double edge_blur_px = 3.0;            // K blends across the inclusion edge over this
   double target_force_n = 8.0;
   double operator_error_n = 1.0;        // uniform +/-
+  double load_s_min = 0.9, load_s_max = 1.2;    // loading time per press, uniform
+  double unload_s_min = 0.5, unload_s_max = 0.7;
   double force_noise_n = 0.05;
   double position_noise_mm = 0.03;
   double pixel_noise_px = 0.2;
@@ -159,7 +161,8 @@ inline Session generate(const Options& o) {
       double peak = o.target_force_n + o.operator_error_n * (2 * u(rng) - 1);
       if (static_cast<std::size_t>(idx) < o.peak_override_n.size() && std::isfinite(o.peak_override_n[static_cast<std::size_t>(idx)]))
         peak = o.peak_override_n[static_cast<std::size_t>(idx)];
-      const double tl = 0.9 + 0.3 * u(rng), tu = 0.5 + 0.2 * u(rng);
+      const double tl = o.load_s_min + (o.load_s_max - o.load_s_min) * u(rng);
+      const double tu = o.unload_s_min + (o.unload_s_max - o.unload_s_min) * u(rng);
       auto xdot_load = [&](double xm, double tt) { return xm * 0.5 * CV_PI / tl * std::sin(CV_PI * tt / tl); };
       auto x_load = [&](double xm, double tt) { return xm * 0.5 * (1 - std::cos(CV_PI * tt / tl)); };
       auto f_hc = [&](double x, double xd) { return x > 0 ? std::max(0.0, pt.k * std::pow(x, pt.n) + pt.lambda * std::pow(x, pt.n) * xd) : 0.0; };

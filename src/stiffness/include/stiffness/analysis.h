@@ -34,7 +34,7 @@ struct AnalysisOptions {
   // depth and force are their medians. The exact turnaround cannot be used: 30 Hz positions do
   // not pin it, and a frame after it the force has already collapsed (unloading is fast and
   // the viscous term then pulls the force down).
-  double elastic_top_band_mm = 0.25;
+  double elastic_top_band_mm = 0.1;
   // Exponent of the carry: > 0 is used as given (default: the nominal exponent; the HC fit's n
   // is biased low on 30 Hz tracks, traded against its contact offset); <= 0 takes the press's
   // fit n when it converged within [elastic_n_min, elastic_n_max], else 1.5.

@@ -23,11 +23,14 @@ struct RegionOptions {
   int grid_step_px = 4;              // the field is evaluated every this many pixels, then up-sampled bilinearly
   double tps_smoothing = 1e-3;       // thin-plate regulariser (relative to the kernel scale); 0 = exact interpolation
   double min_area_px = 12.0;         // smaller components are dropped
+  double level = 0.5;                // the boundary: this fraction of the way from the soft to the stiff level
   bool separate_by_soft_points = true;  // stiff points with a soft point between them are separate lumps (false: one field)
-  // Only a clearly soft point separates lumps: one whose stiffness index (0 = soft level,
-  // 1 = stiff level) is at most this. A point nearer the boundary level is ambiguous (an edge
-  // press, half on the lump) and does not split one lump into two (issue 9).
-  double separating_index_max = 0.25;
+  // A soft point separates lumps only when its stiffness index (0 = soft level, 1 = stiff level)
+  // is at most this; one nearer the boundary level (an edge press, half on the lump) would then
+  // not split one lump in two. 0.5: every soft point separates. Measured (issue 9, variable
+  // operator): 0.25 changed nothing for single lumps and merged separate lumps in 2-5 % more
+  // multi-lump sessions, so the default keeps every soft point separating.
+  double separating_index_max = 0.5;
 };
 
 struct StiffRegion {
