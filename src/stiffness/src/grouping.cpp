@@ -5,7 +5,11 @@
 #include <limits>
 #include <numeric>
 #include <random>
+#include <map>
+#include <memory>
+#include <mutex>
 #include <sstream>
+#include <tuple>
 
 namespace palpation::stiffness {
 
@@ -149,32 +153,6 @@ KMeansResult kmeans_1d(const std::vector<double>& values, const KMeansOptions& o
   return out;
 }
 
-double bimodality_p_value(double explained, int n, const KMeansOptions& km, const ContrastOptions& o) {
-  if (n < 3 || o.null_samples <= 0) return 1.0;
-  std::mt19937_64 rng(o.seed);
-  std::normal_distribution<double> g(0.0, 1.0);
-  KMeansOptions null_km = km;
-  null_km.restarts = std::min(km.restarts, 3);  // 1-D: few restarts already find the optimum
-  int at_least = 0;
-  std::vector<double> x(static_cast<std::size_t>(n));
-  for (int s = 0; s < o.null_samples; ++s) {
-    for (double& v : x) v = g(rng);
-    null_km.seed = rng();
-    if (kmeans_1d(x, null_km).explained() >= explained) ++at_least;
-  }
-  return (1.0 + at_least) / (1.0 + o.null_samples);
-}
-
-double group_gap(const KMeansResult& c) {
-  const std::size_t k = c.centers.size();
-  int n = 0;
-  for (int size : c.sizes) n += size;
-  if (k < 2 || n <= static_cast<int>(k)) return 0.0;
-  if (!(c.within_ss > 0)) return c.centers.back() > c.centers.front() ? HUGE_VAL : 0.0;
-  const double pooled_sd = std::sqrt(c.within_ss / (n - static_cast<int>(k)));
-  return std::abs(c.centers.back() - c.centers.front()) / pooled_sd;
-}
-
 namespace {
 
 // The optimal 1-D split in two (what k-means with k = 2 converges to at best): sorted values,
@@ -182,6 +160,7 @@ namespace {
 struct TwoSplit {
   double gap = 0.0;    // group_gap of the split
   double ratio = 1.0;  // larger / smaller group mean (values > 0)
+  double explained = 0.0;  // R^2 of the split
 };
 TwoSplit best_two_split(std::vector<double>& x) {
   std::sort(x.begin(), x.end());
@@ -204,54 +183,108 @@ TwoSplit best_two_split(std::vector<double>& x) {
   }
   TwoSplit out;
   out.ratio = best_ratio;
+  const double total_ss = total_sq - total * total / static_cast<double>(n);
+  out.explained = total_ss > 0 && std::isfinite(best_within) ? 1.0 - best_within / total_ss : 0.0;
   if (n >= 3) out.gap = best_within > 0 ? best_gap / std::sqrt(best_within / static_cast<double>(n - 2)) : HUGE_VAL;
   return out;
 }
 
-}  // namespace
-
-double gap_p_value(double gap, int n, const KMeansOptions& km, const ContrastOptions& o) {
-  if (n < 3 || o.null_samples <= 0) return 1.0;
-  std::mt19937_64 rng(o.seed + 1);
-  std::normal_distribution<double> g(0.0, 1.0);
-  KMeansOptions null_km = km;
-  null_km.restarts = std::min(km.restarts, 3);
-  int at_least = 0;
-  std::vector<double> x(static_cast<std::size_t>(n));
-  for (int s = 0; s < o.null_samples; ++s) {
-    for (double& v : x) v = g(rng);
-    null_km.seed = rng();
-    const double null_gap = km.k == 2 ? best_two_split(x).gap : group_gap(kmeans_1d(x, null_km));
-    if (null_gap >= gap) ++at_least;
-  }
-  return (1.0 + at_least) / (1.0 + o.null_samples);
-}
-
-namespace {
 // Softest vs stiffest cluster mean, >= 1 (the same whichever way the feature runs).
 double group_ratio(const std::vector<double>& centers, bool) {
   if (centers.size() < 2) return 1.0;
   const double a = centers.front(), b = centers.back();
   return std::max(a, b) / std::min(a, b);
 }
+
+
 }  // namespace
 
-double homogeneous_ratio_p_value(double ratio, int n, bool larger_stiffer, const KMeansOptions& km,
-                                 const ContrastOptions& o) {
-  if (n < 3 || o.null_samples <= 0) return 1.0;
-  std::mt19937_64 rng(o.seed);
-  std::normal_distribution<double> g(1.0, o.homogeneous_cv);
+double group_gap(const KMeansResult& c) {
+  const std::size_t k = c.centers.size();
+  int n = 0;
+  for (int size : c.sizes) n += size;
+  if (k < 2 || n <= static_cast<int>(k)) return 0.0;
+  if (!(c.within_ss > 0)) return c.centers.back() > c.centers.front() ? HUGE_VAL : 0.0;
+  const double pooled_sd = std::sqrt(c.within_ss / (n - static_cast<int>(k)));
+  return std::abs(c.centers.back() - c.centers.front()) / pooled_sd;
+}
+
+namespace {
+
+// The null distributions are deterministic given what they are drawn from (statistic, n, k,
+// cv, seed, draws): each is drawn once, kept sorted, and a p-value is a binary search. The
+// live analysis regroups after every press, so this keeps its per-press cost flat in the
+// number of points. The cache is bounded (cleared past kMaxNulls entries) and shared by
+// threads under one mutex.
+enum class NullStat { Explained, Gap, Ratio };
+
+struct NullKey {
+  NullStat stat;
+  int n, k, samples, restarts;
+  double cv;
+  std::uint64_t seed;
+  bool operator<(const NullKey& o) const {
+    return std::tie(stat, n, k, samples, restarts, cv, seed) < std::tie(o.stat, o.n, o.k, o.samples, o.restarts, o.cv, o.seed);
+  }
+};
+
+std::shared_ptr<const std::vector<double>> null_distribution(NullStat stat, int n, const KMeansOptions& km,
+                                                             const ContrastOptions& o) {
+  constexpr std::size_t kMaxNulls = 512;
+  static std::mutex nulls_mutex;
+  static std::map<NullKey, std::shared_ptr<const std::vector<double>>> nulls;
+  const int restarts = std::min(km.restarts, 3);  // 1-D: few restarts already find the optimum
+  const NullKey key{stat, n, km.k, o.null_samples, restarts, stat == NullStat::Ratio ? o.homogeneous_cv : 0.0, o.seed};
+  {
+    std::lock_guard<std::mutex> lock(nulls_mutex);
+    if (auto it = nulls.find(key); it != nulls.end()) return it->second;
+  }
+  std::mt19937_64 rng(stat == NullStat::Gap ? o.seed + 1 : o.seed);
+  std::normal_distribution<double> g(stat == NullStat::Ratio ? 1.0 : 0.0, stat == NullStat::Ratio ? o.homogeneous_cv : 1.0);
   KMeansOptions null_km = km;
-  null_km.restarts = std::min(km.restarts, 3);
-  int at_least = 0;
+  null_km.restarts = restarts;
+  auto out = std::make_shared<std::vector<double>>();
+  out->reserve(static_cast<std::size_t>(o.null_samples));
   std::vector<double> x(static_cast<std::size_t>(n));
   for (int s = 0; s < o.null_samples; ++s) {
-    for (double& v : x) v = std::max(g(rng), 1e-6);
+    for (double& v : x) v = stat == NullStat::Ratio ? std::max(g(rng), 1e-6) : g(rng);
     null_km.seed = rng();
-    const double null_ratio = km.k == 2 ? best_two_split(x).ratio : group_ratio(kmeans_1d(x, null_km).centers, larger_stiffer);
-    if (null_ratio >= ratio) ++at_least;
+    if (km.k == 2) {
+      const TwoSplit split = best_two_split(x);
+      out->push_back(stat == NullStat::Explained ? split.explained : stat == NullStat::Gap ? split.gap : split.ratio);
+    } else {
+      const KMeansResult r = kmeans_1d(x, null_km);
+      out->push_back(stat == NullStat::Explained ? r.explained() : stat == NullStat::Gap ? group_gap(r) : group_ratio(r.centers, false));
+    }
   }
-  return (1.0 + at_least) / (1.0 + o.null_samples);
+  std::sort(out->begin(), out->end());
+  std::lock_guard<std::mutex> lock(nulls_mutex);
+  if (nulls.size() >= kMaxNulls) nulls.clear();
+  nulls.emplace(key, out);
+  return out;
+}
+
+// (1 + #{null >= observed}) / (1 + draws).
+double p_value_from(const std::vector<double>& sorted_null, double observed) {
+  const auto at_least = sorted_null.end() - std::lower_bound(sorted_null.begin(), sorted_null.end(), observed);
+  return (1.0 + static_cast<double>(at_least)) / (1.0 + static_cast<double>(sorted_null.size()));
+}
+
+}  // namespace
+
+double bimodality_p_value(double explained, int n, const KMeansOptions& km, const ContrastOptions& o) {
+  if (n < 3 || o.null_samples <= 0) return 1.0;
+  return p_value_from(*null_distribution(NullStat::Explained, n, km, o), explained);
+}
+
+double gap_p_value(double gap, int n, const KMeansOptions& km, const ContrastOptions& o) {
+  if (n < 3 || o.null_samples <= 0) return 1.0;
+  return p_value_from(*null_distribution(NullStat::Gap, n, km, o), gap);
+}
+
+double homogeneous_ratio_p_value(double ratio, int n, bool, const KMeansOptions& km, const ContrastOptions& o) {
+  if (n < 3 || o.null_samples <= 0) return 1.0;
+  return p_value_from(*null_distribution(NullStat::Ratio, n, km, o), ratio);
 }
 
 Grouping group_points(const std::vector<double>& values, Feature feature, const KMeansOptions& km,

@@ -117,7 +117,10 @@ std::string summary_json(const PalpationAnalysis& a, const std::vector<std::stri
   o << "  \"test\": {\"ratio\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.ratio : std::nan(""))
     << ", \"p_value\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.p_value : std::nan(""))
     << ", \"bimodality_p\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.bimodality_p : std::nan(""))
-    << ", \"explained\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.explained : std::nan("")) << "},\n";
+    << ", \"explained\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.explained : std::nan(""))
+    << ", \"gap_sd\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.gap : std::nan(""))
+    << ", \"gap_p\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.gap_p : std::nan(""))
+    << ", \"wide_p_value\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.wide_p_value : std::nan("")) << "},\n";
 
   o << "  \"regions\": [";
   for (std::size_t r = 0; r < a.regions.regions.size(); ++r) {
