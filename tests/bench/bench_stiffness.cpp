@@ -241,6 +241,7 @@ struct ShapeStats {
   int sessions = 0, contrast = 0, with_stiff = 0, contrast_with_stiff = 0, lumps_right = 0, points = 0, correct = 0, unmatched = 0;
   int resolved = 0, resolved_right = 0, lumps_right_one_field = 0, resolved_right_one_field = 0;
   std::vector<double> dice, dice_rect, dice_area, dice_rect_area, dice_one_field, dice_nearest, ms;
+  std::vector<double> dice_true_px;  // regions on the rig's true contact pixels (diagnostic: what the contact placement costs)
 };
 
 // Thesis Algorithm 3 as published: k-means always splits; the box of the lower-mean cluster.
@@ -369,6 +370,17 @@ void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s, const c
   if (cv::countNonZero(c.mask) > 0) {
     s.dice_one_field.push_back(st::dice(one_field.stiff_mask, c.mask));
     s.dice_nearest.push_back(st::dice(nearest_press_mask(*a), c.mask));
+    if (!c.rig_truth.empty()) {
+      std::vector<cv::Point2d> true_px = px;
+      for (auto& q : true_px) {
+        std::size_t best = 0;
+        for (std::size_t i = 1; i < c.contact_px.size(); ++i)
+          if (cv::norm(c.contact_px[i] - q) < cv::norm(c.contact_px[best] - q)) best = i;
+        q = c.contact_px[best];
+      }
+      const auto at_truth = st::estimate_regions(true_px, values, a->grouping, a->feature, c.image, opt.region);
+      s.dice_true_px.push_back(st::dice(at_truth.stiff_mask, c.mask));
+    }
   }
   if (lumps_resolved(c)) {
     ++s.resolved;
@@ -570,6 +582,7 @@ void variable_operator_section(int seeds, bool shapes_only) {
         char src[64];
         std::snprintf(src, sizeof src, "variable %d presses, ratio %.2f", presses, ratio);
         print_row(src, sim::to_string(shape), s);
+        std::printf("%-30s %-9s        (Dice on the rig's true contact pixels: %5.3f)\n", "", "", median_or_nan(s.dice_true_px));
       }
   std::printf("\n");
 }
