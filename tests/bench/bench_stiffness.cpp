@@ -1,5 +1,13 @@
-// Stiffness analysis accuracy and speed (issue 5). Prints its figures; not run by ctest.
+// Stiffness analysis accuracy and speed (issues 5 and 9). Prints its figures; not run by ctest.
 //   bench_stiffness [seeds_per_shape=20]
+//   bench_stiffness --variable SEEDS         the variable operator (issue 9): candidate features,
+//                                            contrast vs true ratio, shapes (docs/stiffness.md)
+//   bench_stiffness --variable-shapes SEEDS  its shape table only (BENCH_SHAPE, BENCH_PRESSES,
+//                                            BENCH_SEED_BASE, BENCH_TPS_SMOOTHING, BENCH_LEVEL,
+//                                            BENCH_SEPARATING select and vary it)
+//   bench_stiffness --dump FILE FIRST LAST [homogeneous|low]   per-session decision statistics
+//   bench_stiffness --points SHAPE PRESSES ERROR_N SEED [RATIO] every point beside the rig's truth
+//   (BENCH_FEATURE, BENCH_ELASTIC_N, BENCH_ELASTIC_BAND vary the analysis of --dump / --points)
 //   BENCH_STIFFNESS_DUMP=DIR: the first map of each row as DIR/map_N.png;
 //   BENCH_STIFFNESS_DIAG=1: a line per session with a wrong lump count (and DIR/fail_<session>.png).
 // Sources: the simulated rig (hal::sim::SimRig: phantom with oval/arbitrary/multi/no inclusion,
