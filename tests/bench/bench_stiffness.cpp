@@ -121,6 +121,26 @@ bool lumps_resolved(const Case& c) {
   return true;
 }
 
+// The rig's truth of a session: per press stiff and contact pixel, the inclusion mask, the
+// lumps pressed and the blend band in pixels.
+void add_rig_truth(const sim::SimRig& r, Case& c) {
+  for (const auto& p : r.presses()) {
+    c.stiff.push_back(p.stiff);
+    c.contact_px.push_back(p.contact_left_px);
+  }
+  c.mask = r.inclusion_mask_left();
+  c.image = c.mask.size();
+  c.lumps = pressed_lumps(c.mask, c.contact_px);
+  // The rig blends K logistically with a 0.25 mm scale: membership < 0.1 beyond 0.55 mm outside.
+  std::vector<double> px_per_mm;
+  const auto pr = r.presses();
+  for (std::size_t i = 1; i < pr.size(); ++i) {
+    const double mm = cv::norm(pr[i].contact_mm - pr[i - 1].contact_mm);
+    if (mm > 1.0) px_per_mm.push_back(cv::norm(pr[i].contact_left_px - pr[i - 1].contact_left_px) / mm);
+  }
+  c.edge_px = 0.55 * median(px_per_mm);
+}
+
 Case from_rig(sim::TumorShape shape, unsigned seed, int presses, double stiff_k, double tracker_noise_mm) {
   sim::SimRigOptions o;
   o.tumor = shape;
@@ -144,21 +164,7 @@ Case from_rig(sim::TumorShape shape, unsigned seed, int presses, double stiff_k,
     c.log.tool_mm.emplace_back(tt.tip_mm.x + g(rng), tt.tip_mm.y + g(rng), tt.tip_mm.z + g(rng));
     c.log.image_px.push_back(tt.left_px);
   }
-  for (const auto& p : r.presses()) {
-    c.stiff.push_back(p.stiff);
-    c.contact_px.push_back(p.contact_left_px);
-  }
-  c.mask = r.inclusion_mask_left();
-  c.image = c.mask.size();
-  c.lumps = pressed_lumps(c.mask, c.contact_px);
-  // The rig blends K logistically with a 0.25 mm scale: membership < 0.1 beyond 0.55 mm outside.
-  std::vector<double> px_per_mm;
-  const auto pr = r.presses();
-  for (std::size_t i = 1; i < pr.size(); ++i) {
-    const double mm = cv::norm(pr[i].contact_mm - pr[i - 1].contact_mm);
-    if (mm > 1.0) px_per_mm.push_back(cv::norm(pr[i].contact_left_px - pr[i - 1].contact_left_px) / mm);
-  }
-  c.edge_px = 0.55 * median(px_per_mm);
+  add_rig_truth(r, c);
   return c;
 }
 
@@ -207,20 +213,7 @@ Case from_variable_rig(sim::TumorShape shape, unsigned seed, int presses, const 
   Case c;
   c.log = palpation::pipeline::join_force_and_track(r.force_samples(0.0, o.seconds), track, 0.2);
   c.rig_truth = r.presses();
-  for (const auto& p : r.presses()) {
-    c.stiff.push_back(p.stiff);
-    c.contact_px.push_back(p.contact_left_px);
-  }
-  c.mask = r.inclusion_mask_left();
-  c.image = c.mask.size();
-  c.lumps = pressed_lumps(c.mask, c.contact_px);
-  std::vector<double> px_per_mm;
-  const auto pr = r.presses();
-  for (std::size_t i = 1; i < pr.size(); ++i) {
-    const double mm = cv::norm(pr[i].contact_mm - pr[i - 1].contact_mm);
-    if (mm > 1.0) px_per_mm.push_back(cv::norm(pr[i].contact_left_px - pr[i - 1].contact_left_px) / mm);
-  }
-  c.edge_px = 0.55 * median(px_per_mm);
+  add_rig_truth(r, c);
   return c;
 }
 
@@ -651,7 +644,10 @@ void print_points(const char* shape_name, int presses, double err, int seed, dou
   v.operator_error_n = err;
   v.stiff_depth_mm = v.soft_depth_mm / ratio;
   const auto shape = sim::parse_tumor(shape_name);
-  sim::SimRigOptions o;
+  if (!shape) {
+    std::fprintf(stderr, "--points: %s\n", shape.error().c_str());
+    std::exit(2);
+  }
   const Case c = from_variable_rig(*shape, static_cast<unsigned>(seed), presses, v);
   st::AnalysisOptions opt = env_options();
   auto a = st::analyze_palpation(st::prepare_log(c.log)->log, c.image, opt);

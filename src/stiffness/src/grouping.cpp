@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <numeric>
-#include <random>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <numeric>
+#include <random>
 #include <sstream>
 #include <tuple>
 
@@ -195,7 +195,6 @@ double group_ratio(const std::vector<double>& centers, bool) {
   const double a = centers.front(), b = centers.back();
   return std::max(a, b) / std::min(a, b);
 }
-
 
 }  // namespace
 
