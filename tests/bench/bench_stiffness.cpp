@@ -67,6 +67,18 @@ struct Case {
   bool any_stiff() const { return std::find(stiff.begin(), stiff.end(), true) != stiff.end(); }
 };
 
+// The scripted press nearest to an image position (its contact pixel), and how far it is.
+std::size_t nearest_press(const Case& c, const cv::Point2d& px, double* distance_px = nullptr) {
+  std::size_t best = 0;
+  double bd = HUGE_VAL;
+  for (std::size_t i = 0; i < c.contact_px.size(); ++i) {
+    const double d = cv::norm(c.contact_px[i] - px);
+    if (d < bd) { bd = d; best = i; }
+  }
+  if (distance_px) *distance_px = bd;
+  return best;
+}
+
 // Connected components of the inclusion mask holding at least one press: the lumps a
 // palpation could find at all.
 int pressed_lumps(const cv::Mat& mask, const std::vector<cv::Point2d>& px) {
@@ -323,13 +335,30 @@ cv::Mat nearest_press_mask(const st::PalpationAnalysis& a) {
   return m;
 }
 
-void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s, const char* tag = "") {
+// Relative SD of the feature among one session's healthy points (truth-labelled); nothing with
+// fewer than 3 healthy points.
+void add_healthy_cv(const Case& c, const st::PalpationAnalysis& a, std::vector<double>& out) {
+  std::vector<double> soft;
+  for (const auto& p : a.points)
+    if (p.used() && !c.stiff[nearest_press(c, p.press.contact_px)]) soft.push_back(p.feature);
+  if (soft.size() < 3) return;
+  double m = 0, ss = 0;
+  for (double x : soft) m += x;
+  m /= static_cast<double>(soft.size());
+  for (double x : soft) ss += (x - m) * (x - m);
+  out.push_back(std::sqrt(ss / static_cast<double>(soft.size() - 1)) / m);
+}
+
+// healthy_cv: also the feature's spread among the session's healthy points (add_healthy_cv).
+void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s, const char* tag = "",
+           std::vector<double>* healthy_cv = nullptr) {
   auto prepared = st::prepare_log(c.log);
   if (!prepared) { std::fprintf(stderr, "prepare: %s\n", prepared.error().c_str()); std::exit(1); }
   const auto t0 = Clock::now();
   auto a = st::analyze_palpation(prepared->log, c.image, opt);
   s.ms.push_back(ms_since(t0));
   if (!a) { std::fprintf(stderr, "analyze: %s\n", a.error().c_str()); std::exit(1); }
+  if (healthy_cv) add_healthy_cv(c, *a, *healthy_cv);
   ++s.sessions;
   s.contrast += a->contrast() ? 1 : 0;
   if (c.any_stiff()) {
@@ -339,12 +368,8 @@ void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s, const c
   // Match each detected press to the scripted one nearest in the image.
   for (const auto& p : a->points) {
     if (!p.used()) continue;
-    std::size_t best = 0;
-    double bd = HUGE_VAL;
-    for (std::size_t i = 0; i < c.contact_px.size(); ++i) {
-      const double d = cv::norm(c.contact_px[i] - p.press.contact_px);
-      if (d < bd) { bd = d; best = i; }
-    }
+    double bd = 0;
+    const std::size_t best = nearest_press(c, p.press.contact_px, &bd);
     if (bd > 10.0) { ++s.unmatched; continue; }
     ++s.points;
     s.correct += ((p.cls == st::StiffnessClass::Stiff) == c.stiff[best]) ? 1 : 0;
@@ -373,12 +398,7 @@ void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s, const c
     s.dice_nearest.push_back(st::dice(nearest_press_mask(*a), c.mask));
     if (!c.rig_truth.empty()) {
       std::vector<cv::Point2d> true_px = px;
-      for (auto& q : true_px) {
-        std::size_t best = 0;
-        for (std::size_t i = 1; i < c.contact_px.size(); ++i)
-          if (cv::norm(c.contact_px[i] - q) < cv::norm(c.contact_px[best] - q)) best = i;
-        q = c.contact_px[best];
-      }
+      for (auto& q : true_px) q = c.contact_px[nearest_press(c, q)];
       const auto at_truth = st::estimate_regions(true_px, values, a->grouping, a->feature, c.image, opt.region);
       s.dice_true_px.push_back(st::dice(at_truth.stiff_mask, c.mask));
     }
@@ -454,48 +474,6 @@ void hc_recovery(double force_noise, double position_noise, int seeds) {
 
 }  // namespace
 
-// Per-feature spread on truth-labelled points of variable-operator sessions: the relative SD of
-// the feature among healthy points (within one session) and the separation of the stiff mean
-// from the healthy one in healthy SDs.
-struct FeatureSpread {
-  std::vector<double> healthy_cv, separation, ratio;
-};
-
-void feature_spread(const Case& c, const st::AnalysisOptions& opt, FeatureSpread& out) {
-  auto prepared = st::prepare_log(c.log);
-  auto a = st::analyze_palpation(prepared->log, c.image, opt);
-  std::vector<double> soft, stiff;
-  for (const auto& p : a->points) {
-    if (!p.used()) continue;
-    std::size_t best = 0;
-    double bd = HUGE_VAL;
-    for (std::size_t i = 0; i < c.contact_px.size(); ++i) {
-      const double d = cv::norm(c.contact_px[i] - p.press.contact_px);
-      if (d < bd) { bd = d; best = i; }
-    }
-    (c.stiff[best] ? stiff : soft).push_back(p.feature);
-  }
-  auto mean_sd = [](const std::vector<double>& v, double& m, double& sd) {
-    m = 0;
-    for (double x : v) m += x;
-    m /= static_cast<double>(v.size());
-    sd = 0;
-    for (double x : v) sd += (x - m) * (x - m);
-    sd = std::sqrt(sd / static_cast<double>(v.size() - 1));
-  };
-  if (soft.size() < 3) return;
-  double ms, ss;
-  mean_sd(soft, ms, ss);
-  out.healthy_cv.push_back(ss / ms);
-  if (stiff.size() >= 1) {
-    double mt = 0;
-    for (double x : stiff) mt += x;
-    mt /= static_cast<double>(stiff.size());
-    out.separation.push_back(std::abs(mt - ms) / ss);
-    out.ratio.push_back(std::max(mt, ms) / std::min(mt, ms));
-  }
-}
-
 // The variable operator (issue 9), every figure on seeds 1001.. (the decision's thresholds were
 // looked at on seeds 1..150 with --dump; nothing here was tuned to these sessions).
 void variable_operator_section(int seeds, bool shapes_only) {
@@ -521,14 +499,14 @@ void variable_operator_section(int seeds, bool shapes_only) {
         opt.feature = f;
         opt.contrast.homogeneous_cv = -1;
         opt.contrast.require_gap = gap;
-        FeatureSpread hs;
+        std::vector<double> healthy_cv;
         ShapeStats h, lo;
-        for (const auto& c : homo) { feature_spread(c, opt, hs); score(c, opt, h); }
+        for (const auto& c : homo) score(c, opt, h, "", &healthy_cv);
         for (const auto& c : low) score(c, opt, lo);
         auto p90 = [](std::vector<double> x) { std::sort(x.begin(), x.end()); return x[static_cast<std::size_t>(0.9 * (x.size() - 1))]; };
         char name[48];
         std::snprintf(name, sizeof name, "%s%s", st::to_string(f), gap ? "" : " (ratio only)");
-        std::printf("  %-27s %5.3f / %5.3f   %3d/%-3d = %5.1f%%   %3d/%-3d  %5.1f%%   %5.3f\n", name, median(hs.healthy_cv), p90(hs.healthy_cv),
+        std::printf("  %-27s %5.3f / %5.3f   %3d/%-3d = %5.1f%%   %3d/%-3d  %5.1f%%   %5.3f\n", name, median(healthy_cv), p90(healthy_cv),
                     h.contrast, h.sessions, 100.0 * h.contrast / h.sessions, lo.contrast_with_stiff, lo.with_stiff,
                     100.0 * lo.correct / std::max(lo.points, 1), median_or_nan(lo.dice));
       }
@@ -653,16 +631,12 @@ void print_points(const char* shape_name, int presses, double err, int seed, dou
   auto a = st::analyze_palpation(st::prepare_log(c.log)->log, c.image, opt);
   std::printf("%s\n", a->message.c_str());
   for (const auto& w : a->warnings) std::printf("  warning: %s\n", w.c_str());
-  std::printf("  #  flags        peak_n  f_top   d_max  n_fit  n_used  elastic  hc_depth  depth@T  class | d_top  f_top  | truth: peak  A_mm  n     lambda/K load_s elastic | contact px error\n");
+  std::printf("  #  flags        peak_n  f_top   d_max  n_fit  n_used  elastic  hc_depth  depth@T  class | d_top  | truth: peak  A_mm  n     lambda/K load_s elastic | contact px error\n");
   for (const auto& p : a->points) {
-    std::size_t best = 0;
-    double bd = HUGE_VAL;
-    for (std::size_t i = 0; i < c.contact_px.size(); ++i)
-      if (cv::norm(c.contact_px[i] - p.press.contact_px) < bd) { bd = cv::norm(c.contact_px[i] - p.press.contact_px); best = i; }
-    const auto& t = c.rig_truth[best];
-    std::printf("  %2d %-12s %6.2f  %6.2f  %5.2f  %5.2f  %5.2f   %6.2f   %6.2f   %6.2f  %-5s | %6.2f %6.2f | %5.2f %5.2f %5.2f  %5.3f   %4.2f  %6.2f | %5.1f %5.1f\n", p.press.index, st::press_flags_to_string(p.press.flags).c_str(),
+    const auto& t = c.rig_truth[nearest_press(c, p.press.contact_px)];
+    std::printf("  %2d %-12s %6.2f  %6.2f  %5.2f  %5.2f  %5.2f   %6.2f   %6.2f   %6.2f  %-5s | %6.2f | %5.2f %5.2f %5.2f  %5.3f   %4.2f  %6.2f | %5.1f %5.1f\n", p.press.index, st::press_flags_to_string(p.press.flags).c_str(),
                 p.press.peak_force_n, p.top_force_n, p.d_max_mm, p.hc.n, p.elastic_n, p.elastic_depth_mm, p.hc_depth_mm, p.depth_at_target_mm,
-                st::to_string(p.cls), p.top_depth_mm, p.top_force_n, t.peak_force_n, t.max_indentation_mm, t.hc_n, t.hc_lambda / t.hc_k, t.load_s, t.elastic_depth_at_target_mm,
+                st::to_string(p.cls), p.top_depth_mm, t.peak_force_n, t.max_indentation_mm, t.hc_n, t.hc_lambda / t.hc_k, t.load_s, t.elastic_depth_at_target_mm,
                 p.press.contact_px.x - t.contact_left_px.x, p.press.contact_px.y - t.contact_left_px.y);
   }
 }
