@@ -1,5 +1,7 @@
 #include "stiffness/analysis.h"
 
+#include "stiffness/smoothing.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -48,16 +50,6 @@ double extrapolate_depth(const std::vector<double>& f, const std::vector<double>
   return dp * std::pow(target_n / fp, 1.0 / slope);
 }
 
-}  // namespace
-
-namespace {
-double median_of(std::vector<double> v) {
-  if (v.empty()) return std::nan("");
-  const auto mid = v.begin() + static_cast<long>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  if (v.size() % 2) return *mid;
-  return 0.5 * (*mid + *std::max_element(v.begin(), mid));
-}
 }  // namespace
 
 double elastic_depth_at(double depth_mm, double force_n, double target_n, double n) {
@@ -109,8 +101,8 @@ PointAnalysis analyze_press(const PressEvent& press, const AnalysisOptions& o) {
         top_d.push_back(pa.indentation_mm[k]);
         top_f.push_back(e.force_smooth_n[k]);
       }
-    pa.top_depth_mm = median_of(top_d);
-    pa.top_force_n = median_of(top_f);
+    pa.top_depth_mm = median(top_d);
+    pa.top_force_n = median(top_f);
   }
   pa.elastic_n = o.elastic_n > 0 ? o.elastic_n
                  : (pa.hc.ok() && pa.hc.n >= o.elastic_n_min && pa.hc.n <= o.elastic_n_max) ? pa.hc.n
