@@ -2,6 +2,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -43,25 +44,40 @@ const char* TrackTimings::name(int step) {
   return step >= 0 && step < count ? names[step] : "?";
 }
 
+const char* to_string(InitialMatchMethod m) {
+  switch (m) {
+    case InitialMatchMethod::gradient_ncc: return "gradient_ncc";
+    case InitialMatchMethod::intensity_zncc: return "intensity_zncc";
+    case InitialMatchMethod::affine_alignment: return "affine_alignment";
+  }
+  return "gradient_ncc";
+}
+
 ToolTipTracker::ToolTipTracker(const ToolTipTrackerOptions& options)
     : options_(options),
+      requested_template_size_(options.template_size),
       gradient_(options.gradient),
-      disparity_correlator_(cv::Size(options.template_size, options.template_size), options.disparity_correlation),
       kalman_([&] {
         DisparityKalmanOptions k = options.kalman;
         if (options.refine_alignment || options.refine_stereo_reference)
           k.apparent_disparity_sigma_px = options.refined_apparent_disparity_sigma_px;
         return k;
       }()) {
-  options_.log_polar.template_size = options.template_size;
-  options_.alignment.template_size = options.template_size;
-  options_.stereo_alignment.template_size = options.template_size;
+  configure(options.template_size);
+}
+
+void ToolTipTracker::configure(int n) {
+  options_.template_size = n;
+  options_.log_polar.template_size = n;
+  options_.alignment.template_size = n;
+  options_.stereo_alignment.template_size = n;
+  disparity_correlator_ = PhaseCorrelator(cv::Size(n, n), options_.disparity_correlation);
   for (Side* side : {&left_, &right_}) {
     side->log_polar = LogPolarRegistration(options_.log_polar);
     side->aligner = SimilarityAligner(options_.alignment);
-    side->template_gradient.create(options.template_size, options.template_size, CV_32F);
-    side->template_mask.create(options.template_size, options.template_size, CV_32F);
-    const int w = options.template_size + 2 * std::max(options.search_margin_px, options.reacquire_margin_px);
+    side->template_gradient.create(n, n, CV_32F);
+    side->template_mask.create(n, n, CV_32F);
+    const int w = n + 2 * std::max(options_.search_margin_px, options_.reacquire_margin_px);
     side->window_gradient.create(w, w, CV_32F);
     side->surface.create(w, w, CV_32F);
   }
@@ -193,6 +209,141 @@ TrackSample ToolTipTracker::finish(TrackStatus status, cv::Point2d left, cv::Poi
   return s;
 }
 
+namespace {
+// The n px template centred on `c` lies inside an image of `size` with a pixel to spare on
+// every side (a match needs its 3x3 NCC neighbourhood for the subpixel fit).
+bool template_fits(cv::Point2d c, int n, cv::Size size) {
+  const cv::Rect t(cvRound(c.x - (n - 1) / 2.0) - 1, cvRound(c.y - (n - 1) / 2.0) - 1, n + 2, n + 2);
+  return (t & cv::Rect(0, 0, size.width, size.height)) == t;
+}
+
+// A match along a rectified row: when the 2-D quadratic (eq. 2.14) is degenerate because
+// the texture runs across the rows (a ridge in the NCC surface, e.g. wood grain or tissue
+// folds; its integer maximum can then sit on any row, the surface's edge included), the row
+// is known anyway (`row`, the epipolar one) and a parabola along it gives the column.
+NccMatch along_row(NccMatch m, const cv::Mat& surface, int row) {
+  if (m.found || surface.empty() || row < 0 || row >= surface.rows) return m;
+  const float* z = surface.ptr<float>(row);
+  int x = 0;
+  for (int i = 1; i < surface.cols; ++i)
+    if (z[i] > z[x]) x = i;
+  if (x <= 0 || x >= surface.cols - 1) return m;
+  const double a = z[x - 1], b = z[x], c = z[x + 1];
+  const double den = a - 2.0 * b + c;
+  if (!(den < 0.0)) return m;
+  const double dx = 0.5 * (a - c) / den;
+  if (std::abs(dx) > 1.0) return m;
+  m.found = true;
+  m.peak = cv::Point(x, row);
+  m.score = b;
+  m.position = cv::Point2d(x + dx, row);
+  return m;
+}
+
+// Zeroes the mask where the p x p patch centred on `c` lies outside the image (getRectSubPix
+// replicates the border there: those pixels are not the scene).
+void mask_outside_image(cv::Mat& mask, cv::Point2d c, cv::Size size) {
+  const double h = (mask.rows - 1) / 2.0;
+  for (int v = 0; v < mask.rows; ++v) {
+    float* m = mask.ptr<float>(v);
+    const double y = c.y - h + v;
+    for (int u = 0; u < mask.cols; ++u) {
+      const double x = c.x - h + u;
+      if (x < 0 || y < 0 || x > size.width - 1 || y > size.height - 1) m[u] = 0.0f;
+    }
+  }
+}
+}  // namespace
+
+Result<cv::Point2d> ToolTipTracker::match_right(const cv::Mat& left, const cv::Mat& right, cv::Point2d click,
+                                                cv::Point2d coarse, const std::string& where) {
+  const int n = options_.template_size;
+  const double half = (n - 1) / 2.0;
+  const int rows = options_.row_tolerance_px + 1;
+  InitialMatch& im = initial_match_;
+  im = InitialMatch{};
+  im.template_size = n;
+  im.gradient_score = im.intensity_score = im.aligned_score = im.left_right_error_px = kNaN;
+  const cv::Rect fine = window_around(coarse, 9, rows, right.size(), true);
+  if (fine.empty()) {
+    std::ostringstream e;
+    e << "right match of click " << where << " (disparity about " << click.x - coarse.x << " px) is "
+      << std::max(0.0, std::min({coarse.x, coarse.y, right.cols - 1 - coarse.x, right.rows - 1 - coarse.y}))
+      << " px from the right image's border: a " << n << " px template needs " << n / 2 + 1 << " px";
+    return Result<cv::Point2d>::failure(e.str());
+  }
+  const cv::Mat mask = mask_is_full_ ? cv::Mat() : left_.template_mask;
+  const cv::Rect centre_rect(n / 2, n / 2, n, n);
+  // A fallback's match must come back to the click: the right reference (intensity) searched
+  // in the left row around it.
+  auto consistent = [&](cv::Point2d c) {
+    const cv::Rect back = window_around(click, 9, rows, left.size(), true);
+    if (back.empty() || !template_fits(c, n, right.size())) return false;
+    cv::Mat patch;
+    cv::getRectSubPix(right, cv::Size(n, n), cv::Point2f(static_cast<float>(c.x), static_cast<float>(c.y)), patch, CV_32F);
+    left(back).convertTo(init_grey_, CV_32F);
+    const NccMatch b = along_row(mask.empty() ? match_ncc(init_grey_, patch, init_surface_, options_.ncc)
+                                              : match_ncc(init_grey_, patch, mask, init_surface_, options_.ncc),
+                                 init_surface_, template_rect(click).y - back.y);
+    if (!b.found) {
+      im.left_right_error_px = std::numeric_limits<double>::infinity();
+      return false;
+    }
+    im.left_right_error_px = std::hypot(back.x + b.position.x + half - click.x, back.y + b.position.y + half - click.y);
+    return im.left_right_error_px <= options_.max_left_right_error_px;
+  };
+  // 1. Masked gradient NCC (thesis eq. 2.13), the method the tracking uses.
+  gradient_.compute(right, fine, right_.window_gradient);
+  left_.template_gradient.copyTo(right_.template_gradient);  // the left template is searched for
+  left_.template_mask.copyTo(right_.template_mask);
+  cv::Point2d c;
+  const NccMatch g2 = match_in(right_, fine, c);
+  const int row = template_rect(cv::Point2d(coarse.x, click.y)).y - fine.y;  // the epipolar row in the window
+  const NccMatch g = along_row(g2, right_.surface, row);
+  if (g.found) c = cv::Point2d(fine.x + g.position.x + half, fine.y + g.position.y + half);
+  im.gradient_score = g.score;
+  // A match found only along the row (degenerate 2-D peak) must also come back to the click.
+  if (g.found && g.score >= options_.min_score && (g2.found || consistent(c))) {
+    im.method = InitialMatchMethod::gradient_ncc;
+    return c;
+  }
+  // 2. Intensity ZNCC of the (masked) grey template in the same window.
+  right(fine).convertTo(init_grey_, CV_32F);
+  const cv::Mat templ = left_.reference_grey(centre_rect);
+  const NccMatch z = along_row(mask.empty() ? match_ncc(init_grey_, templ, init_surface_, options_.ncc)
+                                            : match_ncc(init_grey_, templ, mask, init_surface_, options_.ncc),
+                               init_surface_, row);
+  im.intensity_score = z.score;
+  const cv::Point2d zc(fine.x + z.position.x + half, fine.y + z.position.y + half);
+  if (z.found && z.score >= options_.initial_min_intensity_score && consistent(zc)) {
+    im.method = InitialMatchMethod::intensity_zncc;
+    return zc;
+  }
+  // 3. Robust affine alignment of the left reference (an oblique surface is foreshortened
+  // differently in each view), from the better of the two matches.
+  SimilarityAligner stereo(options_.stereo_alignment);
+  stereo.set_reference(left_.reference_grey, left_.mask_patch);
+  const cv::Point2d start = z.found ? zc : (g.found ? c : coarse);
+  const AlignmentResult a = stereo.align(right, Similarity{start, 1.0, 0.0});
+  if (a.usable()) {
+    im.aligned_score = a.zncc;
+    if (a.zncc >= options_.initial_min_aligned_score &&
+        std::abs(a.transform.centre.y - click.y) <= options_.row_tolerance_px && consistent(a.transform.centre)) {
+      im.method = InitialMatchMethod::affine_alignment;
+      return a.transform.centre;
+    }
+  }
+  std::ostringstream e;
+  e.precision(3);
+  e << "no right match for click " << where << " along the epipolar row (gradient NCC " << g.score
+    << ", intensity ZNCC " << z.score << ", aligned ZNCC ";
+  if (a.usable()) e << a.zncc; else e << "not converged";
+  e << ", match back " << im.left_right_error_px << " px";
+  e << "; needs " << options_.min_score << ", " << options_.initial_min_intensity_score << " or "
+    << options_.initial_min_aligned_score << " and the match back within " << options_.max_left_right_error_px << " px)";
+  return Result<cv::Point2d>::failure(e.str());
+}
+
 Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Mat& right, cv::Point2d click,
                                                const RectifiedGeometry& geometry, const cv::Mat& left_bgr) {
   initialised_ = false;
@@ -201,57 +352,91 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
   if (!(geometry.focal_px > 0.0) || !(geometry.baseline > 0.0))
     return Result<TrackSample>::failure("rectified geometry has no focal length or baseline");
   geometry_ = geometry;
-  const int n = options_.template_size;
   const cv::Rect image_rect(0, 0, left.cols, left.rows);
-  const cv::Rect t = template_rect(click);
-  std::ostringstream where;
-  where << "(" << click.x << ", " << click.y << ")";
-  if ((t & image_rect) != t)
-    return Result<TrackSample>::failure("click " + where.str() + " is too close to the image border for a " +
-                                        std::to_string(n) + " px template");
-  set_reference(left_, left, click);
-  const cv::Rect centre_rect(n / 2, n / 2, n, n);
-  left_.reference_gradient(centre_rect).copyTo(left_.template_gradient);
-  if (mean_gradient(left_.template_gradient) < options_.min_mean_gradient)
-    return Result<TrackSample>::failure("no texture at click " + where.str());
-  int saturated = 0;
-  for (int y = t.y; y < t.br().y; ++y)
-    for (int x = t.x; x < t.br().x; ++x) saturated += left.at<uchar>(y, x) >= options_.saturation_level;
-  if (saturated > options_.max_saturated_fraction * t.area())
-    return Result<TrackSample>::failure("specular highlight at click " + where.str());
-  // Right match along the epipolar row, constrained to positive disparity in the plausible
-  // range. Coarse: zero-mean NCC of the whole grey reference patch (2n): a tool jaw is often
-  // periodic along x (serrations) and only its outline (the tip end) fixes the disparity; the
-  // grey outline dominates tissue texture, a gradient template would not. Fine: the masked
-  // gradient template a few pixels around it.
-  const int p = 2 * n;
-  const double phalf = (p - 1) / 2.0;
-  const int x0 = static_cast<int>(std::floor(click.x - options_.max_disparity_px - phalf)) - 1;
-  const int x1 = static_cast<int>(std::ceil(click.x - options_.min_disparity_px + phalf)) + 2;
-  const int y0 = static_cast<int>(std::floor(click.y - phalf)) - options_.row_tolerance_px - 1;
-  const int y1 = static_cast<int>(std::ceil(click.y + phalf)) + options_.row_tolerance_px + 2;
-  const cv::Rect search = cv::Rect(x0, y0, x1 - x0, y1 - y0) & image_rect;
-  if (search.width < p + 2 || search.height < p + 2)
-    return Result<TrackSample>::failure("no room for the right match of click " + where.str());
-  // Coarse disparity and the tool's foreground by SGBM around the click; without a valid
-  // SGBM disparity, zero-mean NCC of the grey reference patch along the row.
-  const InitialDisparity sgbm = initial_disparity(left, right, click, p, options_.min_disparity_px,
-                                                  options_.max_disparity_px, options_.initial);
-  cv::Point2d right_centre;
-  if (sgbm.found) {
-    right_centre = cv::Point2d(click.x - sgbm.disparity_px, click.y);
-  } else {
-    right(search).convertTo(init_grey_, CV_32F);
-    const NccMatch coarse = match_ncc(init_grey_, left_.reference_grey, init_surface_, options_.ncc);
-    if (!coarse.found || coarse.score < options_.min_score) {
-      std::ostringstream e;
-      e << "no right match for click " << where.str() << " along the epipolar row (best NCC " << coarse.score << ")";
-      return Result<TrackSample>::failure(e.str());
-    }
-    right_centre = cv::Point2d(search.x + coarse.position.x + phalf, search.y + coarse.position.y + phalf);
+  std::ostringstream where_s;
+  where_s << "(" << click.x << ", " << click.y << ")";
+  const std::string where = where_s.str();
+  if (!std::isfinite(click.x) || !std::isfinite(click.y) || !image_rect.contains(cv::Point(cvRound(click.x), cvRound(click.y))))
+    return Result<TrackSample>::failure("click " + where + " is outside the image");
+  // Near a border: the largest template (steps of 8 px) that fits in the left view and, once
+  // the coarse disparity is known, in the right view.
+  const int n_min = std::min(requested_template_size_, std::max(8, options_.min_template_size / 2 * 2));
+  int n = requested_template_size_;
+  while (n > n_min && !template_fits(click, n, left.size())) n = std::max(n_min, n - 8);
+  if (!template_fits(click, n, left.size())) {
+    const double edge = std::min({click.x, click.y, left.cols - 1 - click.x, left.rows - 1 - click.y});
+    std::ostringstream e;
+    e << "click " << where << " is " << std::max(0.0, edge) << " px from the image border: the smallest template ("
+      << n_min << " px) needs " << n_min / 2 << " px";
+    return Result<TrackSample>::failure(e.str());
   }
-  set_reference(right_, right, right_centre);
+  InitialDisparity sgbm;
+  constexpr int kMaxCoarse = 4;
+  cv::Point2d coarse[kMaxCoarse];
+  int coarse_count = 0;
+  for (;;) {
+    if (n != options_.template_size) configure(n);
+    const int p = 2 * n;
+    const double phalf = (p - 1) / 2.0;
+    const cv::Rect t = template_rect(click);
+    set_reference(left_, left, click);
+    const cv::Rect centre_rect(n / 2, n / 2, n, n);
+    left_.reference_gradient(centre_rect).copyTo(left_.template_gradient);
+    if (mean_gradient(left_.template_gradient) < options_.min_mean_gradient)
+      return Result<TrackSample>::failure("no texture at click " + where);
+    int saturated = 0;
+    for (int y = t.y; y < t.br().y; ++y)
+      for (int x = t.x; x < t.br().x; ++x) saturated += left.at<uchar>(y, x) >= options_.saturation_level;
+    if (saturated > options_.max_saturated_fraction * t.area())
+      return Result<TrackSample>::failure("specular highlight at click " + where);
+    // Coarse right position along the epipolar row, constrained to positive disparity in the
+    // plausible range: SGBM around the click (nearest mode, and the tool's foreground), then
+    // zero-mean NCC of the grey reference patch (2n, the part inside the image): a tool jaw is
+    // often periodic along x (serrations) and only its outline (the tip end) fixes the
+    // disparity; the grey outline dominates tissue texture, a gradient template would not.
+    sgbm = initial_disparity(left, right, click, p, options_.min_disparity_px, options_.max_disparity_px,
+                             options_.initial);
+    coarse_count = 0;
+    if (sgbm.found) coarse[coarse_count++] = cv::Point2d(click.x - sgbm.disparity_px, click.y);
+    // Near the left border the right match lies further left than the patch: patches that
+    // reach less far left of the click (p/2, n/2, n/4 px) can still be searched there.
+    for (const int reach : {p / 2, n / 2, n / 4}) {
+      // Rows to spare above and below, so that the row search has the true row inside.
+      const int spare = options_.row_tolerance_px + 1;
+      const cv::Rect patch = cv::Rect(cvRound(click.x) - reach, cvRound(click.y - phalf), reach + p / 2, p) &
+                             cv::Rect(0, spare, image_rect.width, image_rect.height - 2 * spare);
+      const int x0 = static_cast<int>(std::floor(patch.x - options_.max_disparity_px)) - 1;
+      const int x1 = static_cast<int>(std::ceil(patch.br().x - options_.min_disparity_px)) + 1;
+      const cv::Rect search = cv::Rect(x0, patch.y - options_.row_tolerance_px - 1, x1 - x0,
+                                       patch.height + 2 * options_.row_tolerance_px + 2) & image_rect;
+      if (search.width < patch.width + 2 || search.height < patch.height + 2) continue;
+      right(search).convertTo(init_grey_, CV_32F);
+      cv::Mat patch_grey;
+      left(patch).convertTo(patch_grey, CV_32F);
+      const NccMatch rough = match_ncc(init_grey_, patch_grey, init_surface_, options_.ncc);
+      // Only the window's centre: the integer peak will do where the fit is degenerate.
+      if (rough.fit == PeakFitStatus::at_border || rough.score < options_.min_score) continue;
+      const cv::Point2d at = rough.found ? rough.position : cv::Point2d(rough.peak);
+      const cv::Point2d r(click.x + (search.x + at.x - patch.x), click.y + (search.y + at.y - patch.y));
+      bool known = false;
+      for (int i = 0; i < coarse_count; ++i) known = known || std::abs(r.x - coarse[i].x) <= 2.0;
+      if (!known && coarse_count < kMaxCoarse) coarse[coarse_count++] = r;
+    }
+    if (coarse_count == 0)
+      return Result<TrackSample>::failure("no right match for click " + where + " along the epipolar row (no SGBM "
+                                          "disparity, and the grey patch's NCC is below " +
+                                          std::to_string(options_.min_score).substr(0, 4) + ")");
+    bool shrunk = false;
+    for (int i = 0; i < coarse_count; ++i)
+      if (!template_fits(coarse[i], n, right.size()) && n > n_min) shrunk = true;
+    if (!shrunk) break;
+    n = std::max(n_min, n - 8);
+  }
+  const int n_final = n;
+  const int p = 2 * n_final;
   mask_source_ = "none";
+  // The right reference at the first coarse position (for the stereo-consistency mask).
+  set_reference(right_, right, coarse[0]);
   if (options_.foreground_mask) {
     cv::Mat mask;
     if (options_.colour_mask && left_bgr.type() == CV_8UC3 && left_bgr.size() == left.size()) {
@@ -271,29 +456,26 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
       if (lo < 1.0) mask_source_ = "stereo";
     }
     mask.copyTo(left_.mask_patch);
-    mask.copyTo(right_.mask_patch);
   }
+  mask_outside_image(left_.mask_patch, click, left.size());
   // An all-ones mask (none trusted, or no background) needs no masked NCC: same score, half the cost.
   double mask_min = 0.0;
   cv::minMaxLoc(left_.mask_patch, &mask_min);
   mask_is_full_ = mask_min >= 1.0;
   update_template(left_, ScaleRotation{});
-  const cv::Rect fine = window_around(right_centre, 9, options_.row_tolerance_px + 1, right.size(), true);
-  if (fine.empty()) return Result<TrackSample>::failure("right match of click " + where.str() + " leaves the image");
-  gradient_.compute(right, fine, right_.window_gradient);
-  left_.template_gradient.copyTo(right_.template_gradient);  // the left template is searched for
-  left_.template_mask.copyTo(right_.template_mask);
-  const NccMatch rm = match_in(right_, fine, right_centre);
-  if (!rm.found || rm.score < options_.min_score) {
-    std::ostringstream e;
-    e << "no right match for click " << where.str() << " along the epipolar row (gradient NCC " << rm.score << ")";
-    return Result<TrackSample>::failure(e.str());
+  // The first coarse position whose fine match holds; the error of the first otherwise.
+  Result<cv::Point2d> matched = match_right(left, right, click, coarse[0], where);
+  for (int i = 1; i < coarse_count && !matched.ok(); ++i) {
+    Result<cv::Point2d> other = match_right(left, right, click, coarse[i], where);
+    if (other.ok()) matched = other;
   }
+  if (!matched.ok()) return Result<TrackSample>::failure(matched.error());
+  cv::Point2d right_centre = *matched;
   const double d_observed = click.x - right_centre.x;
   if (d_observed < options_.min_disparity_px || d_observed > options_.max_disparity_px ||
       std::abs(right_centre.y - click.y) > options_.row_tolerance_px)
-    return Result<TrackSample>::failure("right match of click " + where.str() + " is outside the disparity range");
-  if (options_.refine_stereo_reference) {
+    return Result<TrackSample>::failure("right match of click " + where + " is outside the disparity range");
+  if (options_.refine_stereo_reference && initial_match_.method != InitialMatchMethod::affine_alignment) {
     // The right reference's centre decides every later disparity: align the left reference
     // (masked) to the right image, affine and robust (options_.stereo_alignment).
     SimilarityAligner stereo(options_.stereo_alignment);
@@ -303,6 +485,9 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
       right_centre = a.transform.centre;
   }
   set_reference(right_, right, right_centre);
+  mask_outside_image(left_.mask_patch, right_centre, right.size());
+  cv::minMaxLoc(left_.mask_patch, &mask_min);
+  mask_is_full_ = mask_min >= 1.0;
   left_.mask_patch.copyTo(right_.mask_patch);
   for (Side* side : {&left_, &right_}) {
     side->log_polar.set_reference(side->reference_grey, side->mask_patch);
@@ -311,13 +496,17 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
   update_template(left_, ScaleRotation{});
   update_template(right_, ScaleRotation{});
   // Apparent disparity of the reference pair (both patches centred on their points).
+  const cv::Rect centre_rect(n_final / 2, n_final / 2, n_final, n_final);
   const PhaseShift ps = disparity_correlator_.correlate(left_.reference_grey(centre_rect), left_.template_mask,
                                                         right_.reference_grey(centre_rect), right_.template_mask);
   const double d_refined = click.x - right_centre.x;
   kalman_.reset(click.x, click.y, d_refined);
   initialised_ = true;
   lost_ = false;
-  return finish(TrackStatus::ok, click, right_centre, d_refined - ps.shift.x, d_refined, rm.score);
+  const double score = initial_match_.method == InitialMatchMethod::gradient_ncc     ? initial_match_.gradient_score
+                       : initial_match_.method == InitialMatchMethod::intensity_zncc ? initial_match_.intensity_score
+                                                                                     : initial_match_.aligned_score;
+  return finish(TrackStatus::ok, click, right_centre, d_refined - ps.shift.x, d_refined, score);
 }
 
 double ToolTipTracker::refine(const cv::Mat& left, const cv::Mat& right, cv::Point2d& cl, cv::Point2d& cr,

@@ -26,6 +26,7 @@
 #include <opencv2/core.hpp>
 
 #include <array>
+#include <string>
 
 namespace palpation::tracking {
 
@@ -44,8 +45,26 @@ enum class LossReason {
 const char* to_string(TrackStatus s);
 const char* to_string(LossReason r);
 
+// How the right view's reference was matched at initialisation (issue 10): between real
+// viewpoints the gradient-magnitude template can decorrelate where the intensities still
+// match, and an oblique surface needs the affine warp.
+enum class InitialMatchMethod { gradient_ncc, intensity_zncc, affine_alignment };
+const char* to_string(InitialMatchMethod m);
+
+struct InitialMatch {
+  InitialMatchMethod method = InitialMatchMethod::gradient_ncc;
+  int template_size = 0;        // px: smaller than the option's when the click is near a border
+  double gradient_score = 0.0;  // NaN when not tried
+  double intensity_score = 0.0;
+  double aligned_score = 0.0;
+  double left_right_error_px = 0.0;  // back-match of the right reference into the left row (NaN: not checked)
+};
+
 struct ToolTipTrackerOptions {
   int template_size = 64;                 // square template side, px (64: DFT-optimal, about the jaw's size at 50 mm)
+  // Near a border the template shrinks in steps of 8 px down to this (clicks closer to the
+  // border than half of it are refused): 32 px still matched Cones at 0.16 px median.
+  int min_template_size = 32;
   int search_margin_px = 10;              // window = template + this on each side, around the prediction (> max_jump_px: a match further away is refused anyway)
   int reacquire_margin_px = 60;           // widened window around the last good position while lost
   double min_disparity_px = 1.0;          // plausible disparity range for the initial right match
@@ -118,6 +137,13 @@ struct ToolTipTrackerOptions {
   // templates) carries that same mean-over-the-jaw bias (about -0.5 px on the rig's tilted
   // jaw): fused with this noise instead of the observed disparity's.
   double refined_apparent_disparity_sigma_px = 0.5;
+  // Initial right match when the gradient NCC stays below min_score: intensity ZNCC of the
+  // (masked) grey template in the same window, then the robust affine alignment of the left
+  // reference; each must reach its score, and a fallback's match must come back to the click
+  // (right reference searched in the left row) within max_left_right_error_px.
+  double initial_min_intensity_score = 0.8;
+  double initial_min_aligned_score = 0.8;
+  double max_left_right_error_px = 1.0;
   InitialDisparityOptions initial;
   GradientOptions gradient;
   NccOptions ncc;
@@ -163,6 +189,8 @@ class ToolTipTracker {
                                  const RectifiedGeometry& geometry, const cv::Mat& left_bgr = cv::Mat());
   // Which foreground mask the templates carry (for reports): "colour", "stereo" or "none".
   const char* mask_source() const { return mask_source_; }
+  // How the last successful initialize() matched the right view, with what template size.
+  const InitialMatch& initial_match() const { return initial_match_; }
   bool initialised() const { return initialised_; }
   // One stereo pair dt_s after the previous one (Algorithm 1, step 2).
   TrackSample track(const cv::Mat& left_grey, const cv::Mat& right_grey, double dt_s);
@@ -189,6 +217,13 @@ class ToolTipTracker {
     cv::Mat window_gradient;     // search window gradient
     cv::Mat surface;             // NCC surface
   };
+  // Sizes every template-sized buffer for an n px template (construction, and initialize()
+  // near a border).
+  void configure(int template_size);
+  // Right-view match of the click for the current template size (the fallback chain above);
+  // the right centre, or an error naming the click and the scores.
+  Result<cv::Point2d> match_right(const cv::Mat& left, const cv::Mat& right, cv::Point2d click, cv::Point2d coarse,
+                                  const std::string& where);
   // Cuts `centre`'s references on one side.
   void set_reference(Side& side, const cv::Mat& grey, cv::Point2d centre);
   // The updated template of one side for (s, theta): eq. 2.9-2.10 on the gradient and mask.
@@ -212,6 +247,8 @@ class ToolTipTracker {
                      double score);
 
   ToolTipTrackerOptions options_;
+  int requested_template_size_ = 64;     // options' template size (initialize() may use a smaller one)
+  InitialMatch initial_match_;
   RectifiedGeometry geometry_;
   GradientMagnitude gradient_;
   PhaseCorrelator disparity_correlator_;
