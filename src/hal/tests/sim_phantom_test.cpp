@@ -395,3 +395,210 @@ TEST(SimPhantom, VariableOperatorRejectsEmptyRanges) {
   EXPECT_FALSE(parse_operator("steady").value());
   EXPECT_FALSE(parse_operator("sloppy"));
 }
+
+// Issue 10: the tool leaves the view through the nearest border and comes back at another pose.
+namespace {
+
+constexpr double kExitStart = 6.0, kExitOut = 1.5;  // phases: leave 0.3 s, out, enter 0.5 s, hold 0.5 s, blend 1 s
+
+SimRigOptions exit_options() {
+  SimRigOptions o;
+  o.seconds = 14.0;
+  o.image_noise_sigma = 0.0;
+  o.tool_exit = true;
+  o.tool_exit_start_s = kExitStart;
+  o.tool_exit_duration_s = kExitOut;
+  return o;
+}
+
+// The 64 px template area around a point lies inside a 640 x 480 image.
+bool area_inside(const cv::Point2d& p) { return p.x >= 32 && p.y >= 32 && p.x <= 639 - 32 && p.y <= 479 - 32; }
+bool point_inside(const cv::Point2d& p) { return p.x >= 0 && p.y >= 0 && p.x <= 639 && p.y <= 479; }
+
+}  // namespace
+
+TEST(SimPhantom, ToolExitHidesThePointThenShowsItAgain) {
+  const SimRigOptions o = exit_options();
+  const auto rig = make_rig(o);
+  ASSERT_TRUE(rig);
+  const double t_out = kExitStart + 0.3, t_in = t_out + kExitOut, t_back = t_in + 0.5, t_end = t_back + 1.5;
+  int hidden = 0, transitions = 0;
+  bool prev = true;
+  double first_hidden = -1, last_hidden = -1;
+  for (std::int64_t k = 0; k < rig->frame_count(); ++k) {
+    const double t = k / o.fps;
+    const ToolTruth tt = rig->tool_truth(t);
+    // visible is exactly "the template area is inside both images" (no occluder here).
+    EXPECT_EQ(tt.visible, area_inside(tt.left_px) && area_inside(tt.right_px)) << t;
+    if (t < kExitStart || t >= t_back) {
+      EXPECT_TRUE(tt.visible) << t;
+    }
+    if (t >= t_out && t < t_in) {  // fully out: the point itself is outside both images
+      EXPECT_FALSE(point_inside(tt.left_px) || point_inside(tt.right_px)) << t << " " << tt.left_px << " " << tt.right_px;
+    }
+    if (t >= kExitStart && t < t_end) {  // no press while the tool is away
+      EXPECT_FALSE(tt.in_contact) << t;
+      EXPECT_EQ(tt.force_n, 0.0) << t;
+    }
+    transitions += tt.visible != prev;
+    prev = tt.visible;
+    if (!tt.visible) {
+      ++hidden;
+      if (first_hidden < 0) first_hidden = t;
+      last_hidden = t;
+    }
+  }
+  EXPECT_EQ(transitions, 2);  // one hidden interval
+  EXPECT_GT(first_hidden, kExitStart);
+  EXPECT_LT(first_hidden, t_out);
+  EXPECT_GT(last_hidden, t_in);
+  EXPECT_LT(last_hidden, t_back);
+  EXPECT_GE(hidden, static_cast<int>(kExitOut * o.fps));
+  RecordProperty("hidden_frames", hidden);
+}
+
+TEST(SimPhantom, ToolExitComesBackTurnedNearerAndElsewhere) {
+  for (const auto& [rot, scale] : {std::pair{25.0, 1.1}, std::pair{-15.0, 1.25}, std::pair{40.0, 1.0}}) {
+    SimRigOptions o = exit_options();
+    o.tool_exit_rotation_deg = rot;
+    o.tool_exit_scale = scale;
+    const auto rig = make_rig(o);
+    ASSERT_TRUE(rig);
+    const double t_back = kExitStart + 0.3 + kExitOut + 0.5;
+    const ToolTruth left = rig->tool_truth(kExitStart), back = rig->tool_truth(t_back);
+    ASSERT_TRUE(left.visible && back.visible);
+    EXPECT_NEAR(std::remainder(back.rotation_deg - left.rotation_deg, 360.0), rot, 1e-6) << rot;
+    EXPECT_NEAR(back.scale / left.scale, scale, 1e-6) << scale;
+    EXPECT_GT(cv::norm(back.left_px - left.left_px), 40.0);  // 5 mm along the phantom, about 70 px
+    EXPECT_LT(back.tip_mm.z, left.tip_mm.z + 1e-9);          // higher above the tissue, nearer the camera
+    // The pose is held 0.5 s after the re-entry.
+    const ToolTruth held = rig->tool_truth(t_back + 0.45);
+    EXPECT_NEAR(cv::norm(held.tip_mm - back.tip_mm), 0.0, 1e-9);
+  }
+}
+
+TEST(SimPhantom, ToolExitRendersTheToolGoneAndBackWhereTruthSays) {
+  const SimRigOptions o = exit_options();
+  const auto rig = make_rig(o);
+  SimRigOptions plain_o = o;
+  plain_o.tool_exit = false;
+  const auto plain = make_rig(plain_o);
+  ASSERT_TRUE(rig && plain);
+  const double fps = o.fps;
+  const auto frame_at = [&](double t) { return static_cast<std::int64_t>(std::floor(t * fps + 1e-9)); };
+  // Before the exit, and once the episode and the press it skipped are over, the frames are the
+  // script's, pixel for pixel.
+  const double t_end = kExitStart + 0.3 + kExitOut + 0.5 + 0.5 + 1.0;
+  for (const std::int64_t f : {frame_at(kExitStart) - 1, frame_at(t_end + 2.7), rig->frame_count() - 1}) {
+    cv::Mat a, b;
+    rig->render_eye(f, SourceId::Left, a);
+    plain->render_eye(f, SourceId::Left, b);
+    EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0) << f;
+  }
+  // While out, the jaw is gone from where it left.
+  const ToolTruth left = rig->tool_truth(kExitStart);
+  const cv::Rect box(cvRound(left.left_px.x) - 20, cvRound(left.left_px.y) - 20, 41, 41);
+  cv::Mat before, out;
+  rig->render_eye(frame_at(kExitStart), SourceId::Left, before);
+  rig->render_eye(frame_at(kExitStart + 0.3 + 0.5 * kExitOut), SourceId::Left, out);
+  EXPECT_GT(cv::norm(before(box), out(box), cv::NORM_L1) / (41 * 41 * 3), 20.0);
+  // After the re-entry the jaw is where the truth says: a patch cut at the end of the hold is
+  // found at the truth of a frame early in the blend (left) and at the right-eye truth.
+  const std::int64_t fa = frame_at(kExitStart + 0.3 + kExitOut + 0.5 + 0.5) - 1, fb = fa + 4;
+  cv::Mat la, ra, lb, rb;
+  rig->render(fa, la, ra);
+  rig->render(fb, lb, rb);
+  const ToolTruth ta = rig->tool_truth(fa / fps), tb = rig->tool_truth(fb / fps);
+  ASSERT_TRUE(ta.visible && tb.visible);
+  const cv::Mat ga = grey(la), gb = grey(lb), gr = grey(ra);
+  const int h = 25;
+  const cv::Point ia(cvRound(ta.left_px.x), cvRound(ta.left_px.y));
+  const cv::Point2d frac(ta.left_px.x - ia.x, ta.left_px.y - ia.y);
+  const cv::Mat patch = ga(cv::Rect(ia.x - h, ia.y - h, 2 * h + 1, 2 * h + 1)).clone();
+  double score = 0;
+  const cv::Point2d found = find_patch(gb, patch, ia, 12, &score) + frac;
+  EXPECT_GT(score, 0.9);
+  EXPECT_LT(cv::norm(found - tb.left_px), 0.5) << found << " vs " << tb.left_px;
+  const cv::Point2d found_r = find_patch(gr, patch, cv::Point(cvRound(ta.right_px.x), ia.y), 12, &score) + frac;
+  EXPECT_GT(score, 0.8);  // lower than in contact: the tissue in the patch is 5-9 mm behind the jaw (other disparity)
+  EXPECT_LT(std::abs(found_r.x - ta.right_px.x), 0.5) << found_r << " vs " << ta.right_px;
+}
+
+TEST(SimPhantom, ToolExitSkipsThePressesItOverlapsAndIsDeterministic) {
+  const SimRigOptions o = exit_options();
+  const auto rig = make_rig(o), twin = make_rig(o);
+  SimRigOptions plain_o = o;
+  plain_o.tool_exit = false;
+  const auto plain = make_rig(plain_o);
+  const auto presses = rig->presses(), all = plain->presses();
+  const double t_end = kExitStart + 0.3 + kExitOut + 0.5 + 0.5 + 1.0;
+  EXPECT_LT(presses.size(), all.size());
+  EXPECT_GE(presses.size(), all.size() - 2);
+  std::size_t j = 0;
+  for (const auto& p : all) {
+    const bool overlaps = p.t_contact_s - 0.3 < t_end && p.t_release_s + 0.25 > kExitStart;  // descent .. lift
+    if (overlaps) continue;
+    ASSERT_LT(j, presses.size());
+    EXPECT_EQ(presses[j].index, p.index);
+    EXPECT_NEAR(presses[j].peak_force_n, p.peak_force_n, 1e-12);
+    ++j;
+  }
+  EXPECT_EQ(j, presses.size());
+  // Same seed, same run.
+  for (double t : {kExitStart + 0.2, kExitStart + 1.0, kExitStart + 2.0, kExitStart + 3.0}) {
+    EXPECT_EQ(rig->tool_truth(t).tip_mm, twin->tool_truth(t).tip_mm) << t;
+  }
+  cv::Mat a, b;
+  rig->render_eye(195, SourceId::Right, a);  // 6.5 s: out
+  twin->render_eye(195, SourceId::Right, b);
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0);
+}
+
+TEST(SimPhantom, WithoutToolExitItsOptionsChangeNothing) {
+  SimRigOptions o;
+  o.seconds = 12.0;
+  SimRigOptions tuned = o;
+  tuned.tool_exit_start_s = 3.0;
+  tuned.tool_exit_duration_s = 2.0;
+  tuned.tool_exit_rotation_deg = -30.0;
+  tuned.tool_exit_scale = 1.3;
+  tuned.tool_exit_offset_mm = 8.0;
+  const auto a = make_rig(o), b = make_rig(tuned);
+  for (std::int64_t f : {0, 95, 100, 200, 359}) {
+    cv::Mat la, ra, lb, rb;
+    a->render(f, la, ra);
+    b->render(f, lb, rb);
+    EXPECT_EQ(cv::norm(la, lb, cv::NORM_INF), 0.0) << f;
+    EXPECT_EQ(cv::norm(ra, rb, cv::NORM_INF), 0.0) << f;
+  }
+  for (std::int64_t f = 0; f < a->frame_count(); ++f) {
+    const ToolTruth ta = a->tool_truth(f / o.fps), tb = b->tool_truth(f / o.fps);
+    EXPECT_EQ(ta.tip_mm, tb.tip_mm);
+    EXPECT_EQ(ta.force_n, tb.force_n);
+    EXPECT_TRUE(ta.visible && tb.visible);
+  }
+  EXPECT_EQ(a->presses().size(), b->presses().size());
+}
+
+TEST(SimPhantom, ToolExitRejectsBadOptionsWithAReason) {
+  const auto error_of = [](SimRigOptions o) {
+    auto r = SimRig::create(o);
+    return r.ok() ? std::string() : r.error();
+  };
+  SimRigOptions o = exit_options();
+  o.tool_exit_scale = 0.9;
+  EXPECT_NE(error_of(o).find("tool_exit_scale"), std::string::npos) << error_of(o);
+  o = exit_options();
+  o.tool_exit_rotation_deg = 75.0;
+  EXPECT_NE(error_of(o).find("tool_exit_rotation_deg"), std::string::npos) << error_of(o);
+  o = exit_options();
+  o.tool_exit_duration_s = 0.0;
+  EXPECT_NE(error_of(o).find("tool_exit_duration_s"), std::string::npos) << error_of(o);
+  o = exit_options();
+  o.tool_exit_offset_mm = -1.0;
+  EXPECT_NE(error_of(o).find("tool_exit_offset_mm"), std::string::npos) << error_of(o);
+  o = exit_options();
+  o.scenario = Scenario::Stage;
+  EXPECT_NE(error_of(o).find("phantom scenario only"), std::string::npos) << error_of(o);
+  EXPECT_EQ(error_of(exit_options()), "");
+}

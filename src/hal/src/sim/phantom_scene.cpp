@@ -18,6 +18,14 @@ namespace {
 constexpr double kHalfU = 12.0;
 constexpr double kHalfV = 7.0;
 
+// Tool exit (SimRigOptions::tool_exit): phase durations (s) and how far outside both images
+// the tracked point goes (px: its 64 px template area then lies at least 64 px beyond the border).
+constexpr double kExitLeaveS = 0.3;
+constexpr double kExitEnterS = 0.5;
+constexpr double kExitHoldS = 0.5;
+constexpr double kExitBlendS = 1.0;
+constexpr double kExitOutsidePx = 96.0;
+
 double smoothstep(double x) {
   x = std::clamp(x, 0.0, 1.0);
   return x * x * (3.0 - 2.0 * x);
@@ -199,8 +207,156 @@ Result<std::unique_ptr<PhantomScene>> PhantomScene::create(const SimRigOptions& 
     const double start = options.occlusion_start_s >= 0 ? options.occlusion_start_s : 0.4 * options.seconds;
     s->occluder_ = OccluderScript(start, options.occlusion_duration_s);
   }
+  if (options.tool_exit) {
+    if (Status st = s->plan_exit(); !st) return Result<std::unique_ptr<PhantomScene>>::failure(st.error());
+  }
   s->reference_pose_ = s->motion(0.0).pose;
   return Result<std::unique_ptr<PhantomScene>>(std::move(s));
+}
+
+Status PhantomScene::plan_exit() {
+  const SimRigOptions& o = options_;
+  ExitPlan e;
+  e.enabled = true;
+  e.t0 = o.tool_exit_start_s >= 0 ? o.tool_exit_start_s : 0.4 * o.seconds;
+  e.t_out = e.t0 + kExitLeaveS;
+  e.t_in = e.t_out + o.tool_exit_duration_s;
+  e.t_back = e.t_in + kExitEnterS;
+  e.t_blend = e.t_back + kExitHoldS;
+  e.t_end = e.t_blend + kExitBlendS;
+  // No press while the tool is away: a press whose descent .. lift overlaps the episode is skipped.
+  for (PlannedPress& p : plan_) {
+    const double a = p.t_start_s + p.timing.travel_s, b = p.t_start_s + p.timing.period_s();
+    p.skipped = a < e.t_end && b > e.t0;
+  }
+  e.leave = script(e.t0).at;
+
+  // Signed distance (px) of the tracked point beyond an image border, in the eye where it is
+  // least far out (negative: inside). Borders: 0 left, 1 right, 2 top, 3 bottom.
+  const double w1 = model_.width - 1, h1 = model_.height - 1;
+  const auto beyond = [&](const Placement& a, int border) {
+    const cv::Vec3d t = pose_at(a).tip_mm;
+    const cv::Point3d p(t[0], t[1], t[2]);
+    const cv::Point2d l = model_.project_left(p), r = model_.project_right(p);
+    switch (border) {
+      case 0: return -std::max(l.x, r.x);
+      case 1: return std::min(l.x, r.x) - w1;
+      case 2: return -std::max(l.y, r.y);
+      default: return std::min(l.y, r.y) - h1;
+    }
+  };
+  const auto moved = [](Placement a, double du, double dv) {
+    a.u += du;
+    a.v += dv;
+    return a;
+  };
+  int border = 0;
+  for (int b = 1; b < 4; ++b) {
+    if (beyond(e.leave, b) > beyond(e.leave, border)) border = b;
+  }
+  static const char* const names[] = {"left", "right", "top", "bottom"};
+  // In the phantom's plane, the direction whose image moves straight across `border` (image row
+  // constant for left/right, column constant for top/bottom), and the distance along it that
+  // takes the point kExitOutsidePx beyond the border in both eyes.
+  const auto exit_shift = [&](const Placement& a, double& du, double& dv) {
+    const cv::Vec3d p = pose_at(a).tip_mm;
+    const int k = border < 2 ? 1 : 0;  // image coordinate kept constant: y (k = 1) or x (k = 0)
+    const double c1 = e1_[k] * p[2] - p[k] * e1_[2], c2 = e2_[k] * p[2] - p[k] * e2_[2];
+    const double n = std::hypot(c1, c2);
+    double a_dir = c2 / n, b_dir = -c1 / n;
+    if (beyond(moved(a, a_dir, b_dir), border) < beyond(a, border)) a_dir = -a_dir, b_dir = -b_dir;
+    double hi = 4.0;
+    while (beyond(moved(a, hi * a_dir, hi * b_dir), border) < kExitOutsidePx) {
+      hi *= 2.0;
+      if (hi > 500.0) return false;
+    }
+    double lo = 0.0;
+    for (int it = 0; it < 60; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (beyond(moved(a, mid * a_dir, mid * b_dir), border) < kExitOutsidePx ? lo : hi) = mid;
+    }
+    du = hi * a_dir;
+    dv = hi * b_dir;
+    return true;
+  };
+  if (!exit_shift(e.leave, e.out_du, e.out_dv)) {
+    return Status::failure(std::string("tool_exit: the tool cannot leave through the ") + names[border] + " border");
+  }
+
+  // Re-entry placement: offset along the plane's line of constant depth (towards the image
+  // centre), then moved towards the camera along its line of sight (it stays at the same left
+  // pixel, higher above the tissue) until it has the scale, then turned in the plane until it
+  // has the in-image rotation, both relative to the leaving pose.
+  double iu = -e2_[2], iv = e1_[2];
+  {
+    const double n = std::hypot(iu, iv);
+    iu /= n;
+    iv /= n;
+    const cv::Vec3d p0 = pose_at(e.leave).tip_mm, p1 = pose_at(moved(e.leave, iu, iv)).tip_mm;
+    const cv::Point2d l0 = model_.project_left({p0[0], p0[1], p0[2]}), l1 = model_.project_left({p1[0], p1[1], p1[2]});
+    const cv::Point2d towards_centre(model_.cx - l0.x, model_.cy - l0.y);
+    if ((l1 - l0).dot(towards_centre) < 0) iu = -iu, iv = -iv;
+  }
+  e.back = moved(e.leave, o.tool_exit_offset_mm * iu, o.tool_exit_offset_mm * iv);
+  const auto det_of = [&](const Placement& a) { return std::abs(cv::determinant(tip_jacobian_left(model_, pose_at(a)))); };
+  const auto angle_of = [&](const Placement& a) {
+    const cv::Matx22d j = tip_jacobian_left(model_, pose_at(a));
+    return std::atan2(j(1, 0), j(0, 0));
+  };
+  const double det_leave = det_of(e.leave), angle_leave = angle_of(e.leave);
+  {
+    const cv::Vec3d p = pose_at(e.back).tip_mm;
+    e.towards_camera = -p / cv::norm(p);
+  }
+  exit_.towards_camera = e.towards_camera;  // pose_at(Placement) reads it
+  const auto scale_at = [&](double near_mm) {
+    Placement a = e.back;
+    a.near_mm = near_mm;
+    return std::sqrt(det_of(a) / det_leave);
+  };
+  {
+    // From 0.5 mm above the tissue to 60 % of the way to the camera.
+    const cv::Vec3d p = pose_at(e.back).tip_mm;
+    double lo = (0.5 - e.back.h) / e.towards_camera.dot(normal_), hi = 0.6 * cv::norm(p);
+    const double target = o.tool_exit_scale;
+    if (!(scale_at(lo) <= target && target <= scale_at(hi))) {
+      return Status::failure("tool_exit: tool_exit_scale " + std::to_string(target) + " cannot be reached at the re-entry point (" +
+                             std::to_string(scale_at(lo)) + " to " + std::to_string(scale_at(hi)) + ")");
+    }
+    for (int it = 0; it < 60; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (scale_at(mid) < target ? lo : hi) = mid;
+    }
+    e.back.near_mm = 0.5 * (lo + hi);
+  }
+  {
+    const auto rot_at = [&](double theta) {
+      Placement a = e.back;
+      a.theta = theta;
+      return std::remainder(angle_of(a) - angle_leave, 2.0 * M_PI);
+    };
+    const double target = o.tool_exit_rotation_deg * M_PI / 180.0;
+    double lo = e.leave.theta - 1.45, hi = e.leave.theta + 1.45;
+    if (!(rot_at(lo) <= target && target <= rot_at(hi))) {
+      return Status::failure("tool_exit: tool_exit_rotation_deg " + std::to_string(o.tool_exit_rotation_deg) +
+                             " cannot be reached at the re-entry point");
+    }
+    for (int it = 0; it < 60; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (rot_at(mid) < target ? lo : hi) = mid;
+    }
+    e.back.theta = 0.5 * (lo + hi);
+  }
+  for (int b = 0; b < 4; ++b) {
+    if (beyond(e.back, b) > -kVisibleMarginPx) {
+      return Status::failure(std::string("tool_exit: the re-entry point is too near the ") + names[b] + " border");
+    }
+  }
+  if (!exit_shift(e.back, e.in_du, e.in_dv)) {
+    return Status::failure(std::string("tool_exit: the tool cannot come back through the ") + names[border] + " border");
+  }
+  exit_ = e;
+  return Status::success();
 }
 
 double PhantomScene::plane_angle_for_image_rotation(double u, double v, double image_rot_rad,
@@ -283,14 +439,24 @@ ToolPose PhantomScene::pose_at(double u, double v, double theta, double height_m
   return p;
 }
 
-PhantomScene::Motion PhantomScene::motion(double t_s) const {
+ToolPose PhantomScene::pose_at(const Placement& a) const {
+  ToolPose p = pose_at(a.u, a.v, a.theta, a.h);
+  if (a.near_mm != 0.0) p.tip_mm += a.near_mm * exit_.towards_camera;
+  return p;
+}
+
+PhantomScene::Motion PhantomScene::script(double t_s) const {
   Motion m;
+  const auto place = [&](double u, double v, double theta, double h) {
+    m.at = {u, v, theta, h};
+    m.pose = pose_at(u, v, theta, h);
+  };
   if (plan_.empty()) {
-    m.pose = pose_at(0.0, 0.0, 0.0, hover_mm_);
+    place(0.0, 0.0, 0.0, hover_mm_);
     return m;
   }
   if (t_s < lead_in_s_) {
-    m.pose = pose_at(plan_[0].u, plan_[0].v, plan_[0].theta, hover_mm_);
+    place(plan_[0].u, plan_[0].v, plan_[0].theta, hover_mm_);
     return m;
   }
   // The press whose period holds t: the last one starting at or before it.
@@ -299,7 +465,7 @@ PhantomScene::Motion PhantomScene::motion(double t_s) const {
   const int i = static_cast<int>(after - plan_.begin()) - 1;
   const PlannedPress& last = plan_.back();
   if (t_s >= last.t_start_s + last.timing.period_s()) {
-    m.pose = pose_at(last.u, last.v, last.theta, hover_mm_);
+    place(last.u, last.v, last.theta, hover_mm_);
     return m;
   }
   const PlannedPress& p = plan_[static_cast<std::size_t>(i)];
@@ -312,12 +478,16 @@ PhantomScene::Motion PhantomScene::motion(double t_s) const {
     const double u = prev.u + (p.u - prev.u) * sig;
     const double v = prev.v + (p.v - prev.v) * sig;
     const double th = prev.theta + (p.theta - prev.theta) * sig;
-    m.pose = pose_at(u, v, th, hover_mm_ + arc_mm_ * std::sin(M_PI * f));
+    place(u, v, th, hover_mm_ + arc_mm_ * std::sin(M_PI * f));
+    return m;
+  }
+  if (p.skipped) {  // the tool is away (tool exit): it hovers over this point instead of pressing
+    place(p.u, p.v, p.theta, hover_mm_);
     return m;
   }
   tau -= T.travel_s;
   if (tau < T.descend_s) {
-    m.pose = pose_at(p.u, p.v, p.theta, hover_mm_ * (1.0 - smoothstep(tau / T.descend_s)));
+    place(p.u, p.v, p.theta, hover_mm_ * (1.0 - smoothstep(tau / T.descend_s)));
     return m;
   }
   tau -= T.descend_s;
@@ -325,11 +495,46 @@ PhantomScene::Motion PhantomScene::motion(double t_s) const {
     double xdot;
     p.hc.state(tau, m.x_mm, xdot, m.force_n);
     m.press = i;
-    m.pose = pose_at(p.u, p.v, p.theta, -m.x_mm);  // pressing along the plane normal, into the tissue
+    place(p.u, p.v, p.theta, -m.x_mm);  // pressing along the plane normal, into the tissue
     return m;
   }
   tau -= p.hc.contact_duration_s();
-  m.pose = pose_at(p.u, p.v, p.theta, hover_mm_ * smoothstep(tau / T.lift_s));
+  place(p.u, p.v, p.theta, hover_mm_ * smoothstep(tau / T.lift_s));
+  return m;
+}
+
+PhantomScene::Motion PhantomScene::motion(double t_s) const {
+  Motion m = script(t_s);
+  const ExitPlan& e = exit_;
+  if (!e.enabled || t_s < e.t0 || t_s >= e.t_end) return m;
+  // The tool exit overrides the script (never in contact then: those presses are skipped).
+  const auto moved = [](Placement a, double du, double dv, double f) {
+    a.u += f * du;
+    a.v += f * dv;
+    return a;
+  };
+  const auto blend = [](const Placement& a, const Placement& b, double f) {
+    return Placement{a.u + (b.u - a.u) * f, a.v + (b.v - a.v) * f, a.theta + (b.theta - a.theta) * f,
+                     a.h + (b.h - a.h) * f, a.near_mm + (b.near_mm - a.near_mm) * f};
+  };
+  Placement a;
+  if (t_s < e.t_out) {  // withdrawal through the nearest border
+    a = moved(e.leave, e.out_du, e.out_dv, smoothstep((t_s - e.t0) / (e.t_out - e.t0)));
+  } else if (t_s < e.t_in) {  // outside both images: the point stays beyond the same border
+    a = blend(moved(e.leave, e.out_du, e.out_dv, 1.0), moved(e.back, e.in_du, e.in_dv, 1.0),
+              smoothstep((t_s - e.t_out) / (e.t_in - e.t_out)));
+  } else if (t_s < e.t_back) {  // re-entry, already at the new pose
+    a = moved(e.back, e.in_du, e.in_dv, 1.0 - smoothstep((t_s - e.t_in) / (e.t_back - e.t_in)));
+  } else if (t_s < e.t_blend) {
+    a = e.back;
+  } else {  // back into the script
+    a = blend(e.back, m.at, smoothstep((t_s - e.t_blend) / (e.t_end - e.t_blend)));
+  }
+  m.at = a;
+  m.pose = pose_at(a);
+  m.x_mm = 0.0;
+  m.force_n = 0.0;
+  m.press = -1;
   return m;
 }
 
@@ -404,6 +609,7 @@ std::vector<PressTruth> PhantomScene::presses() const {
   std::vector<PressTruth> out;
   for (std::size_t i = 0; i < plan_.size(); ++i) {
     const PlannedPress& p = plan_[i];
+    if (p.skipped) continue;  // the tool was away (tool exit)
     PressTruth t;
     t.index = static_cast<int>(i);
     const cv::Vec3d c = plane_point(p.u, p.v);

@@ -65,16 +65,36 @@ class PhantomScene final : public Scene {
     double t_start_s = 0;            // start of its travel phase
     PressTiming timing;              // this press's phases (the same for all unless variable)
     bool stiff = false;
+    bool skipped = false;            // falls in the tool exit: the tool hovers, no contact
     HcPress hc;
+  };
+  // The tool's placement: pose_at(u, v, theta, height_mm), moved by `near_mm` along the tool
+  // exit's fixed line of sight (towards the camera; 0 in the script).
+  struct Placement {
+    double u = 0, v = 0, theta = 0, h = 0, near_mm = 0;
   };
   struct Motion {
     ToolPose pose;
+    Placement at;
     double x_mm = 0, force_n = 0;
     int press = -1;
   };
+  // Tool exit and re-entry (SimRigOptions::tool_exit): withdrawal from `leave` by `out` (plane
+  // mm) over [t0, t_out), out of view until t_in, re-entry from `back` + `in` to `back` until
+  // t_back, held until t_blend, blended back into the script until t_end.
+  struct ExitPlan {
+    bool enabled = false;
+    double t0 = 0, t_out = 0, t_in = 0, t_back = 0, t_blend = 0, t_end = 0;
+    Placement leave, back;
+    double out_du = 0, out_dv = 0, in_du = 0, in_dv = 0;
+    cv::Vec3d towards_camera{0, 0, -1};  // unit, along the left eye's ray through the re-entry point
+  };
 
   PhantomScene(const SimRigOptions& options, const StereoModel& model);
-  Motion motion(double t_s) const;
+  Motion script(double t_s) const;   // the press script alone
+  Motion motion(double t_s) const;   // the script with the tool exit
+  ToolPose pose_at(const Placement& a) const;
+  Status plan_exit();
   ToolPose pose_at(double u, double v, double theta, double height_mm) const;
   void shade_indentation(const PlannedPress& p, double x_mm, SourceId eye, cv::Mat& bgr) const;
   double plane_angle_for_image_rotation(double u, double v, double image_rot_rad, const PlannedPress& first) const;
@@ -93,6 +113,7 @@ class PhantomScene final : public Scene {
   double u0_mm_ = -36, v0_mm_ = -32, texels_per_mm_ = 14;
   cv::Size texture_size_;
   OccluderScript occluder_;
+  ExitPlan exit_;
   // Built on first use (thread-safe): a rig used only for truth or force never pays for them.
   const cv::Mat& texture() const;
   void build_truth_maps() const;

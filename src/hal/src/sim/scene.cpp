@@ -26,8 +26,9 @@ ToolTruth tool_truth_from_pose(const StereoModel& model, const ToolPose& pose, c
   const double ang = std::atan2(j(1, 0), j(0, 0)) * 180.0 / M_PI;
   const double ang0 = std::atan2(j0(1, 0), j0(0, 0)) * 180.0 / M_PI;
   t.rotation_deg = wrap_deg(ang - ang0);
+  const double m = kVisibleMarginPx;
   const auto inside = [&](const cv::Point2d& p) {
-    return p.x >= 0 && p.y >= 0 && p.x <= model.width - 1 && p.y <= model.height - 1;
+    return p.x >= m && p.y >= m && p.x <= model.width - 1 - m && p.y <= model.height - 1 - m;
   };
   t.visible = pose.tip_mm[2] > 0 && inside(t.left_px) && inside(t.right_px);
   return t;

@@ -26,8 +26,13 @@ class Scene {
   virtual double contact_force_n(double) const { return 0.0; }
 };
 
+// Half the side of the template area around the tracked point that must lie inside both
+// images for ToolTruth::visible (a 64 px template, the tracker's default).
+inline constexpr double kVisibleMarginPx = 32.0;
+
 // Tool truth from a pose: projections, disparity, and scale / rotation of the local image
-// Jacobian at the tracked point relative to the reference pose (the first frame's).
+// Jacobian at the tracked point relative to the reference pose (the first frame's). visible:
+// in front of the camera and the kVisibleMarginPx square around the point inside both images.
 ToolTruth tool_truth_from_pose(const StereoModel& model, const ToolPose& pose, const ToolPose& reference);
 
 // Second instrument crossing the tool (SimRigOptions::occlusion): fully over the tracked point

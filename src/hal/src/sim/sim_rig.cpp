@@ -80,6 +80,14 @@ Status validate(const SimRigOptions& o) {
   if (!(o.hc_lambda_ratio >= 0)) return bad("hc_lambda_ratio must be >= 0");
   if (!(o.tool_rotation_deg >= 0) || o.tool_rotation_deg > 90) return bad("tool_rotation_deg must be in [0, 90]");
   if (!(o.occlusion_duration_s > 0)) return bad("occlusion_duration_s must be > 0");
+  if (!std::isfinite(o.tool_exit_start_s)) return bad("tool_exit_start_s must be finite (< 0: at 40 % of seconds)");
+  if (!(o.tool_exit_duration_s > 0) || !std::isfinite(o.tool_exit_duration_s)) return bad("tool_exit_duration_s must be > 0");
+  if (!(std::abs(o.tool_exit_rotation_deg) <= 60)) return bad("tool_exit_rotation_deg must be in [-60, 60]");
+  if (!(o.tool_exit_scale >= 1.0 && o.tool_exit_scale <= 1.6)) {
+    return bad("tool_exit_scale must be in [1, 1.6] (the tool comes back nearer the camera, above the tissue)");
+  }
+  if (!(o.tool_exit_offset_mm >= 0 && o.tool_exit_offset_mm <= 10)) return bad("tool_exit_offset_mm must be in [0, 10]");
+  if (o.tool_exit && o.scenario != Scenario::Phantom) return bad("tool_exit is simulated in the phantom scenario only");
   if (!(o.stage_period_s > 0)) return bad("stage_period_s must be > 0");
   if (o.presses < 0) return bad("presses must be >= 0");
   if (o.variability.enabled) {

@@ -81,6 +81,21 @@ struct SimRigOptions {
   bool occlusion = false;               // an occluder crosses the tool for a while (tracking tests)
   double occlusion_start_s = -1.0;      // when it fully covers the tracked point; < 0: at 40 % of `seconds`
   double occlusion_duration_s = 1.5;    // how long it stays over the tracked point (it slides in/out in 0.4 s)
+  // Tool exit and re-entry (phantom scenario only; tracking tests, issue 10): from
+  // tool_exit_start_s the tool is withdrawn fast (0.3 s) through the image border nearest to
+  // it, in the phantom's plane, until the tracked point is 96 px outside both images; it stays
+  // out for tool_exit_duration_s, then comes back in (0.5 s) through the same border to a pose
+  // turned in-image by tool_exit_rotation_deg and scaled by tool_exit_scale (higher above the
+  // tissue, i.e. nearer the camera) relative to the pose it left in, tool_exit_offset_mm from
+  // where it left (in the plane, along a line of constant depth, towards the image centre);
+  // it holds that pose 0.5 s and blends back into its script over 1 s. Presses whose descent
+  // to lift would fall in that episode are skipped (not pressed, absent from presses()).
+  bool tool_exit = false;
+  double tool_exit_start_s = -1.0;      // start of the withdrawal; < 0: at 40 % of `seconds`
+  double tool_exit_duration_s = 1.5;    // time spent fully out of view, between withdrawal and re-entry
+  double tool_exit_rotation_deg = 25.0; // in-image rotation of the re-entry pose vs the leaving pose, [-60, 60]
+  double tool_exit_scale = 1.1;         // apparent scale of the re-entry pose vs the leaving pose, [1, 1.6]
+  double tool_exit_offset_mm = 5.0;     // re-entry point's distance from the leaving point on the phantom, [0, 10]
   double stage_period_s = 4.0;          // stage scenario: period of the 16 mm triangular depth wave
 };
 
@@ -92,7 +107,7 @@ struct ToolTruth {
   double disparity_px = 0.0;
   double scale = 1.0;          // apparent size relative to the first frame
   double rotation_deg = 0.0;   // in-image rotation relative to the first frame
-  bool visible = true;         // false while occluded or out of view
+  bool visible = true;         // false while occluded, or when the 64 px template area around the point leaves either image
   bool in_contact = false;
   int press_index = -1;        // which scripted press, -1 between presses
   double indentation_mm = 0.0; // along the plane normal, 0 when not in contact
