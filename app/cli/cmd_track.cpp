@@ -312,6 +312,8 @@ int run_track(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
                 2);
   csv.flush();
   if (!csv) return fail(*args->get("out") + ": write failed", 1);
+  const tracking::InitialMatch& im = tracker.initial_match();
+  out << "initial right match: " << tracking::to_string(im.method) << ", " << im.template_size << " px template\n";
   out << "tracked " << frame << " frames: " << ok_rows << " ok, " << lost_rows << " lost, " << reacquired_rows
       << " reacquired -> " << *args->get("out") << "\n";
   return 0;

@@ -33,6 +33,7 @@ const char* to_string(LossReason r) {
     case LossReason::specular: return "specular";
     case LossReason::bad_transform: return "bad_transform";
     case LossReason::bad_depth: return "bad_depth";
+    case LossReason::unconfirmed: return "unconfirmed";
   }
   return "none";
 }
@@ -177,6 +178,7 @@ LossReason ToolTipTracker::appearance_check(const cv::Mat& grey, const cv::Rect&
 
 TrackSample ToolTipTracker::lose(LossReason reason) {
   lost_ = true;
+  unconfirmed_frames_ = 0;
   TrackSample s;
   s.status = TrackStatus::lost;
   s.reason = reason;
@@ -203,6 +205,7 @@ TrackSample ToolTipTracker::finish(TrackStatus status, cv::Point2d left, cv::Poi
   s.rotation_deg = -0.5 * (left_.transform.rotation_deg + right_.transform.rotation_deg);
   s.score = score;
   lost_ = false;
+  bank_.clear();
   last_left_ = left;
   last_right_ = right;
   since_good_s_ = 0.0;
@@ -502,6 +505,7 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
   const double d_refined = click.x - right_centre.x;
   kalman_.reset(click.x, click.y, d_refined);
   initialised_ = true;
+  unconfirmed_frames_ = 0;
   lost_ = false;
   const double score = initial_match_.method == InitialMatchMethod::gradient_ncc     ? initial_match_.gradient_score
                        : initial_match_.method == InitialMatchMethod::intensity_zncc ? initial_match_.intensity_score
@@ -646,10 +650,247 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   const DisparityState post = kalman_.correct({cl.x, cl.y, d_observed, d_apparent, has_apparent});
   TrackSample s = finish(TrackStatus::ok, cl, cr, d_apparent, post.disparity, score);
   step_done(TrackTimings::kalman_3d);
+  if (unconfirmed_frames_ > 0 && s.status == TrackStatus::ok) {
+    // The first confirmed frame of a reacquisition is the one reported as reacquired.
+    if (--unconfirmed_frames_ > 0) return on_probation();
+    s.status = TrackStatus::reacquired;
+  }
+  return s;
+}
+
+void ToolTipTracker::half_template(Side& side, const ScaleRotation& t, cv::Mat& out) {
+  update_template(side, t);
+  cv::resize(side.template_gradient, out, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+}
+
+TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const cv::Mat& right) {
+  const int n = options_.template_size;
+  const double step = std::max(1.0, options_.reacquire_rotation_step_deg);
+  if (bank_.empty()) {
+    // Every rotation offset up to the cap, nearest first, each at the scales around the last
+    // estimate; the frames take the ones within the current span in turn.
+    const ScaleRotation last = left_.transform;
+    const int k_rot = static_cast<int>(2.0 * options_.max_rotation_deg / step);
+    for (int i = 0; i <= 2 * k_rot; ++i) {
+      const double dr = (i % 2 ? 1 : -1) * step * ((i + 1) / 2);
+      if (std::abs(last.rotation_deg + dr) > options_.max_rotation_deg) continue;
+      for (int j = 0; j <= 2 * options_.reacquire_scale_steps; ++j) {
+        const int k = (j % 2 ? 1 : -1) * ((j + 1) / 2);
+        ScaleRotation h = last;
+        h.scale = std::clamp(last.scale * std::pow(options_.reacquire_scale_step, k), options_.min_scale, options_.max_scale);
+        h.rotation_deg = last.rotation_deg + dr;
+        h.response = std::abs(dr);  // the offset, for the span test below
+        bank_.push_back(h);
+      }
+    }
+    bank_next_ = 0;
+  }
+  const double span = std::min(options_.max_rotation_deg * 2.0, options_.reacquire_rotation_span_deg +
+                                                                     options_.reacquire_rotation_rate_deg_per_s * since_good_s_);
+  size_t active = 0;
+  while (active < bank_.size() && bank_[active].response <= span + 1e-9) ++active;
+  if (active == 0) return lose(LossReason::low_score);
+  // The window grows while the tool stays lost (it keeps moving behind an occluder).
+  const int m = static_cast<int>(std::min<double>(
+      options_.reacquire_margin_px + options_.reacquire_growth_px_per_s * since_good_s_, std::max(left.cols, left.rows)));
+  const cv::Rect wl = window_around(last_left_, m, m, left.size(), false);
+  if (wl.empty()) return lose(LossReason::left_image);
+  gradient_.compute(left, wl, search_gradient_);
+  cv::resize(search_gradient_, half_window_, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  double best_score = -2.0;
+  cv::Point best_at;
+  ScaleRotation best;
+  // Every frame tries the last estimate (the tool may come back looking as it did), then the
+  // bank in turn.
+  const int per_frame = std::min<int>(std::max(1, options_.reacquire_hypotheses_per_frame), static_cast<int>(active) + 1);
+  for (int k = 0; k < per_frame; ++k) {
+    const ScaleRotation& h = k == 0 ? bank_[0] : bank_[bank_next_++ % active];
+    half_template(left_, h, half_template_);
+    if (half_window_.cols < half_template_.cols || half_window_.rows < half_template_.rows) break;
+    cv::matchTemplate(half_window_, half_template_, half_surface_, cv::TM_CCOEFF_NORMED);
+    double score;
+    cv::Point at;
+    cv::minMaxLoc(half_surface_, nullptr, &score, nullptr, &at);
+    if (score > best_score) best_score = score, best_at = at, best = h;
+  }
+  if (best_score < options_.reacquire_candidate_score) return lose(LossReason::low_score);
+  // Scale and rotation at the candidate by Fourier-Mellin (thesis eq. 2.1-2.4) from the
+  // hypothesis: the bank's steps (8 deg, 10 %) are coarser than the alignment's reach.
+  {
+    const cv::Point2d c0(wl.x + 2.0 * best_at.x + (n - 1) / 2.0, wl.y + 2.0 * best_at.y + (n - 1) / 2.0);
+    const cv::Rect tc = template_rect(c0);
+    if (options_.reacquire_log_polar && (tc & cv::Rect(0, 0, left.cols, left.rows)) == tc) {
+      const ScaleRotation fm = left_.log_polar.estimate(left(tc), best, 2);
+      if (fm.scale >= options_.min_scale && fm.scale <= options_.max_scale &&
+          std::abs(fm.rotation_deg) <= options_.max_rotation_deg && std::abs(std::log(fm.scale / best.scale)) < 0.1 &&
+          std::abs(fm.rotation_deg - best.rotation_deg) < 10.0)
+        best.scale = fm.scale, best.rotation_deg = fm.rotation_deg;
+    }
+  }
+  // Full resolution: the best NCC peaks of that hypothesis around the candidate, each aligned
+  // in both views from the hypothesis (not from the shape accepted before the loss).
+  const double half = (n - 1) / 2.0;
+  const cv::Point2d coarse(wl.x + 2.0 * best_at.x + half, wl.y + 2.0 * best_at.y + half);
+  const int vm = std::max(2, options_.reacquire_verify_margin_px);
+  const cv::Rect fl = window_around(coarse, vm, vm, left.size(), false);
+  if (fl.empty()) return lose(LossReason::left_image);
+  gradient_.compute(left, fl, left_.window_gradient);
+  // Hill-climb theta on the full-resolution NCC there (4 deg, then 2): the alignment only
+  // converges from within a few degrees. (Climbing the scale too drifted to 1.5-1.7 on the
+  // rig: the gradient-magnitude NCC rises with the template's scale.)
+  auto ncc_of = [&](const ScaleRotation& h) {
+    update_template(left_, h);
+    cv::matchTemplate(left_.window_gradient, left_.template_gradient, left_.surface, cv::TM_CCOEFF_NORMED);
+    double v;
+    cv::minMaxLoc(left_.surface, nullptr, &v);
+    return v;
+  };
+  double best_ncc = ncc_of(best);
+  for (double dr = 4.0; dr > 1.5; dr /= 2.0) {
+    for (bool moved = true; moved;) {
+      moved = false;
+      for (int k = 0; k < 2; ++k) {
+        ScaleRotation h = best;
+        h.rotation_deg += k == 0 ? dr : -dr;
+        if (std::abs(h.rotation_deg) > options_.max_rotation_deg) continue;
+        const double v = ncc_of(h);
+        if (v > best_ncc + 1e-4) best_ncc = v, best = h, moved = true;
+      }
+    }
+  }
+  update_template(left_, best);
+  cv::matchTemplate(left_.window_gradient, left_.template_gradient, left_.surface, cv::TM_CCOEFF_NORMED);
+  const double d_last = last_left_.x - last_right_.x;
+  const double allowed = options_.reacquire_max_disparity_change * std::abs(d_last) + 3.0;
+  ScaleRotation hr = right_.transform;
+  hr.scale = std::clamp(right_.transform.scale * best.scale / left_.transform.scale, options_.min_scale, options_.max_scale);
+  hr.rotation_deg = right_.transform.rotation_deg + (best.rotation_deg - left_.transform.rotation_deg);
+  struct Candidate {
+    double z = -2.0, ncc = 0.0, left_ncc = 0.0;
+    int peak = 0;
+    cv::Point2d cl, cr;
+    ScaleRotation sl, sr;
+    cv::Matx22d shape_l, shape_r;
+    cv::Vec2d persp_l, persp_r;
+  };
+  std::vector<Candidate> candidates;
+  LossReason reason = LossReason::low_score;
+  cv::Mat surface = left_.surface.clone();  // peaks are suppressed in this copy
+  for (int peak = 0; peak < std::max(1, options_.reacquire_verify_peaks); ++peak) {
+    double score;
+    cv::Point at;
+    cv::minMaxLoc(surface, nullptr, &score, nullptr, &at);
+    if (score < options_.reacquire_candidate_score) break;
+    cv::circle(surface, at, 3, cv::Scalar(-2.0), -1);  // the next peak lies at least 4 px away
+    const SubpixelPeak sp = subpixel_peak(left_.surface, at, options_.ncc.subpixel);
+    cv::Point2d cl(fl.x + at.x + half + (sp.status == PeakFitStatus::ok ? sp.dx : 0.0),
+                   fl.y + at.y + half + (sp.status == PeakFitStatus::ok ? sp.dy : 0.0));
+    const cv::Rect tl = template_rect(cl);
+    if ((tl & cv::Rect(0, 0, left.cols, left.rows)) != tl) {
+      reason = LossReason::left_image;
+      continue;
+    }
+    // Right view along the row, within the plausible disparity change.
+    const cv::Rect wr = window_around(cv::Point2d(cl.x - d_last, cl.y), static_cast<int>(std::ceil(allowed)),
+                                      options_.row_tolerance_px + 1, right.size(), true);
+    if (wr.empty()) {
+      reason = LossReason::left_image;
+      continue;
+    }
+    update_template(right_, hr);
+    gradient_.compute(right, wr, right_.window_gradient);
+    cv::Point2d cr;
+    const NccMatch mr = match_in(right_, wr, cr);
+    if (!mr.found || mr.score < options_.reacquire_candidate_score) continue;
+    const cv::Rect tr = template_rect(cr);
+    if ((tr & cv::Rect(0, 0, right.cols, right.rows)) != tr) {
+      reason = LossReason::left_image;
+      continue;
+    }
+    ScaleRotation sl = best, sr = hr;
+    double z = std::min(score, mr.score);
+    if (options_.refine_alignment) {
+      left_.has_shape = right_.has_shape = false;
+      z = refine(left, right, cl, cr, sl, sr);
+      // From a hypothesis several degrees and percent off, one alignment stops short of the
+      // pose (its iterations and per-call limits): a second one continues from its shape.
+      if (std::isfinite(z)) {
+        for (Side* side : {&left_, &right_}) {
+          side->shape = side->candidate_shape;
+          side->perspective = side->candidate_perspective;
+          side->has_shape = true;
+        }
+        cv::Point2d cl2 = cl, cr2 = cr;
+        ScaleRotation sl2 = sl, sr2 = sr;
+        const double z2 = refine(left, right, cl2, cr2, sl2, sr2);
+        if (std::isfinite(z2) && z2 >= z) z = z2, cl = cl2, cr = cr2, sl = sl2, sr = sr2;
+      }
+      if (!(z >= options_.reacquire_hypothesis_min_aligned_score)) continue;
+    } else if (z < options_.reacquire_min_score) {
+      continue;
+    }
+    const double d_observed = cl.x - cr.x;
+    if (std::abs(cl.y - cr.y) > options_.max_row_difference_px || d_observed < options_.min_disparity_px ||
+        d_observed > options_.max_disparity_px || std::abs(d_observed - d_last) > allowed) {
+      reason = LossReason::stereo_inconsistent;
+      continue;
+    }
+    candidates.push_back(Candidate{z, std::min(score, mr.score), score, peak, cl, cr, sl, sr, left_.candidate_shape,
+                                   right_.candidate_shape, left_.candidate_perspective, right_.candidate_perspective});
+  }
+  // On a serrated jaw a candidate one period off aligns as well as the true one (the aligned
+  // pixels are the jaw's interior), while the hypothesis's NCC still ranks the true place
+  // first on the rig: only the NCC-best peak is accepted, and not when another verified
+  // place elsewhere comes within reacquire_ambiguity_margin of its NCC (ambiguous: the next
+  // frames try again).
+  const auto first = std::find_if(candidates.begin(), candidates.end(), [](const Candidate& c) { return c.peak == 0; });
+  if (first == candidates.end()) return lose(reason);
+  for (const Candidate& c : candidates)
+    if (c.peak != 0 && std::hypot(c.cl.x - first->cl.x, c.cl.y - first->cl.y) > 2.0 &&
+        first->left_ncc - c.left_ncc < options_.reacquire_ambiguity_margin)
+      return lose(LossReason::low_score);
+  const Candidate kept = *first;
+  const cv::Point2d cl = kept.cl, cr = kept.cr;
+  const cv::Rect tl = template_rect(cl), tr = template_rect(cr);
+  const cv::Rect wcheck = window_around(cl, 2, 2, left.size(), true);
+  if (wcheck.empty()) return lose(LossReason::left_image);
+  gradient_.compute(left, wcheck, left_.window_gradient);
+  reason = appearance_check(left, tl, left_.window_gradient, wcheck);
+  if (reason != LossReason::none) return lose(reason);
+  if (options_.refine_alignment) {
+    left_.shape = kept.shape_l;
+    right_.shape = kept.shape_r;
+    left_.perspective = kept.persp_l;
+    right_.perspective = kept.persp_r;
+    left_.has_shape = right_.has_shape = true;
+  }
+  left_.transform = left_.previous = kept.sl;
+  right_.transform = right_.previous = kept.sr;
+  update_template(left_, kept.sl);
+  update_template(right_, kept.sr);
+  const double d_observed = cl.x - cr.x;
+  const PhaseShift ps = disparity_correlator_.correlate(left(tl), left_.template_mask, right(tr), right_.template_mask);
+  const double d_apparent = (tl.x - tr.x) - ps.shift.x;
+  const bool has_apparent = std::abs(d_apparent - d_observed) <= options_.max_disparity_disagreement_px;
+  kalman_.reset(cl.x, cl.y, d_observed);
+  const DisparityState post = kalman_.correct({cl.x, cl.y, d_observed, d_apparent, has_apparent});
+  TrackSample r = finish(TrackStatus::reacquired, cl, cr, d_apparent, post.disparity,
+                         options_.refine_alignment ? kept.z : kept.ncc);
+  if (r.status != TrackStatus::reacquired || options_.reacquire_confirm_frames <= 0) return r;
+  unconfirmed_frames_ = options_.reacquire_confirm_frames;
+  return on_probation();
+}
+
+TrackSample ToolTipTracker::on_probation() {
+  const int remaining = unconfirmed_frames_;
+  TrackSample s = lose(LossReason::unconfirmed);
+  lost_ = false;  // tracked as usual meanwhile
+  unconfirmed_frames_ = remaining;
   return s;
 }
 
 TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right, double /*dt_s*/) {
+  if (options_.reacquire_hypotheses) return reacquire_by_hypotheses(left, right);
   // The window grows while the tool stays lost (it keeps moving behind an occluder).
   const int m = static_cast<int>(std::min<double>(
       options_.reacquire_margin_px + options_.reacquire_growth_px_per_s * since_good_s_, std::max(left.cols, left.rows)));

@@ -155,7 +155,8 @@ TEST(ToolTipTracker, OccludedTargetIsLostWithoutNumbersThenReacquired) {
     }
   }
   EXPECT_EQ(false_ok, 0);
-  EXPECT_EQ(reacquired_at, 35);
+  // Found again on the first free pair, reported after the confirmation frames.
+  EXPECT_EQ(reacquired_at, 35 + ToolTipTrackerOptions{}.reacquire_confirm_frames);
 }
 
 TEST(ToolTipTracker, TemplateLeavingTheImageIsLost) {

@@ -27,6 +27,7 @@
 
 #include <array>
 #include <string>
+#include <vector>
 
 namespace palpation::tracking {
 
@@ -41,6 +42,7 @@ enum class LossReason {
   specular,             // too many saturated pixels in the template
   bad_transform,        // scale or rotation out of the plausible range
   bad_depth,            // non-positive disparity
+  unconfirmed,          // a reacquisition candidate, tracked but not yet confirmed (reacquire_confirm_frames)
 };
 const char* to_string(TrackStatus s);
 const char* to_string(LossReason r);
@@ -77,6 +79,38 @@ struct ToolTipTrackerOptions {
   // reach reacquire_min_aligned_score (stricter than min_aligned_score, for the same reason).
   double reacquire_candidate_score = 0.6;
   double reacquire_min_aligned_score = 0.93;
+  // While lost, search with a bank of (s, theta) hypotheses around the last estimate (the tool
+  // keeps turning and changing depth behind an occluder or out of view), a few per frame at
+  // half resolution; the best candidate is verified at full resolution by the alignment from
+  // that hypothesis in both views (reacquire_min_aligned_score), rows and disparity. false:
+  // the last (s, theta) only (the behaviour before issue 10).
+  bool reacquire_hypotheses = true;
+  // Rotations within +/- (span + rate * time lost) of the last one (capped at max_rotation_deg):
+  // on the rig the tool turns up to ~50 deg while hidden for 1.5-2 s.
+  double reacquire_rotation_span_deg = 16.0;
+  double reacquire_rotation_rate_deg_per_s = 30.0;
+  double reacquire_rotation_step_deg = 8.0;
+  double reacquire_scale_step = 1.05;          // scales last * step^k, |k| <= reacquire_scale_steps
+  int reacquire_scale_steps = 6;
+  // Re-estimate (s, theta) by Fourier-Mellin at the best hypothesis's place (kept when within
+  // 10 % and 10 deg of it).
+  bool reacquire_log_polar = true;
+  // A reacquired candidate is tracked this many further frames, reported lost (unconfirmed),
+  // before the first is reported reacquired: a look-alike elsewhere on the instrument seen
+  // while the tracked point is still covered does not survive them.
+  int reacquire_confirm_frames = 2;
+  int reacquire_hypotheses_per_frame = 6;
+  double reacquire_max_disparity_change = 0.2; // |d - d_last| <= this * d_last + 3 px
+  // The candidate's neighbourhood (+/- this, full resolution) is searched for its best NCC
+  // peaks, and each is aligned: on a serrated jaw a peak one period off aligns too, but worse
+  // than the true one; the best aligned ZNCC is kept.
+  int reacquire_verify_margin_px = 12;
+  int reacquire_verify_peaks = 3;
+  // Gate on the kept candidate's aligned ZNCC in both views while lost (0.93 let a lock one
+  // serration off through on the rig; the true pose aligns at 0.98-0.99).
+  double reacquire_hypothesis_min_aligned_score = 0.98;
+  // Another verified place whose NCC comes within this of the best peak's: ambiguous.
+  double reacquire_ambiguity_margin = 0.03;
   double max_jump_px = 6.0;               // |match - prediction| beyond this is implausible
   // |observed disparity - predicted| beyond this is implausible: one view slipping by a period
   // of a serrated jaw (the other staying) changes the disparity by that period (~6-8 px) at
@@ -243,6 +277,11 @@ class ToolTipTracker {
   double refine(const cv::Mat& left, const cv::Mat& right, cv::Point2d& cl, cv::Point2d& cr, ScaleRotation& sl,
               ScaleRotation& sr);
   TrackSample reacquire(const cv::Mat& left, const cv::Mat& right, double dt_s);
+  TrackSample reacquire_by_hypotheses(const cv::Mat& left, const cv::Mat& right);
+  // A lost sample for a frame tracked on probation (the tracker itself is not lost).
+  TrackSample on_probation();
+  // Half-resolution gradient template of `side` for hypothesis `t` (background mean-filled).
+  void half_template(Side& side, const ScaleRotation& t, cv::Mat& out);
   TrackSample finish(TrackStatus status, cv::Point2d left, cv::Point2d right, double d_apparent, double d_fused,
                      double score);
 
@@ -260,6 +299,10 @@ class ToolTipTracker {
   bool mask_is_full_ = true;             // foreground mask all ones: plain NCC
   const char* mask_source_ = "none";
   cv::Point2d last_left_, last_right_;   // last good positions (reacquisition centre)
+  std::vector<ScaleRotation> bank_;      // reacquisition hypotheses (left view), made at the loss
+  size_t bank_next_ = 0;
+  int unconfirmed_frames_ = 0;           // > 0: tracking a reacquisition candidate on probation
+  cv::Mat search_gradient_, half_window_, half_template_, half_surface_;
   double since_good_s_ = 0.0;
   TrackTimings timings_;
   const Clock* profiling_clock_ = nullptr;
