@@ -1,7 +1,8 @@
 // Reacquisition harness (issue 10): how soon, and how right, the tool-tip tracker comes back
 // after the tool was hidden, over many simulated-rig runs.
 //
-//   bench_reacquire [--runs N] [--scenario occlusion|exit|both] [--seconds S] [--run I] [--trace]
+//   bench_reacquire [--runs N] [--scenario occlusion|exit|both] [--seconds S] [--run I] [--trace] [--baseline]
+// --baseline: the tracker with the reacquisition before issue 10 (last (s, theta) only).
 //
 // Scenarios (phantom, image noise 2 grey levels, the default +/-30 deg tool rotation):
 //   occlusion  a second instrument covers the tracked point for 1.5 s (SimRigOptions::occlusion)
@@ -74,6 +75,9 @@ struct Timings {
 
 bool good(TrackStatus s) { return s == TrackStatus::ok || s == TrackStatus::reacquired; }
 
+// --baseline: the reacquisition before issue 10 (the last (s, theta) only, no confirmation).
+bool g_baseline = false;
+
 RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, double tail_s, bool trace, Timings& timings) {
   RunResult res;
   res.scenario = scenario;
@@ -121,7 +125,12 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
     return res;
   }
 
-  tracking::ToolTipTracker tracker;
+  tracking::ToolTipTrackerOptions topt;
+  if (g_baseline) {
+    topt.reacquire_hypotheses = false;
+    topt.reacquire_confirm_frames = 0;
+  }
+  tracking::ToolTipTracker tracker(topt);
   cv::Mat lb, rb, l, r;
   TrackStatus prev = TrackStatus::lost;
   for (std::int64_t k = 0; k < n; ++k) {
@@ -275,7 +284,7 @@ void print_timings(const char* what, const std::vector<double>& ms) {
 }
 
 int usage(const char* argv0) {
-  std::fprintf(stderr, "usage: %s [--runs N] [--scenario occlusion|exit|both] [--seconds S] [--run I] [--trace]\n", argv0);
+  std::fprintf(stderr, "usage: %s [--runs N] [--scenario occlusion|exit|both] [--seconds S] [--run I] [--trace] [--baseline]\n", argv0);
   std::fprintf(stderr, "  N runs per scenario (default 24: 8 start times x 3 seeds); S s after the 1.5 s hide (default 6);\n");
   std::fprintf(stderr, "  I: only run I (0-based: start I %% 8, seed 1 + I / 8); --trace: every frame\n");
   return 2;
@@ -302,6 +311,8 @@ int main(int argc, char** argv) {
       only = std::atoi(argv[++i]);
     } else if (a == "--trace") {
       trace = true;
+    } else if (a == "--baseline") {
+      g_baseline = true;
     } else {
       return usage(argv[0]);
     }

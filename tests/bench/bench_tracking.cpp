@@ -142,6 +142,9 @@ int main() {
       std::fprintf(stderr, "bench_tracking: init failed: %s\n", init.error().c_str());
       return 1;
     }
+    if (run == 0)
+      std::printf("initial match: %s, %d px template, mask %s\n", to_string(tracker.initial_match().method),
+                  tracker.initial_match().template_size, tracker.mask_source());
     cv::Mat rl(kSize, CV_8U), rr(kSize, CV_8U);
     for (int i = 1; i < frames; ++i) {
       const double t0 = clock.now_s();

@@ -66,9 +66,12 @@ InitialDisparity initial_disparity(const cv::Mat& left_grey, const cv::Mat& righ
   const int cx = cvRound(click.x), cy = cvRound(click.y);
   // SGBM leaves columns x < min_d + num_d invalid: the range stops at the image's left edge.
   const int wanted = ((static_cast<int>(std::ceil(max_disparity_px)) - min_d + 1 + 15) / 16) * 16;
-  // Near the left border the range shrinks to what the core at the click can have (a point
-  // further left than its disparity is not in the right view); the ROI is clipped there.
-  const int num_d = std::min(wanted, ((cx - options.core_px / 2 - options.block_px - min_d) / 16) * 16);
+  // The range that leaves the whole patch valid; near the left border, where that is under 16,
+  // the range the core at the click can have (a point further left than its disparity is not
+  // in the right view), with the ROI clipped there.
+  const int patch_range = ((cx - half - min_d) / 16) * 16;
+  const int core_range = ((cx - options.core_px / 2 - options.block_px - min_d) / 16) * 16;
+  const int num_d = std::min(wanted, patch_range >= 16 ? patch_range : core_range);
   if (num_d < 16) return r;
   // The ROI reaches num_d + min_d columns further left so that the patch has the full range.
   const cv::Rect roi = cv::Rect(cx - half - min_d - num_d, cy - half, 2 * half + min_d + num_d + 1, 2 * half + 1) & image;
