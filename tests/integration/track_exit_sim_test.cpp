@@ -72,6 +72,10 @@ TEST(TrackExitSim, NeverOkWhileOutOfViewAndNoWrongLockAfter) {
   EXPECT_GT(reappear, 0);
   EXPECT_EQ(false_ok, 0);
   EXPECT_EQ(wrong, 0);
+  // Back within the second (30 pairs; 12 measured here, the confirmation included),
+  // although the tool came back turned by 25 deg and 1.1x nearer.
+  EXPECT_GE(back, 0);
+  EXPECT_LE(back - reappear, 30);
 }
 
 }  // namespace

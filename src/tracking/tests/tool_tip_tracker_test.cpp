@@ -159,6 +159,86 @@ TEST(ToolTipTracker, OccludedTargetIsLostWithoutNumbersThenReacquired) {
   EXPECT_EQ(reacquired_at, 35 + ToolTipTrackerOptions{}.reacquire_confirm_frames);
 }
 
+TEST(ToolTipTracker, TargetTurnedWhileHiddenIsReacquiredWithItsNewPose) {
+  // Issue 10: the occluded target turns by 20 deg and grows by 8 %; the last (s, theta) no
+  // longer matches, the hypothesis bank does.
+  PALPATION_REQUIRE_IMAGE(tex, "middlebury2003_cones/im2.png");
+  const cv::Size size(320, 240);
+  SyntheticRig rig(tex, {225, 190}, size, 2.0, 7);
+  const RectifiedGeometry g = SyntheticRig::geometry(size);
+  ToolTipTracker tracker;
+  cv::Mat l, r;
+  Pose p{{160, 120}, 70, 1.0, 0.0};
+  rig.render(p, l, r);
+  ASSERT_TRUE(tracker.initialize(l, r, p.left_px, g).ok());
+  int false_ok = 0, reacquired_at = -1;
+  for (int k = 1; k < 80; ++k) {
+    const bool occluded = k >= 10 && k < 25;
+    if (k >= 10) {
+      const double a = std::min(1.0, (k - 10) / 15.0);  // the turn happens while hidden
+      p.rotation_deg = 20.0 * a;
+      p.scale = 1.0 + 0.08 * a;
+    }
+    rig.render(p, l, r);
+    if (occluded) {
+      cv::Mat occ = tex(cv::Rect(0, 0, 110, 110));
+      occ.copyTo(l(cv::Rect(cvRound(p.left_px.x) - 55, 65, 110, 110)));
+      occ.copyTo(r(cv::Rect(cvRound(p.left_px.x - p.disparity_px) - 55, 65, 110, 110)));
+    }
+    const TrackSample s = tracker.track(l, r, 1.0 / 30.0);
+    if (occluded) {
+      false_ok += s.status != TrackStatus::lost;
+    } else if (k >= 25 && reacquired_at < 0 && s.status == TrackStatus::reacquired) {
+      reacquired_at = k;
+      EXPECT_NEAR(s.left_px.x, p.left_px.x, 0.2);
+      EXPECT_NEAR(s.left_px.y, p.left_px.y, 0.2);
+      EXPECT_NEAR(s.disparity_px, p.disparity_px, 0.2);
+      EXPECT_NEAR(s.rotation_deg, -20.0, 1.0);  // TrackSample's clockwise-positive convention
+      EXPECT_NEAR(s.scale, 1.08, 0.02);
+    } else if (reacquired_at > 0) {
+      EXPECT_EQ(s.status, TrackStatus::ok) << "frame " << k;
+    }
+  }
+  EXPECT_EQ(false_ok, 0);
+  ASSERT_GT(reacquired_at, 0);
+  EXPECT_LE(reacquired_at, 25 + 30);  // within a second of the target reappearing
+  std::printf("turned target: reacquired %d pairs after it reappeared\n", reacquired_at - 25);
+}
+
+TEST(ToolTipTracker, ClickNearTheBorderStartsWithASmallerTemplate) {
+  PALPATION_REQUIRE_IMAGE(tex, "middlebury2003_cones/im2.png");
+  const cv::Size size(320, 240);
+  SyntheticRig rig(tex, {225, 190}, size, 1.0, 11);
+  const RectifiedGeometry g = SyntheticRig::geometry(size);
+  // 26 px from the top edge: the 64 px template does not fit, a 48 px one does.
+  Pose p{{160, 26}, 60, 1.0, 0.0};
+  cv::Mat l, r;
+  rig.render(p, l, r);
+  ToolTipTracker tracker;
+  auto init = tracker.initialize(l, r, p.left_px, g);
+  ASSERT_TRUE(init.ok()) << init.error();
+  EXPECT_EQ(tracker.initial_match().template_size, 48);
+  EXPECT_NEAR(init->disparity_px, 60.0, 0.2);
+  // It then tracks there, and the next initialisation away from the border is full size again.
+  for (int k = 1; k < 10; ++k) {
+    p.left_px.x += 0.5;
+    rig.render(p, l, r);
+    const TrackSample s = tracker.track(l, r, 1.0 / 30.0);
+    EXPECT_EQ(s.status, TrackStatus::ok) << "frame " << k;
+    EXPECT_NEAR(s.left_px.x, p.left_px.x, 0.1);
+  }
+  p.left_px = {160, 120};
+  rig.render(p, l, r);
+  ASSERT_TRUE(tracker.initialize(l, r, p.left_px, g).ok());
+  EXPECT_EQ(tracker.initial_match().template_size, 64);
+  // 10 px from the border: below the smallest template's 17 px, refused by a message naming it.
+  p.left_px = {160, 10};
+  rig.render(p, l, r);
+  auto refused = tracker.initialize(l, r, p.left_px, g);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().find("from the image border"), std::string::npos) << refused.error();
+}
+
 TEST(ToolTipTracker, TemplateLeavingTheImageIsLost) {
   PALPATION_REQUIRE_IMAGE(tex, "middlebury2003_cones/im2.png");
   const cv::Size size(320, 240);
