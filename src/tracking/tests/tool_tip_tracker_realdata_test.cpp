@@ -36,6 +36,41 @@ double rms(const std::vector<double>& v) {
   return v.empty() ? std::nan("") : std::sqrt(s / v.size());
 }
 
+// Issue 10: clicks 17-50 px from the image borders (where a 64 px template did not fit) start,
+// with the disparity of the ground truth. Full grids and the other pairs: bench_initial_match.
+TEST(MiddleburyCones, ClicksNearTheBordersStart) {
+  PALPATION_REQUIRE_IMAGE(left, "middlebury2003_cones/im2.png");
+  PALPATION_REQUIRE_IMAGE(right, "middlebury2003_cones/im6.png");
+  PALPATION_REQUIRE_IMAGE(gt8, "middlebury2003_cones/disp2.png");
+  PALPATION_REQUIRE_IMAGE(gt8r, "middlebury2003_cones/disp6.png");
+  RectifiedGeometry g;
+  g.focal_px = 700.0;
+  g.cx = g.cx_right = (left.cols - 1) / 2.0;
+  g.cy = (left.rows - 1) / 2.0;
+  g.baseline = 5.0;
+  int clicks = 0, started = 0;
+  std::vector<double> err;
+  for (int y = 20; y < left.rows - 20; y += 15)
+    for (int x = 20; x < left.cols - 20; x += 15) {
+      const int edge = std::min({x, y, left.cols - 1 - x, left.rows - 1 - y});
+      if (edge < 17 || edge > 50) continue;
+      const double d = gt8.at<uchar>(y, x) / 4.0;
+      const int xr = cvRound(x - d);
+      if (!(d > 0) || xr < 0 || std::abs(gt8r.at<uchar>(y, xr) / 4.0 - d) > 1.0) continue;  // occluded or unknown
+      ++clicks;
+      ToolTipTracker tracker;
+      auto r = tracker.initialize(left, right, cv::Point2d(x, y), g);
+      if (!r.ok()) continue;
+      ++started;
+      err.push_back(std::abs(r->disparity_px - d));
+    }
+  const double med = median(err);
+  std::printf("Cones, clicks 17-50 px from a border: %d of %d started, median |err| %.3f px\n", started, clicks, med);
+  ASSERT_GT(clicks, 100);
+  EXPECT_GE(started, 0.75 * clicks);  // bench: 80-86 %
+  EXPECT_LT(med, 0.3);                // bench: 0.21-0.23 px
+}
+
 TEST(MiddleburyCones, TemplateDisparityAgainstGroundTruth) {
   PALPATION_REQUIRE_IMAGE(left, "middlebury2003_cones/im2.png");
   PALPATION_REQUIRE_IMAGE(right, "middlebury2003_cones/im6.png");
