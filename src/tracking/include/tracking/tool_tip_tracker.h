@@ -56,7 +56,7 @@ const char* to_string(InitialMatchMethod m);
 struct InitialMatch {
   InitialMatchMethod method = InitialMatchMethod::gradient_ncc;
   int template_size = 0;        // px: smaller than the option's when the click is near a border
-  double gradient_score = 0.0;  // NaN when not tried
+  double gradient_score = 0.0;  // the scores: NaN when not tried (set by initialize())
   double intensity_score = 0.0;
   double aligned_score = 0.0;
   double left_right_error_px = 0.0;  // back-match of the right reference into the left row (NaN: not checked)
@@ -65,7 +65,8 @@ struct InitialMatch {
 struct ToolTipTrackerOptions {
   int template_size = 64;                 // square template side, px (64: DFT-optimal, about the jaw's size at 50 mm)
   // Near a border the template shrinks in steps of 8 px down to this (clicks closer to the
-  // border than half of it are refused): 32 px still matched Cones at 0.16 px median.
+  // border than half of it plus one pixel are refused): 32 px still matched Cones at 0.16 px
+  // median (docs/tracking.md).
   int min_template_size = 32;
   int search_margin_px = 10;              // window = template + this on each side, around the prediction (> max_jump_px: a match further away is refused anyway)
   int reacquire_margin_px = 60;           // widened window around the last good position while lost
@@ -82,8 +83,8 @@ struct ToolTipTrackerOptions {
   // While lost, search with a bank of (s, theta) hypotheses around the last estimate (the tool
   // keeps turning and changing depth behind an occluder or out of view), a few per frame at
   // half resolution; the best candidate is verified at full resolution by the alignment from
-  // that hypothesis in both views (reacquire_min_aligned_score), rows and disparity. false:
-  // the last (s, theta) only (the behaviour before issue 10).
+  // that hypothesis in both views (reacquire_hypothesis_min_aligned_score), rows and
+  // disparity. false: the last (s, theta) only (the behaviour before issue 10).
   bool reacquire_hypotheses = true;
   // Rotations within +/- (span + rate * time lost) of the last one (capped at max_rotation_deg):
   // on the rig the tool turns up to ~50 deg while hidden for 1.5-2 s.
@@ -102,12 +103,13 @@ struct ToolTipTrackerOptions {
   int reacquire_hypotheses_per_frame = 6;
   double reacquire_max_disparity_change = 0.2; // |d - d_last| <= this * d_last + 3 px
   // The candidate's neighbourhood (+/- this, full resolution) is searched for its best NCC
-  // peaks, and each is aligned: on a serrated jaw a peak one period off aligns too, but worse
-  // than the true one; the best aligned ZNCC is kept.
+  // peaks, and each is verified: on a serrated jaw a place one period off aligns as well as
+  // the true one, so only the NCC-best peak is accepted, and not when another verified place
+  // is within reacquire_ambiguity_margin of its NCC.
   int reacquire_verify_margin_px = 12;
   int reacquire_verify_peaks = 3;
-  // Gate on the kept candidate's aligned ZNCC in both views while lost (0.93 let a lock one
-  // serration off through on the rig; the true pose aligns at 0.98-0.99).
+  // Gate on a candidate's aligned ZNCC in both views while lost (on the rig the true pose
+  // aligns at 0.996-0.998; look-alikes elsewhere on the instrument reached 0.92-0.97).
   double reacquire_hypothesis_min_aligned_score = 0.98;
   // Another verified place whose NCC comes within this of the best peak's: ambiguous.
   double reacquire_ambiguity_margin = 0.03;
