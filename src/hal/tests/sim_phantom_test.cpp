@@ -14,6 +14,22 @@
 using namespace palpation::hal;
 using namespace palpation::hal::sim;
 using sim_test::find_patch;
+
+// 51x51 like the thesis templates (it includes the distal end of the jaw: the serrations alone
+// repeat), cut at the pixel nearest to `p`; `frac` is p's offset from that pixel.
+struct JawPatch {
+  cv::Mat patch;
+  cv::Point at;
+  cv::Point2d frac;
+};
+JawPatch cut_jaw_patch(const cv::Mat& grey, cv::Point2d p) {
+  constexpr int h = 25;
+  JawPatch j;
+  j.at = cv::Point(cvRound(p.x), cvRound(p.y));
+  j.frac = cv::Point2d(p.x - j.at.x, p.y - j.at.y);
+  j.patch = grey(cv::Rect(j.at.x - h, j.at.y - h, 2 * h + 1, 2 * h + 1)).clone();
+  return j;
+}
 using sim_test::grey;
 
 namespace {
@@ -114,10 +130,10 @@ TEST(SimPhantom, JawTipIsRenderedWhereTruthSays) {
   ASSERT_TRUE(ta.in_contact && tb.in_contact);
   ASSERT_GT(cv::norm(tb.left_px - ta.left_px), 1.5);  // the tip really moved
   const cv::Mat ga = grey(la), gb = grey(lb), gr = grey(ra);
-  const int h = 25;  // 51x51 like the thesis templates: includes the distal end of the jaw (the serrations alone repeat)
-  const cv::Point ia(cvRound(ta.left_px.x), cvRound(ta.left_px.y));
-  const cv::Point2d frac(ta.left_px.x - ia.x, ta.left_px.y - ia.y);
-  const cv::Mat patch = ga(cv::Rect(ia.x - h, ia.y - h, 2 * h + 1, 2 * h + 1)).clone();
+  const JawPatch jaw = cut_jaw_patch(ga, ta.left_px);
+  const cv::Point ia = jaw.at;
+  const cv::Point2d frac = jaw.frac;
+  const cv::Mat& patch = jaw.patch;
   double score = 0;
   const cv::Point2d found = find_patch(gb, patch, ia, 12, &score) + frac;
   EXPECT_GT(score, 0.9);
@@ -511,10 +527,10 @@ TEST(SimPhantom, ToolExitRendersTheToolGoneAndBackWhereTruthSays) {
   const ToolTruth ta = rig->tool_truth(fa / fps), tb = rig->tool_truth(fb / fps);
   ASSERT_TRUE(ta.visible && tb.visible);
   const cv::Mat ga = grey(la), gb = grey(lb), gr = grey(ra);
-  const int h = 25;
-  const cv::Point ia(cvRound(ta.left_px.x), cvRound(ta.left_px.y));
-  const cv::Point2d frac(ta.left_px.x - ia.x, ta.left_px.y - ia.y);
-  const cv::Mat patch = ga(cv::Rect(ia.x - h, ia.y - h, 2 * h + 1, 2 * h + 1)).clone();
+  const JawPatch jaw = cut_jaw_patch(ga, ta.left_px);
+  const cv::Point ia = jaw.at;
+  const cv::Point2d frac = jaw.frac;
+  const cv::Mat& patch = jaw.patch;
   double score = 0;
   const cv::Point2d found = find_patch(gb, patch, ia, 12, &score) + frac;
   EXPECT_GT(score, 0.9);

@@ -285,9 +285,8 @@ Result<cv::Point2d> ToolTipTracker::match_right(const cv::Mat& left, const cv::M
     cv::Mat patch;
     cv::getRectSubPix(right, cv::Size(n, n), cv::Point2f(static_cast<float>(c.x), static_cast<float>(c.y)), patch, CV_32F);
     left(back).convertTo(init_grey_, CV_32F);
-    const NccMatch b = along_row(mask.empty() ? match_ncc(init_grey_, patch, init_surface_, options_.ncc)
-                                              : match_ncc(init_grey_, patch, mask, init_surface_, options_.ncc),
-                                 init_surface_, template_rect(click).y - back.y);
+    const NccMatch b = along_row(match_ncc(init_grey_, patch, mask, init_surface_, options_.ncc), init_surface_,
+                                 template_rect(click).y - back.y);
     if (!b.found) {
       im.left_right_error_px = std::numeric_limits<double>::infinity();
       return false;
@@ -313,9 +312,7 @@ Result<cv::Point2d> ToolTipTracker::match_right(const cv::Mat& left, const cv::M
   // 2. Intensity ZNCC of the (masked) grey template in the same window.
   right(fine).convertTo(init_grey_, CV_32F);
   const cv::Mat templ = left_.reference_grey(centre_rect);
-  const NccMatch z = along_row(mask.empty() ? match_ncc(init_grey_, templ, init_surface_, options_.ncc)
-                                            : match_ncc(init_grey_, templ, mask, init_surface_, options_.ncc),
-                               init_surface_, row);
+  const NccMatch z = along_row(match_ncc(init_grey_, templ, mask, init_surface_, options_.ncc), init_surface_, row);
   im.intensity_score = z.score;
   const cv::Point2d zc(fine.x + z.position.x + half, fine.y + z.position.y + half);
   if (z.found && z.score >= options_.initial_min_intensity_score && consistent(zc)) {
@@ -513,6 +510,14 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
   return finish(TrackStatus::ok, click, right_centre, d_refined - ps.shift.x, d_refined, score);
 }
 
+void ToolTipTracker::accept_candidate_shapes() {
+  for (Side* side : {&left_, &right_}) {
+    side->shape = side->candidate_shape;
+    side->perspective = side->candidate_perspective;
+    side->has_shape = true;
+  }
+}
+
 double ToolTipTracker::refine(const cv::Mat& left, const cv::Mat& right, cv::Point2d& cl, cv::Point2d& cr,
                               ScaleRotation& sl, ScaleRotation& sr) {
   // An affine alignment starts from the last accepted shape of its side (the anisotropy of a
@@ -639,12 +644,7 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   left_.transform = tl_sr;
   right_.previous = right_.transform;
   right_.transform = tr_sr;
-  if (refined)
-    for (Side* side : {&left_, &right_}) {
-      side->shape = side->candidate_shape;
-      side->perspective = side->candidate_perspective;
-      side->has_shape = true;
-    }
+  if (refined) accept_candidate_shapes();
 
   // Kalman fusion of apparent and observed disparity; its prediction centres the next windows.
   const DisparityState post = kalman_.correct({cl.x, cl.y, d_observed, d_apparent, has_apparent});
@@ -775,6 +775,7 @@ TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const c
   };
   std::vector<Candidate> candidates;
   LossReason reason = LossReason::low_score;
+  update_template(right_, hr);  // the right template for every peak (refine() leaves it)
   cv::Mat surface = left_.surface.clone();  // peaks are suppressed in this copy
   for (int peak = 0; peak < std::max(1, options_.reacquire_verify_peaks); ++peak) {
     double score;
@@ -797,7 +798,6 @@ TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const c
       reason = LossReason::left_image;
       continue;
     }
-    update_template(right_, hr);
     gradient_.compute(right, wr, right_.window_gradient);
     cv::Point2d cr;
     const NccMatch mr = match_in(right_, wr, cr);
@@ -815,11 +815,7 @@ TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const c
       // From a hypothesis several degrees and percent off, one alignment stops short of the
       // pose (its iterations and per-call limits): a second one continues from its shape.
       if (std::isfinite(z)) {
-        for (Side* side : {&left_, &right_}) {
-          side->shape = side->candidate_shape;
-          side->perspective = side->candidate_perspective;
-          side->has_shape = true;
-        }
+        accept_candidate_shapes();
         cv::Point2d cl2 = cl, cr2 = cr;
         ScaleRotation sl2 = sl, sr2 = sr;
         const double z2 = refine(left, right, cl2, cr2, sl2, sr2);
@@ -929,11 +925,7 @@ TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right,
     score = z;
     left_.transform = sl;
     right_.transform = sr;
-    for (Side* side : {&left_, &right_}) {
-      side->shape = side->candidate_shape;
-      side->perspective = side->candidate_perspective;
-      side->has_shape = true;
-    }
+    accept_candidate_shapes();
   }
   const double d_observed = cl.x - cr.x;
   if (std::abs(cl.y - cr.y) > options_.max_row_difference_px || d_observed < options_.min_disparity_px ||

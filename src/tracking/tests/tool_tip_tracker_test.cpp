@@ -121,6 +121,14 @@ TEST(ToolTipTracker, TracksScalingRotatingMovingTargetOnRealTexture) {
   EXPECT_LT(rmsr, 0.5);
 }
 
+// Pastes a side x side square of the texture's corner over the target in both views, its top
+// at row `top`, centred on the target's column.
+void occlude(const cv::Mat& tex, const Pose& p, int side, int top, cv::Mat& l, cv::Mat& r) {
+  const cv::Mat occ = tex(cv::Rect(0, 0, side, side));
+  occ.copyTo(l(cv::Rect(cvRound(p.left_px.x) - side / 2, top, side, side)));
+  occ.copyTo(r(cv::Rect(cvRound(p.left_px.x - p.disparity_px) - side / 2, top, side, side)));
+}
+
 TEST(ToolTipTracker, OccludedTargetIsLostWithoutNumbersThenReacquired) {
   PALPATION_REQUIRE_IMAGE(tex, "middlebury2003_cones/im2.png");
   const cv::Size size(320, 240);
@@ -136,12 +144,8 @@ TEST(ToolTipTracker, OccludedTargetIsLostWithoutNumbersThenReacquired) {
     p.left_px.x = 160 + 0.3 * k;
     rig.render(p, l, r);
     const bool occluded = k >= 20 && k < 35;
-    if (occluded) {
-      // A textured occluder (another part of the image) sweeps over the template in both views.
-      cv::Mat occ = tex(cv::Rect(0, 0, 90, 90));
-      occ.copyTo(l(cv::Rect(cvRound(p.left_px.x) - 45, 75, 90, 90)));
-      occ.copyTo(r(cv::Rect(cvRound(p.left_px.x - p.disparity_px) - 45, 75, 90, 90)));
-    }
+    // A textured occluder (another part of the image) sweeps over the template in both views.
+    if (occluded) occlude(tex, p, 90, 75, l, r);
     const TrackSample s = tracker.track(l, r, 1.0 / 30.0);
     if (occluded) {
       false_ok += s.status != TrackStatus::lost;
@@ -180,11 +184,7 @@ TEST(ToolTipTracker, TargetTurnedWhileHiddenIsReacquiredWithItsNewPose) {
       p.scale = 1.0 + 0.08 * a;
     }
     rig.render(p, l, r);
-    if (occluded) {
-      cv::Mat occ = tex(cv::Rect(0, 0, 110, 110));
-      occ.copyTo(l(cv::Rect(cvRound(p.left_px.x) - 55, 65, 110, 110)));
-      occ.copyTo(r(cv::Rect(cvRound(p.left_px.x - p.disparity_px) - 55, 65, 110, 110)));
-    }
+    if (occluded) occlude(tex, p, 110, 65, l, r);
     const TrackSample s = tracker.track(l, r, 1.0 / 30.0);
     if (occluded) {
       false_ok += s.status != TrackStatus::lost;

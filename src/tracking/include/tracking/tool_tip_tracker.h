@@ -278,6 +278,8 @@ class ToolTipTracker {
   // NaN (nothing changed) unless both converge.
   double refine(const cv::Mat& left, const cv::Mat& right, cv::Point2d& cl, cv::Point2d& cr, ScaleRotation& sl,
               ScaleRotation& sr);
+  // Both sides keep this frame's alignment shapes (the start of the next alignment).
+  void accept_candidate_shapes();
   TrackSample reacquire(const cv::Mat& left, const cv::Mat& right, double dt_s);
   TrackSample reacquire_by_hypotheses(const cv::Mat& left, const cv::Mat& right);
   // A lost sample for a frame tracked on probation (the tracker itself is not lost).
