@@ -25,6 +25,8 @@ int run_live(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_surface(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_record(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_replay(const CommandArgs& args, std::ostream& out, std::ostream& err);
+int run_import(const CommandArgs& args, std::ostream& out, std::ostream& err);
+int run_export(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_info(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_devices(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_force_calibrate(const CommandArgs& args, std::ostream& out, std::ostream& err);

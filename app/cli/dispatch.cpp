@@ -21,6 +21,8 @@ const Command kCommands[] = {
     {"surface", "lung-surface landmark tracking and lateral strain", run_surface},
     {"record", "record a session from the configured devices", run_record},
     {"replay", "replay a recorded session through the pipeline", run_replay},
+    {"import", "make a session from plain stereo videos or image sequences (+ force.csv, calibration)", run_import},
+    {"export", "cut a time range out of a session into a new session", run_export},
     {"info", "print what a session folder holds", run_info},
     {"devices", "list cameras and force sensors", run_devices},
     {"force-calibrate", "fit the FBG force calibration against a reference sensor", run_force_calibrate},

@@ -1,0 +1,200 @@
+// palpation export: cuts a time range out of a session into a new session folder
+// (docs/session-format.md): the stereo pairs whose left time is in [from, to], decoded and
+// re-encoded pixel-exact with the same codec and colour, with their recorded frame numbers,
+// times and force serials; the force samples in the range; calibration.yaml; the
+// annotations on exported frames (renumbered to their new video positions); the rest of
+// session.json's metadata. Truth files (truth_*.csv/png of simulated sessions) are left out.
+
+#include <pipeline/command_line.h>
+#include "cli/commands.h"
+#include "cli/import_export_common.h"
+
+#include <hal/session/session_reader.h>
+#include <hal/session/session_writer.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <ostream>
+#include <string>
+#include <vector>
+
+namespace palpation::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::vector<OptionSpec> kSpecs = {
+    {"from", "T", "start of the range, seconds on the session clock (the frames.csv times), inclusive", true},
+    {"to", "T", "end of the range, inclusive; must be after --from", true},
+    {"out", "DIR", "session folder to create (must not exist, or be empty)", true},
+};
+
+constexpr std::size_t kForceChunk = 4096;
+
+Result<double> time_option(const Args& args, const char* name) {
+  const std::string v = *args.get(name);
+  double t = 0.0;
+  if (!io::parse_double(v, t)) return Result<double>::failure(std::string("--") + name + ": '" + v + "' is not a number");
+  return t;
+}
+
+bool same_folder(const fs::path& a, const fs::path& b) {
+  std::error_code ec1, ec2;
+  const fs::path ca = fs::weakly_canonical(fs::absolute(a), ec1);
+  const fs::path cb = fs::weakly_canonical(fs::absolute(b), ec2);
+  return !ec1 && !ec2 && ca == cb;
+}
+
+struct ExportError {
+  int code = 1;
+  std::string message;
+};
+
+}  // namespace
+
+int run_export(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
+  auto fail = [&](int code, const std::string& msg) {
+    err << "palpation export: " << msg << "\n";
+    return code;
+  };
+  auto args = Args::parse(argv, kSpecs);
+  if (!args) return fail(2, args.error());
+  if (args->help_requested()) {
+    out << usage("export", "DIR --from T --to T --out DIR2",
+                 "Cuts the time range [T_from, T_to] out of session DIR into a new session DIR2: the stereo\n"
+                 "pairs whose left time is in the range (decoded and re-encoded pixel-exact with the same\n"
+                 "codec and colour, keeping their recorded frame numbers, times and force serials), the\n"
+                 "force samples in the range, calibration.yaml, the annotations on exported frames\n"
+                 "(renumbered to their new positions) and the other session.json metadata (devices, fps,\n"
+                 "force rate, scenario). Ground-truth files of simulated sessions (truth_*.csv, truth_*.png)\n"
+                 "are NOT copied: they cover the whole run; regenerate them with the scenario's\n"
+                 "`palpation simulate` command if needed.",
+                 kSpecs);
+    return 0;
+  }
+  if (args->positional().size() != 1)
+    return fail(2, "expected one session folder, got " + std::to_string(args->positional().size()) + " arguments");
+  const std::string dir = args->positional().front();
+  auto from = time_option(*args, "from");
+  if (!from) return fail(2, from.error());
+  auto to = time_option(*args, "to");
+  if (!to) return fail(2, to.error());
+  if (!(*from < *to))
+    return fail(2, "--from " + *args->get("from") + " must be before --to " + *args->get("to"));
+  auto out_dir = io::check_new_out_dir(*args->get("out"));
+  if (!out_dir) return fail(2, out_dir.error());
+  if (same_folder(*out_dir, dir)) return fail(2, "--out: " + out_dir->string() + " is the session being exported");
+
+  auto opened = hal::session::SessionReader::open(dir);
+  if (!opened) return fail(2, opened.error());
+  std::shared_ptr<const hal::session::SessionReader> session = *opened;
+  const auto& frames = session->frames();
+
+  // Positions of the pairs in range, and their new positions.
+  std::vector<std::int64_t> positions;
+  std::map<std::int64_t, std::int64_t> new_position;
+  for (std::size_t p = 0; p < frames.size(); ++p) {
+    const double t = frames[p].t_left_s;
+    if (t >= *from && t <= *to) {
+      new_position[static_cast<std::int64_t>(p)] = static_cast<std::int64_t>(positions.size());
+      positions.push_back(static_cast<std::int64_t>(p));
+    }
+  }
+  if (positions.empty()) {
+    std::string span = frames.empty() ? "it has no pairs"
+                                      : "its pairs are at " + io::format_double(frames.front().t_left_s) + " .. " +
+                                            io::format_double(frames.back().t_left_s) + " s";
+    return fail(2, dir + ": no stereo pairs with left time in [" + *args->get("from") + ", " + *args->get("to") +
+                       "] (" + span + ")");
+  }
+  std::vector<hal::ForceSample> force;
+  for (const auto& s : session->force())
+    if (s.time_s >= *from && s.time_s <= *to) force.push_back(s);
+
+  std::string calib_text;
+  if (const std::string cp = session->calibration_path(); !cp.empty()) {
+    auto text = io::read_text_file(cp);
+    if (!text) return fail(2, text.error());
+    calib_text = *text;
+  }
+
+  hal::session::SessionWriterOptions wo;
+  wo.metadata = session->metadata();
+  auto& m = wo.metadata;
+  m.start_time_s = std::max(*from, m.start_time_s);  // where the cut starts on the session clock
+  if (m.scenario) m.scenario->truth_files.clear();    // not copied (see --help)
+  m.templates.clear();
+  m.palpated_points.clear();
+  for (auto t : session->metadata().templates)
+    if (auto it = new_position.find(t.frame); it != new_position.end()) {
+      t.frame = it->second;
+      m.templates.push_back(t);
+    }
+  for (auto p : session->metadata().palpated_points)
+    if (auto it = new_position.find(p.frame); it != new_position.end()) {
+      p.frame = it->second;
+      m.palpated_points.push_back(p);
+    }
+  wo.calibration_yaml = calib_text;
+
+  auto partial = io::make_partial_dir(*out_dir);
+  if (!partial) return fail(2, partial.error());
+  const auto t_start = std::chrono::steady_clock::now();
+
+  auto write_all = [&]() -> std::optional<ExportError> {
+    auto writer = hal::session::SessionWriter::create(partial->string(), wo);
+    if (!writer) return ExportError{1, writer.error()};
+    for (std::size_t i = 0; i < force.size(); i += kForceChunk) {
+      std::vector<hal::ForceSample> chunk(force.begin() + static_cast<std::ptrdiff_t>(i),
+                                          force.begin() + static_cast<std::ptrdiff_t>(std::min(force.size(), i + kForceChunk)));
+      if (Status s = (*writer)->write_force(chunk); !s) return ExportError{1, s.error()};
+    }
+    hal::session::SessionVideoReader left(session, hal::SourceId::Left);
+    hal::session::SessionVideoReader right(session, hal::SourceId::Right);
+    for (std::int64_t p : positions) {
+      auto l = left.read(p);
+      if (!l) return ExportError{1, l.error()};
+      auto r = right.read(p);
+      if (!r) return ExportError{1, r.error()};
+      const auto& rec = frames[static_cast<std::size_t>(p)];
+      hal::StereoPair pair;
+      pair.index = rec.frame;
+      pair.left = {*l, rec.t_left_s, rec.frame, hal::SourceId::Left};
+      pair.right = {*r, rec.t_right_s, rec.frame, hal::SourceId::Right};
+      if (rec.force_serial) {
+        hal::ForceSample paired;  // the writer records only its serial
+        paired.serial = *rec.force_serial;
+        pair.force = paired;
+      }
+      if (Status s = (*writer)->write_pair(pair); !s) return ExportError{1, s.error()};
+    }
+    if (Status s = (*writer)->close(); !s) return ExportError{1, s.error()};
+    return std::nullopt;
+  };
+
+  std::optional<ExportError> failure = write_all();
+  if (!failure)
+    if (Status s = io::publish(*partial, *out_dir); !s) failure = ExportError{1, s.error()};
+  if (failure) {
+    std::error_code ec;
+    fs::remove_all(*partial, ec);
+    return fail(failure->code, failure->message);
+  }
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  char secs[32];
+  std::snprintf(secs, sizeof secs, "%.2f", wall_s);
+  const auto& first = frames[static_cast<std::size_t>(positions.front())];
+  const auto& last = frames[static_cast<std::size_t>(positions.back())];
+  out << "wrote " << out_dir->string() << ": " << positions.size() << " pairs (frames " << first.frame << " .. "
+      << last.frame << ", " << io::format_double(first.t_left_s) << " .. " << io::format_double(last.t_left_s)
+      << " s), " << force.size() << " force samples, " << m.templates.size() << " templates, "
+      << m.palpated_points.size() << " palpated points in " << secs << " s\n";
+  return 0;
+}
+
+}  // namespace palpation::cli
