@@ -8,6 +8,7 @@
 
 #include <hal/session/session_writer.h>
 #include <hal/sim/sim_rig.h>
+#include <pipeline/recording.h>
 #include <tracking/calibration_io.h>
 
 #include <opencv2/imgcodecs.hpp>
@@ -59,39 +60,6 @@ std::string fmt_px(double v) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.4f", v);
   return buf;
-}
-
-// The rig's calibration as YAML text: data/calib/sim_rig.yaml when it describes this rig
-// (the repo's copy, so sessions carry the very file users calibrate against), otherwise
-// regenerated from the stereo model.
-Result<std::string> calibration_text(const SimRig& rig) {
-  auto slurp = [](const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  };
-  const auto& model = rig.model();
-  const fs::path repo_file = fs::path(PALPATION_SOURCE_DIR) / "data" / "calib" / "sim_rig.yaml";
-  std::error_code ec;
-  if (fs::exists(repo_file, ec)) {
-    auto cal = tracking::load_calibration(repo_file.string());
-    if (cal.ok() && cal->image_size == cv::Size(model.width, model.height) && !cal->P2.empty() &&
-        cv::norm(cal->P1, model.P1(), cv::NORM_INF) < 1e-6 && cv::norm(cal->P2, model.P2(), cv::NORM_INF) < 1e-6)
-      return slurp(repo_file);
-  }
-  char tmpl[] = "/tmp/palpation-calib-XXXXXX";
-  int fd = ::mkstemp(tmpl);
-  if (fd < 0) return Result<std::string>::failure("cannot create a temporary calibration file");
-  ::close(fd);
-  const std::string tmp = std::string(tmpl) + ".yaml";
-  fs::rename(tmpl, tmp, ec);
-  const bool written = !ec && hal::sim::write_calibration_yaml(model.calibration(), tmp);
-  std::string text = written ? slurp(tmp) : "";
-  fs::remove(tmp, ec);
-  fs::remove(tmpl, ec);
-  if (text.empty()) return Result<std::string>::failure("cannot write the simulated rig's calibration");
-  return text;
 }
 
 class TruthFile {
@@ -262,7 +230,7 @@ Result<RunFigures> write_session(const SimRig& rig, const fs::path& dir) {
   using R = Result<RunFigures>;
   const auto& opt = rig.options();
   const auto& model = rig.model();
-  auto cal = calibration_text(rig);
+  auto cal = pipeline::sim_rig_calibration_yaml(rig);
   if (!cal) return R::failure(cal.error());
 
   hal::session::SessionWriterOptions wo;

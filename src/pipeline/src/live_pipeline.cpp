@@ -190,6 +190,20 @@ class LivePipeline::Impl {
     input_cv_.notify_one();
   }
 
+  void wait_until_idle() {
+    {
+      std::unique_lock<std::mutex> lock(input_mutex_);
+      idle_cv_.wait(lock, [&] {
+        return tracking_done_ || (pairs_.empty() && force_.empty() && !stop_tracking_ && !tracking_busy_);
+      });
+    }
+    std::unique_lock<std::mutex> lock(rows_mutex_);
+    rows_idle_cv_.wait(lock, [&] {
+      return analysis_done_ ||
+             (pending_rows_.size() == 0 && pending_disparities_.empty() && !reset_requested_ && !analysis_busy_);
+    });
+  }
+
   std::shared_ptr<const LiveFrame> take_latest_frame() {
     std::lock_guard<std::mutex> lock(mailbox_mutex_);
     return std::move(mailbox_);
@@ -324,6 +338,7 @@ class LivePipeline::Impl {
         stop_tracking = stop_tracking_;
         stop_tracking_ = false;
         finishing = finishing_ && pairs_.empty();  // a click waits for its pair (due_click, per pair)
+        tracking_busy_ = true;
       }
       // No exception leaves the worker: a failure is reported, tracking stops, the loop goes on.
       try {
@@ -343,6 +358,12 @@ class LivePipeline::Impl {
       st::PalpationLog rows;
       joiner_.take(rows, finishing);
       hand_to_analysis(std::move(rows), finishing);
+      {
+        std::lock_guard<std::mutex> lock(input_mutex_);
+        tracking_busy_ = false;
+        if (finishing) tracking_done_ = true;
+      }
+      idle_cv_.notify_all();
       if (finishing) return;
     }
   }
@@ -589,6 +610,7 @@ class LivePipeline::Impl {
         reset_requested_ = false;
         size = pending_image_size_;
         if (!pending_canvas_.empty()) canvas_ = pending_canvas_;
+        analysis_busy_ = true;
       }
       if (reset) {
         if (online_) online_->reset();
@@ -632,6 +654,12 @@ class LivePipeline::Impl {
              i < pts.size(); ++i)
           if (!finishing) press_latency_ms_.add_ms((now - pts[i].press.t_release_s) * 1000.0);
       }
+      {
+        std::lock_guard<std::mutex> lock(rows_mutex_);
+        analysis_busy_ = false;
+        if (finishing) analysis_done_ = true;
+      }
+      rows_idle_cv_.notify_all();
       if (finishing) return;
     }
   }
@@ -785,6 +813,9 @@ class LivePipeline::Impl {
   // input_mutex_ guards what the producers hand over.
   mutable std::mutex input_mutex_;
   std::condition_variable input_cv_;
+  std::condition_variable idle_cv_;  // tracking_busy_ went false (wait_until_idle)
+  bool tracking_busy_ = false;
+  bool tracking_done_ = false;
   std::deque<QueuedPair> pairs_;
   std::vector<hal::ForceSample> force_;
   std::optional<Click> click_;
@@ -817,6 +848,9 @@ class LivePipeline::Impl {
   // rows_mutex_ guards the hand-over from the tracking worker to the analysis worker.
   std::mutex rows_mutex_;
   std::condition_variable rows_cv_;
+  std::condition_variable rows_idle_cv_;  // analysis_busy_ went false (wait_until_idle)
+  bool analysis_busy_ = false;
+  bool analysis_done_ = false;
   st::PalpationLog pending_rows_;
   std::vector<Disparity> pending_disparities_;
   cv::Size pending_image_size_;
@@ -872,6 +906,7 @@ void LivePipeline::submit_pair(const hal::StereoPair& pair) { impl_->submit_pair
 void LivePipeline::submit_force(const std::vector<hal::ForceSample>& samples) { impl_->submit_force(samples); }
 void LivePipeline::request_click(cv::Point2d px, double at_time_s, bool raw_px) { impl_->request_click(px, at_time_s, raw_px); }
 void LivePipeline::stop_tracking() { impl_->stop_tracking(); }
+void LivePipeline::wait_until_idle() { impl_->wait_until_idle(); }
 void LivePipeline::reset_map() { impl_->reset_map(); }
 void LivePipeline::set_reference_map(const stiffness::StiffnessMap& map, double d) { impl_->set_reference_map(map, d); }
 void LivePipeline::set_target_force_n(double n) { impl_->set_target_force_n(n); }

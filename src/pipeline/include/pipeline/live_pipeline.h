@@ -137,6 +137,11 @@ class LivePipeline final : public QObject {
   // The answer comes as clickFinished. A new click re-initialises the tracker.
   void request_click(cv::Point2d px, double at_time_s = -std::numeric_limits<double>::infinity(), bool raw_px = false);
   void stop_tracking();
+  // Blocks until everything submitted so far went through both workers (tracked, joined,
+  // analysed). A replay that calls it after each submit_* feeds the workers the same
+  // batches every time, so its files are byte-identical across runs; the live loop never
+  // calls it. Not from a worker (a direct-connected slot of this pipeline's signals).
+  void wait_until_idle();
   // Forget the points and the map (the force/track history too): a fresh map.
   void reset_map();
   // A map to show on the right eye while the live analysis has no point yet (e.g. an analysed
