@@ -13,6 +13,7 @@ option(PALPATION_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSaniti
 option(PALPATION_BUILD_GUI "Build the Qt Widgets workstation" ON)
 option(PALPATION_BUILD_BENCH "Build the benchmarks under tests/bench" ON)
 option(PALPATION_WERROR "Treat warnings as errors" OFF)
+option(PALPATION_BUILD_FUZZ "Build the libFuzzer targets under tests/fuzz (clang only)" OFF)
 
 include(cmake/Warnings.cmake)
 include(cmake/Library.cmake)

@@ -1,10 +1,11 @@
 #include <hal/session/json.h>
 
-#include <cerrno>
+#include <algorithm>
+#include <charconv>
 #include <climits>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
+#include <system_error>
 
 namespace palpation::hal::json {
 
@@ -67,12 +68,15 @@ void dump_string(std::string& out, const std::string& s) {
   out += '"';
 }
 
-// Shortest of %.15g / %.17g that reads back to the same double.
+// Shortest of %.15g / %.17g that reads back to the same double. std::to_chars and
+// std::from_chars: never the process locale (a German LC_NUMERIC would print "0,5").
 std::string format_double(double d) {
   char buf[40];
-  std::snprintf(buf, sizeof buf, "%.15g", d);
-  if (std::strtod(buf, nullptr) != d) std::snprintf(buf, sizeof buf, "%.17g", d);
-  std::string s = buf;
+  auto r = std::to_chars(buf, buf + sizeof buf, d, std::chars_format::general, 15);
+  double back = 0.0;
+  std::from_chars(buf, r.ptr, back);
+  if (back != d) r = std::to_chars(buf, buf + sizeof buf, d, std::chars_format::general, 17);
+  std::string s(buf, r.ptr);
   // Keep it a JSON number that reads back as a non-integer where it was one.
   if (s.find_first_of(".eEn") == std::string::npos) s += ".0";
   return s;
@@ -146,7 +150,16 @@ class Parser {
     return Result<Value>::failure(error_);
   }
   bool fail(const std::string& what) {
-    if (error_.empty()) error_ = "JSON: " + what + " at byte " + std::to_string(pos_);
+    if (!error_.empty()) return false;
+    const std::size_t at = std::min(pos_, s_.size());
+    std::size_t line = 1, line_start = 0;
+    for (std::size_t i = 0; i < at; ++i)
+      if (s_[i] == '\n') {
+        ++line;
+        line_start = i + 1;
+      }
+    error_ = "JSON: " + what + " at line " + std::to_string(line) + ", column " + std::to_string(at - line_start + 1) +
+             " (byte " + std::to_string(at) + ")";
     return false;
   }
   void skip_ws() {
@@ -274,7 +287,12 @@ class Parser {
             pos_ += 2;
             unsigned lo = 0;
             if (!hex4(lo)) return false;
-            cp = 0x10000 + ((cp - 0xD800) << 10) + (lo - 0xDC00);
+            if (lo >= 0xDC00 && lo < 0xE000) {
+              cp = 0x10000 + ((cp - 0xD800) << 10) + (lo - 0xDC00);
+            } else {  // a lone high surrogate followed by another escape: keep both as they are
+              append_utf8(out, cp);
+              cp = lo;
+            }
           }
           append_utf8(out, cp);
           break;
@@ -291,6 +309,10 @@ class Parser {
     std::size_t digits = pos_;
     while (pos_ < s_.size() && s_[pos_] >= '0' && s_[pos_] <= '9') ++pos_;
     if (pos_ == digits) return fail("invalid value");
+    if (s_[digits] == '0' && pos_ - digits > 1) {
+      pos_ = digits;
+      return fail("leading zero in a number");
+    }
     bool integral = true;
     if (pos_ < s_.size() && s_[pos_] == '.') {
       integral = false;
@@ -307,17 +329,55 @@ class Parser {
       while (pos_ < s_.size() && s_[pos_] >= '0' && s_[pos_] <= '9') ++pos_;
       if (pos_ == exp) return fail("digits expected in exponent");
     }
-    std::string text = s_.substr(start, pos_ - start);
+    const char* first = s_.data() + start;
+    const char* last = s_.data() + pos_;
     if (integral) {
-      errno = 0;
-      long long i = std::strtoll(text.c_str(), nullptr, 10);
-      if (errno != ERANGE) {
+      long long i = 0;
+      auto r = std::from_chars(first, last, i);
+      if (r.ec == std::errc() && r.ptr == last) {
         out = Value(i);
         return true;
       }
     }
-    out = Value(std::strtod(text.c_str(), nullptr));
+    double d = 0.0;
+    auto r = std::from_chars(first, last, d);
+    if (r.ec == std::errc::result_out_of_range) {
+      if (decimal_magnitude(first, last) > 0) {
+        pos_ = start;
+        return fail("number out of range");
+      }
+      d = *first == '-' ? -0.0 : 0.0;  // underflow: as close to zero as a double gets
+    } else if (r.ec != std::errc() || r.ptr != last) {
+      pos_ = start;
+      return fail("invalid number");
+    }
+    out = Value(d);
     return true;
+  }
+
+  // Roughly log10 of |number| for a grammar-checked JSON number: > 0 when it is at least 1.
+  static long long decimal_magnitude(const char* p, const char* end) {
+    if (p < end && *p == '-') ++p;
+    long long mag = 0;
+    bool seen_nonzero = false, in_fraction = false;
+    for (; p < end && *p != 'e' && *p != 'E'; ++p) {
+      if (*p == '.') { in_fraction = true; continue; }
+      if (!seen_nonzero && *p == '0') { if (in_fraction) --mag; continue; }
+      if (!seen_nonzero) seen_nonzero = true;
+      if (!in_fraction) ++mag;
+    }
+    if (!seen_nonzero) return LLONG_MIN;
+    if (p < end) {  // exponent
+      ++p;
+      bool negative = false;
+      if (p < end && (*p == '+' || *p == '-')) negative = *p++ == '-';
+      long long e = 0;
+      auto r = std::from_chars(p, end, e);
+      if (r.ec == std::errc::result_out_of_range) e = LLONG_MAX / 4;
+      if (e > LLONG_MAX / 4) e = LLONG_MAX / 4;
+      mag += negative ? -e : e;
+    }
+    return mag;
   }
 
   const std::string& s_;

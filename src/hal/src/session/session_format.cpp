@@ -1,11 +1,12 @@
 #include <hal/session/session_format.h>
 
-#include <cerrno>
+#include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <ctime>
 #include <limits>
+#include <system_error>
 
 namespace palpation::hal::session {
 
@@ -17,51 +18,114 @@ std::string segment_file_name(SourceId eye, int segment) {
 
 namespace {
 
-// Member lookups that tolerate a missing key (older writers) but not a wrong type.
+// Member lookups that tolerate a missing key (older writers) but not a wrong type. Every
+// key looked up is known; unknown() is an object of the members never looked up.
 class Fields {
  public:
-  explicit Fields(const json::Value& obj, std::string where) : obj_(obj), where_(std::move(where)) {}
+  Fields(const json::Value& obj, std::string where) : obj_(obj), where_(std::move(where)) {}
   const std::string& error() const { return error_; }
   bool ok() const { return error_.empty(); }
 
   void number(const char* key, double& out) {
-    const json::Value* v = obj_.find(key);
-    if (!v || v->is_null()) return;
+    const json::Value* v = get(key);
+    if (!v) return;
     if (!v->is_number()) return bad(key, "a number");
     out = v->as_double();
   }
   template <typename Int>
-  void integer(const char* key, Int& out) {
-    const json::Value* v = obj_.find(key);
-    if (!v || v->is_null()) return;
+  void integer(const char* key, Int& out, long long min = std::numeric_limits<long long>::min()) {
+    const json::Value* v = get(key);
+    if (!v) return;
+    long long max = std::numeric_limits<long long>::max();
+    if constexpr (std::numeric_limits<Int>::is_signed) {
+      max = static_cast<long long>(std::numeric_limits<Int>::max());
+      min = std::max(min, static_cast<long long>(std::numeric_limits<Int>::min()));
+    } else {
+      if constexpr (sizeof(Int) < sizeof(long long)) max = static_cast<long long>(std::numeric_limits<Int>::max());
+      min = std::max(min, 0LL);
+    }
     if (!v->is_integer()) return bad(key, "an integer");
+    if (v->as_int() < min || v->as_int() > max)
+      return bad(key, ("an integer in " + std::to_string(min) + ".." + std::to_string(max)).c_str());
     out = static_cast<Int>(v->as_int());
   }
   void string(const char* key, std::string& out) {
-    const json::Value* v = obj_.find(key);
-    if (!v || v->is_null()) return;
+    const json::Value* v = get(key);
+    if (!v) return;
     if (!v->is_string()) return bad(key, "a string");
     out = v->as_string();
   }
   void boolean(const char* key, bool& out) {
-    const json::Value* v = obj_.find(key);
-    if (!v || v->is_null()) return;
+    const json::Value* v = get(key);
+    if (!v) return;
     if (!v->is_bool()) return bad(key, "true or false");
     out = v->as_bool();
   }
+  // A key this build knows but reads elsewhere (or not at all).
+  const json::Value* known(const char* key) {
+    known_.emplace_back(key);
+    return obj_.find(key);
+  }
+  // A known member that must be an object (or array); nullptr when missing or null.
+  const json::Value* object(const char* key) { return container(key, json::Value::Type::Object, "an object"); }
+  const json::Value* array(const char* key) { return container(key, json::Value::Type::Array, "an array"); }
+
+  // The members whose keys were never looked up, in file order; null when none.
+  json::Value unknown() const {
+    json::Value out;
+    for (const auto& [key, value] : obj_.members()) {
+      bool is_known = false;
+      for (const auto& k : known_) is_known = is_known || k == key;
+      if (!is_known) out[key] = value;
+    }
+    return out;
+  }
 
  private:
-  void bad(const char* key, const char* what) {
+  const json::Value* container(const char* key, json::Value::Type type, const char* what) {
+    const json::Value* v = get(key);
+    if (!v) return nullptr;
+    if (v->type() != type) {
+      bad(key, what);
+      return nullptr;
+    }
+    return v;
+  }
+  const json::Value* get(const char* key) {
+    const json::Value* v = known(key);
+    return v && !v->is_null() ? v : nullptr;
+  }
+  void bad(const char* key, const std::string& what) {
     if (error_.empty()) error_ = "session.json: " + where_ + key + " must be " + what;
   }
   const json::Value& obj_;
   std::string where_;
   std::string error_;
+  std::vector<std::string> known_;
 };
+
+// Appends the members of `extra` (an object, or null) whose keys `obj` does not have yet.
+void append_unknown(json::Value& obj, const json::Value& extra) {
+  if (!extra.is_object()) return;
+  for (const auto& [key, value] : extra.members())
+    if (!obj.find(key)) obj[key] = value;
+}
 
 }  // namespace
 
+bool UnknownMembers::empty() const {
+  auto none = [](const json::Value& v) { return !v.is_object() || v.members().empty(); };
+  for (const json::Value* v : {&top, &devices, &calibration, &video, &counts, &scenario, &annotations})
+    if (!none(*v)) return false;
+  for (const auto& v : templates)
+    if (!none(v)) return false;
+  for (const auto& v : palpated_points)
+    if (!none(v)) return false;
+  return true;
+}
+
 json::Value to_json(const SessionMetadata& m) {
+  const UnknownMembers& u = m.unknown;
   json::Value j = json::Value::object();
   j["format_version"] = m.format_version;
   j["complete"] = m.complete;
@@ -74,9 +138,11 @@ json::Value to_json(const SessionMetadata& m) {
   dev["left_camera"] = m.left_camera;
   dev["right_camera"] = m.right_camera;
   dev["force_sensor"] = m.force_sensor;
+  append_unknown(dev, u.devices);
   json::Value& cal = j["calibration"];
   cal = json::Value::object();
   cal["file"] = m.calibration_file.empty() ? json::Value() : json::Value(m.calibration_file);
+  append_unknown(cal, u.calibration);
   json::Value& v = j["video"];
   v = json::Value::object();
   v["codec"] = m.video.codec;
@@ -87,12 +153,14 @@ json::Value to_json(const SessionMetadata& m) {
   v["frames_per_segment"] = m.video.frames_per_segment;
   v["left_pattern"] = "left_%05d.mkv";
   v["right_pattern"] = "right_%05d.mkv";
+  append_unknown(v, u.video);
   json::Value& counts = j["counts"];
   counts = json::Value::object();
   counts["frames"] = static_cast<long long>(m.frames);
   counts["force_samples"] = static_cast<long long>(m.force_samples);
   counts["dropped_left"] = static_cast<long long>(m.dropped_left);
   counts["dropped_right"] = static_cast<long long>(m.dropped_right);
+  append_unknown(counts, u.counts);
   if (m.scenario) {
     json::Value& s = j["scenario"];
     s = json::Value::object();
@@ -103,11 +171,13 @@ json::Value to_json(const SessionMetadata& m) {
     json::Value files = json::Value::array();
     for (const auto& f : m.scenario->truth_files) files.push_back(f);
     s["truth_files"] = files;
+    append_unknown(s, u.scenario);
   }
   json::Value& ann = j["annotations"];
   ann = json::Value::object();
   json::Value templates = json::Value::array();
-  for (const auto& t : m.templates) {
+  for (std::size_t i = 0; i < m.templates.size(); ++i) {
+    const TemplateAnnotation& t = m.templates[i];
     json::Value o = json::Value::object();
     o["frame"] = static_cast<long long>(t.frame);
     o["eye"] = t.eye;
@@ -116,19 +186,24 @@ json::Value to_json(const SessionMetadata& m) {
     o["width_px"] = t.width_px;
     o["height_px"] = t.height_px;
     o["label"] = t.label;
+    if (i < u.templates.size()) append_unknown(o, u.templates[i]);
     templates.push_back(o);
   }
   ann["templates"] = templates;
   json::Value points = json::Value::array();
-  for (const auto& p : m.palpated_points) {
+  for (std::size_t i = 0; i < m.palpated_points.size(); ++i) {
+    const PalpatedPointAnnotation& p = m.palpated_points[i];
     json::Value o = json::Value::object();
     o["frame"] = static_cast<long long>(p.frame);
     o["x_px"] = p.x_px;
     o["y_px"] = p.y_px;
     o["label"] = p.label;
+    if (i < u.palpated_points.size()) append_unknown(o, u.palpated_points[i]);
     points.push_back(o);
   }
   ann["palpated_points"] = points;
+  append_unknown(ann, u.annotations);
+  append_unknown(j, u.top);
   return j;
 }
 
@@ -144,8 +219,10 @@ Result<SessionMetadata> metadata_from_json(const json::Value& j) {
   if (ver->as_int() < 1) return R::failure("session.json: invalid format_version " + std::to_string(ver->as_int()));
 
   SessionMetadata m;
+  UnknownMembers& u = m.unknown;
   m.format_version = static_cast<int>(ver->as_int());
   Fields top(j, "");
+  top.known("format_version");
   top.boolean("complete", m.complete);
   top.string("created_utc", m.created_utc);
   top.number("start_time_s", m.start_time_s);
@@ -154,20 +231,23 @@ Result<SessionMetadata> metadata_from_json(const json::Value& j) {
   if (!top.ok()) return R::failure(top.error());
   if (!(m.fps > 0.0)) return R::failure("session.json: fps must be positive");
 
-  if (const json::Value* d = j.find("devices"); d && d->is_object()) {
+  if (const json::Value* d = top.object("devices")) {
     Fields f(*d, "devices.");
     f.string("left_camera", m.left_camera);
     f.string("right_camera", m.right_camera);
     f.string("force_sensor", m.force_sensor);
     if (!f.ok()) return R::failure(f.error());
+    u.devices = f.unknown();
   }
-  if (const json::Value* c = j.find("calibration"); c && c->is_object()) {
+  if (const json::Value* c = top.object("calibration")) {
     Fields f(*c, "calibration.");
     f.string("file", m.calibration_file);
     if (!f.ok()) return R::failure(f.error());
+    u.calibration = f.unknown();
   }
-  const json::Value* v = j.find("video");
-  if (!v || !v->is_object()) return R::failure("session.json: missing video object");
+  const json::Value* v = top.object("video");
+  if (!top.ok()) return R::failure(top.error());
+  if (!v) return R::failure("session.json: missing video object");
   {
     Fields f(*v, "video.");
     f.string("codec", m.video.codec);
@@ -176,34 +256,44 @@ Result<SessionMetadata> metadata_from_json(const json::Value& j) {
     f.integer("height", m.video.height);
     f.boolean("color", m.video.color);
     f.integer("frames_per_segment", m.video.frames_per_segment);
+    f.known("left_pattern");   // always left_%05d.mkv / right_%05d.mkv in this version
+    f.known("right_pattern");
     if (!f.ok()) return R::failure(f.error());
     if (m.video.frames_per_segment < 1) return R::failure("session.json: video.frames_per_segment must be >= 1");
     if (m.video.width < 1 || m.video.height < 1) return R::failure("session.json: video.width/height must be positive");
+    u.video = f.unknown();
   }
-  if (const json::Value* c = j.find("counts"); c && c->is_object()) {
+  if (const json::Value* c = top.object("counts")) {
     Fields f(*c, "counts.");
-    f.integer("frames", m.frames);
-    f.integer("force_samples", m.force_samples);
-    f.integer("dropped_left", m.dropped_left);
-    f.integer("dropped_right", m.dropped_right);
+    f.integer("frames", m.frames, 0);
+    f.integer("force_samples", m.force_samples, 0);
+    f.integer("dropped_left", m.dropped_left, 0);
+    f.integer("dropped_right", m.dropped_right, 0);
     if (!f.ok()) return R::failure(f.error());
+    u.counts = f.unknown();
   }
-  if (const json::Value* s = j.find("scenario"); s && s->is_object()) {
+  if (const json::Value* s = top.object("scenario")) {
     ScenarioRecord rec;
     Fields f(*s, "scenario.");
     f.string("name", rec.name);
     f.string("tumor", rec.tumor);
-    f.integer("seed", rec.seed);
+    f.integer("seed", rec.seed, 0);
     f.number("seconds", rec.seconds);
     if (!f.ok()) return R::failure(f.error());
-    if (const json::Value* tf = s->find("truth_files"); tf && tf->is_array())
-      for (const auto& e : tf->items())
-        if (e.is_string()) rec.truth_files.push_back(e.as_string());
+    if (const json::Value* tf = f.array("truth_files"))
+      for (const auto& e : tf->items()) {
+        if (!e.is_string()) return R::failure("session.json: scenario.truth_files must be an array of strings");
+        rec.truth_files.push_back(e.as_string());
+      }
+    if (!f.ok()) return R::failure(f.error());
+    u.scenario = f.unknown();
     m.scenario = rec;
   }
-  if (const json::Value* a = j.find("annotations"); a && a->is_object()) {
-    if (const json::Value* t = a->find("templates"); t && t->is_array()) {
+  if (const json::Value* a = top.object("annotations")) {
+    Fields af(*a, "annotations.");
+    if (const json::Value* t = af.array("templates")) {
       for (const auto& e : t->items()) {
+        if (!e.is_object()) return R::failure("session.json: annotations.templates[] entries must be objects");
         TemplateAnnotation ta;
         Fields f(e, "annotations.templates[].");
         f.integer("frame", ta.frame);
@@ -215,10 +305,12 @@ Result<SessionMetadata> metadata_from_json(const json::Value& j) {
         f.string("label", ta.label);
         if (!f.ok()) return R::failure(f.error());
         m.templates.push_back(ta);
+        u.templates.push_back(f.unknown());
       }
     }
-    if (const json::Value* p = a->find("palpated_points"); p && p->is_array()) {
+    if (const json::Value* p = af.array("palpated_points")) {
       for (const auto& e : p->items()) {
+        if (!e.is_object()) return R::failure("session.json: annotations.palpated_points[] entries must be objects");
         PalpatedPointAnnotation pa;
         Fields f(e, "annotations.palpated_points[].");
         f.integer("frame", pa.frame);
@@ -227,20 +319,34 @@ Result<SessionMetadata> metadata_from_json(const json::Value& j) {
         f.string("label", pa.label);
         if (!f.ok()) return R::failure(f.error());
         m.palpated_points.push_back(pa);
+        u.palpated_points.push_back(f.unknown());
       }
     }
+    if (!af.ok()) return R::failure(af.error());
+    u.annotations = af.unknown();
   }
+  if (!top.ok()) return R::failure(top.error());
+  u.top = top.unknown();
   return m;
+}
+
+Result<SessionMetadata> parse_session_json(const std::string& text) {
+  auto doc = json::parse(text);
+  if (!doc) return Result<SessionMetadata>::failure(std::string(kSessionJson) + ": " + doc.error());
+  return metadata_from_json(*doc);
 }
 
 namespace {
 
+// %.10g when that reads back to the same double, else %.17g; "" for NaN/inf (no value).
 std::string fmt(double d) {
   if (!std::isfinite(d)) return "";
   char buf[40];
-  std::snprintf(buf, sizeof buf, "%.10g", d);
-  if (std::strtod(buf, nullptr) != d) std::snprintf(buf, sizeof buf, "%.17g", d);
-  return buf;
+  auto r = std::to_chars(buf, buf + sizeof buf, d, std::chars_format::general, 10);
+  double back = 0.0;
+  std::from_chars(buf, r.ptr, back);
+  if (back != d) r = std::to_chars(buf, buf + sizeof buf, d, std::chars_format::general, 17);
+  return std::string(buf, r.ptr);
 }
 
 std::vector<std::string> split_csv(const std::string& line) {
@@ -259,30 +365,131 @@ std::vector<std::string> split_csv(const std::string& line) {
   }
 }
 
+// A field quoted for an error message: at most 32 bytes, printable ASCII only, so the
+// message stays one readable line whatever the file holds.
+std::string quoted(const std::string& field) {
+  std::string out = "'";
+  for (std::size_t i = 0; i < field.size() && i < 32; ++i) {
+    const unsigned char c = static_cast<unsigned char>(field[i]);
+    out += (c >= 0x20 && c < 0x7F) ? static_cast<char>(c) : '?';
+  }
+  if (field.size() > 32) out += "...";
+  return out + "'";
+}
+
+// Whole field, finite, locale-independent (std::from_chars: no leading blanks or '+').
 bool parse_double(const std::string& s, double& out) {
   if (s.empty()) return false;
-  errno = 0;
-  char* end = nullptr;
-  out = std::strtod(s.c_str(), &end);
-  return *end == '\0' && errno != ERANGE && std::isfinite(out);
+  const char* end = s.data() + s.size();
+  auto r = std::from_chars(s.data(), end, out);
+  return r.ec == std::errc() && r.ptr == end && std::isfinite(out);
 }
 
 bool parse_i64(const std::string& s, std::int64_t& out) {
   if (s.empty()) return false;
-  errno = 0;
-  char* end = nullptr;
-  long long v = std::strtoll(s.c_str(), &end, 10);
-  out = v;
-  return *end == '\0' && errno != ERANGE;
+  const char* end = s.data() + s.size();
+  auto r = std::from_chars(s.data(), end, out);
+  return r.ec == std::errc() && r.ptr == end;
 }
 
 bool parse_u64(const std::string& s, std::uint64_t& out) {
-  if (s.empty() || s[0] == '-') return false;
-  errno = 0;
-  char* end = nullptr;
-  unsigned long long v = std::strtoull(s.c_str(), &end, 10);
-  out = v;
-  return *end == '\0' && errno != ERANGE;
+  if (s.empty()) return false;
+  const char* end = s.data() + s.size();
+  auto r = std::from_chars(s.data(), end, out);
+  return r.ec == std::errc() && r.ptr == end;
+}
+
+// Row parsers; errors without the file name (the callers add "frames.csv: " or
+// "frames.csv line N: ").
+Result<FrameRecord> frames_row(const std::string& line) {
+  using R = Result<FrameRecord>;
+  auto f = split_csv(line);
+  if (f.size() != 4) return R::failure("expected 4 fields, got " + std::to_string(f.size()));
+  FrameRecord r;
+  if (!parse_i64(f[0], r.frame)) return R::failure("bad frame " + quoted(f[0]));
+  if (!parse_double(f[1], r.t_left_s)) return R::failure("bad t_left_s " + quoted(f[1]));
+  if (!parse_double(f[2], r.t_right_s)) return R::failure("bad t_right_s " + quoted(f[2]));
+  if (!f[3].empty()) {
+    std::uint64_t serial = 0;
+    if (!parse_u64(f[3], serial)) return R::failure("bad force_serial " + quoted(f[3]));
+    r.force_serial = serial;
+  }
+  return r;
+}
+
+Result<ForceSample> force_row(const std::string& line) {
+  using R = Result<ForceSample>;
+  auto f = split_csv(line);
+  if (f.size() != 9) return R::failure("expected 9 fields, got " + std::to_string(f.size()));
+  ForceSample s;
+  if (!parse_double(f[0], s.time_s)) return R::failure("bad time_s " + quoted(f[0]));
+  if (!parse_u64(f[1], s.serial)) return R::failure("bad serial " + quoted(f[1]));
+  static const char* wl_names[] = {"wl1_nm", "wl2_nm", "wl3_nm", "wl4_nm"};
+  for (int i = 0; i < 4; ++i) {
+    const std::string& field = f[static_cast<std::size_t>(2 + i)];
+    double& wl = s.wavelength_nm[static_cast<std::size_t>(i)];
+    if (field.empty()) wl = std::numeric_limits<double>::quiet_NaN();  // peak lost
+    else if (!parse_double(field, wl)) return R::failure(std::string("bad ") + wl_names[i] + " " + quoted(field));
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  if (f[6].empty() && f[7].empty() && f[8].empty()) {
+    s.fx_n = s.fy_n = s.f_n = nan;
+    s.force_valid = false;
+    return s;
+  }
+  if (!parse_double(f[6], s.fx_n)) return R::failure("bad fx_n " + quoted(f[6]));
+  if (!parse_double(f[7], s.fy_n)) return R::failure("bad fy_n " + quoted(f[7]));
+  if (!parse_double(f[8], s.f_n)) return R::failure("bad f_n " + quoted(f[8]));
+  s.force_valid = true;
+  return s;
+}
+
+template <typename Row>
+Result<Row> with_file(Result<Row> r, const char* file) {
+  if (r) return r;
+  return Result<Row>::failure(std::string(file) + ": " + r.error());
+}
+
+// The shared line loop of parse_frames_csv / parse_force_csv. `check(row, previous)`
+// returns an error (without the file name) or "" for a row that parsed.
+template <typename Row, typename ParseFn, typename CheckFn>
+Result<CsvTable<Row>> parse_table(const std::string& text, const char* file, const char* header, ParseFn parse,
+                                  CheckFn check) {
+  using R = Result<CsvTable<Row>>;
+  CsvTable<Row> table;
+  std::size_t pos = 0;
+  std::size_t line_no = 0;
+  const std::string name = file;
+  while (pos < text.size()) {
+    std::size_t nl = text.find('\n', pos);
+    const bool complete_line = nl != std::string::npos;
+    std::string line = text.substr(pos, complete_line ? nl - pos : std::string::npos);
+    pos = complete_line ? nl + 1 : text.size();
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line_no == 1) {
+      if (line != header) return R::failure(name + " line 1: header is " + quoted(line) + ", expected '" + header + "'");
+      continue;
+    }
+    if (line.empty() && complete_line) continue;
+    auto row = parse(line);
+    const bool last = pos >= text.size();
+    if (!complete_line || (!row && last)) {
+      ++table.dropped_tail;  // cut short by a kill
+      continue;
+    }
+    const std::string where = name + " line " + std::to_string(line_no) + ": ";
+    if (!row) return R::failure(where + row.error());
+    if (!table.rows.empty())
+      if (std::string e = check(*row, table.rows.back()); !e.empty()) return R::failure(where + e);
+    table.rows.push_back(std::move(*row));
+  }
+  if (line_no == 0) return R::failure(name + ": empty file (no header)");
+  return table;
+}
+
+std::string backwards(const char* column, double t, double previous) {
+  return std::string(column) + " " + fmt(t) + " goes backwards (previous row " + fmt(previous) + ")";
 }
 
 }  // namespace
@@ -302,47 +509,25 @@ std::string force_csv_row(const ForceSample& s) {
   return row;
 }
 
-Result<FrameRecord> parse_frames_csv_row(const std::string& line) {
-  using R = Result<FrameRecord>;
-  auto f = split_csv(line);
-  if (f.size() != 4) return R::failure("frames.csv: expected 4 fields, got " + std::to_string(f.size()));
-  FrameRecord r;
-  if (!parse_i64(f[0], r.frame)) return R::failure("frames.csv: bad frame '" + f[0] + "'");
-  if (!parse_double(f[1], r.t_left_s)) return R::failure("frames.csv: bad t_left_s '" + f[1] + "'");
-  if (!parse_double(f[2], r.t_right_s)) return R::failure("frames.csv: bad t_right_s '" + f[2] + "'");
-  if (!f[3].empty()) {
-    std::uint64_t serial = 0;
-    if (!parse_u64(f[3], serial)) return R::failure("frames.csv: bad force_serial '" + f[3] + "'");
-    r.force_serial = serial;
-  }
-  return r;
+Result<FrameRecord> parse_frames_csv_row(const std::string& line) { return with_file(frames_row(line), kFramesCsv); }
+Result<ForceSample> parse_force_csv_row(const std::string& line) { return with_file(force_row(line), kForceCsv); }
+
+Result<CsvTable<FrameRecord>> parse_frames_csv(const std::string& text) {
+  return parse_table<FrameRecord>(text, kFramesCsv, kFramesCsvHeader, frames_row,
+                                  [](const FrameRecord& r, const FrameRecord& prev) -> std::string {
+                                    if (r.t_left_s < prev.t_left_s) return backwards("t_left_s", r.t_left_s, prev.t_left_s);
+                                    if (r.t_right_s < prev.t_right_s)
+                                      return backwards("t_right_s", r.t_right_s, prev.t_right_s);
+                                    return "";
+                                  });
 }
 
-Result<ForceSample> parse_force_csv_row(const std::string& line) {
-  using R = Result<ForceSample>;
-  auto f = split_csv(line);
-  if (f.size() != 9) return R::failure("force.csv: expected 9 fields, got " + std::to_string(f.size()));
-  ForceSample s;
-  if (!parse_double(f[0], s.time_s)) return R::failure("force.csv: bad time_s '" + f[0] + "'");
-  if (!parse_u64(f[1], s.serial)) return R::failure("force.csv: bad serial '" + f[1] + "'");
-  static const char* wl_names[] = {"wl1_nm", "wl2_nm", "wl3_nm", "wl4_nm"};
-  for (int i = 0; i < 4; ++i) {
-    const std::string& field = f[static_cast<std::size_t>(2 + i)];
-    double& wl = s.wavelength_nm[static_cast<std::size_t>(i)];
-    if (field.empty()) wl = std::numeric_limits<double>::quiet_NaN();  // peak lost
-    else if (!parse_double(field, wl)) return R::failure(std::string("force.csv: bad ") + wl_names[i] + " '" + field + "'");
-  }
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  if (f[6].empty() && f[7].empty() && f[8].empty()) {
-    s.fx_n = s.fy_n = s.f_n = nan;
-    s.force_valid = false;
-    return s;
-  }
-  if (!parse_double(f[6], s.fx_n)) return R::failure("force.csv: bad fx_n '" + f[6] + "'");
-  if (!parse_double(f[7], s.fy_n)) return R::failure("force.csv: bad fy_n '" + f[7] + "'");
-  if (!parse_double(f[8], s.f_n)) return R::failure("force.csv: bad f_n '" + f[8] + "'");
-  s.force_valid = true;
-  return s;
+Result<CsvTable<ForceSample>> parse_force_csv(const std::string& text) {
+  return parse_table<ForceSample>(text, kForceCsv, kForceCsvHeader, force_row,
+                                  [](const ForceSample& s, const ForceSample& prev) -> std::string {
+                                    if (s.time_s < prev.time_s) return backwards("time_s", s.time_s, prev.time_s);
+                                    return "";
+                                  });
 }
 
 std::optional<ForceSample> nearest_force_sample(const std::vector<ForceSample>& samples, double t_s) {

@@ -3,11 +3,14 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <set>
 #include <sstream>
+#include <system_error>
 
 namespace palpation::hal::session {
 
@@ -15,43 +18,18 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// Reads a CSV with a fixed header. A line that does not parse is an error, except the
-// very last one when it is cut short (no trailing newline) or fails: the tail of a killed
-// recording. Returns the number of such dropped tail lines in `dropped_tail`.
-template <typename Row, typename ParseFn>
-Status read_csv(const fs::path& path, const char* header, ParseFn parse, std::vector<Row>& rows, int& dropped_tail) {
+enum class FileRead { Ok, Missing, Unreadable };
+
+FileRead read_whole_file(const fs::path& path, std::string& text) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) return FileRead::Missing;
   std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::failure(path.filename().string() + ": missing or unreadable");
+  if (!in || fs::is_directory(path, ec)) return FileRead::Unreadable;
   std::stringstream buf;
   buf << in.rdbuf();
-  const std::string text = buf.str();
-  dropped_tail = 0;
-  std::size_t pos = 0;
-  std::size_t line_no = 0;
-  while (pos < text.size()) {
-    std::size_t nl = text.find('\n', pos);
-    const bool complete_line = nl != std::string::npos;
-    std::string line = text.substr(pos, complete_line ? nl - pos : std::string::npos);
-    pos = complete_line ? nl + 1 : text.size();
-    ++line_no;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line_no == 1) {
-      if (line != header)
-        return Status::failure(path.filename().string() + ": header is '" + line + "', expected '" + header + "'");
-      continue;
-    }
-    if (line.empty() && complete_line) continue;
-    auto row = parse(line);
-    const bool last = pos >= text.size();
-    if (!complete_line || (!row && last)) {
-      ++dropped_tail;  // cut short by a kill
-      continue;
-    }
-    if (!row) return Status::failure(row.error() + " (line " + std::to_string(line_no) + ")");
-    rows.push_back(std::move(*row));
-  }
-  if (line_no == 0) return Status::failure(path.filename().string() + ": empty file (no header)");
-  return Status::success();
+  if (in.bad()) return FileRead::Unreadable;
+  text = buf.str();
+  return FileRead::Ok;
 }
 
 // Decodable frames of one segment (the last one may be cut short).
@@ -67,6 +45,127 @@ std::int64_t count_decodable_frames(const std::string& path) {
   }
 }
 
+// An EBML variable-length integer at `p` (n bytes available): its length, or 0 if invalid.
+// `keep_marker` for element IDs (which keep their length bit), else the value bits only;
+// `all_ones` tells a size of "unknown" (every value bit set).
+int read_vint(const unsigned char* p, std::size_t n, bool keep_marker, std::uint64_t& value, bool& all_ones) {
+  if (n == 0 || p[0] == 0) return 0;
+  int len = 1;
+  while (!(p[0] & (0x80 >> (len - 1)))) ++len;
+  if (static_cast<std::size_t>(len) > n) return 0;
+  const unsigned first_mask = 0xFFu >> len;
+  value = keep_marker ? p[0] : (p[0] & first_mask);
+  all_ones = (p[0] & first_mask) == first_mask;
+  for (int i = 1; i < len; ++i) {
+    value = (value << 8) | p[i];
+    all_ones = all_ones && p[i] == 0xFF;
+  }
+  return len;
+}
+
+// Cheap structural check of a closed Matroska segment file (reads its first bytes only):
+// the EBML header, then the Segment element whose size FFmpeg fills in when it closes the
+// file, so a file shorter than that size was cut. "" when it looks whole.
+std::string matroska_problem(const fs::path& path) {
+  std::error_code ec;
+  const std::uintmax_t size = fs::file_size(path, ec);
+  if (ec) return "unreadable";
+  if (size == 0) return "empty file";
+  unsigned char buf[256] = {};
+  std::ifstream in(path, std::ios::binary);
+  in.read(reinterpret_cast<char*>(buf), sizeof buf);
+  const std::size_t got = static_cast<std::size_t>(in.gcount());
+  std::uint64_t id = 0, len = 0;
+  bool unknown = false;
+  int a = read_vint(buf, got, true, id, unknown);
+  if (a == 0 || id != 0x1A45DFA3) return "not a Matroska file";
+  int b = read_vint(buf + a, got - static_cast<std::size_t>(a), false, len, unknown);
+  if (b == 0 || unknown || len > got) return "bad Matroska header";
+  const std::size_t seg = static_cast<std::size_t>(a + b) + static_cast<std::size_t>(len);
+  if (seg >= got) return size <= seg ? "truncated (" + std::to_string(size) + " bytes)" : "bad Matroska header";
+  int c = read_vint(buf + seg, got - seg, true, id, unknown);
+  if (c == 0 || id != 0x18538067) return "no Matroska segment after the header";
+  int d = read_vint(buf + seg + c, got - seg - static_cast<std::size_t>(c), false, len, unknown);
+  if (d == 0) return "bad Matroska segment size";
+  if (unknown) return "not closed (segment size unknown)";
+  const std::uint64_t expected = seg + static_cast<std::uint64_t>(c + d) + len;
+  if (size < expected) return "truncated (" + std::to_string(size) + " of " + std::to_string(expected) + " bytes)";
+  return "";
+}
+
+// The segment numbers of one eye present in the folder (file names as segment_file_name).
+std::set<int> present_segments(const fs::path& root, SourceId eye) {
+  std::set<int> out;
+  const std::string prefix = eye == SourceId::Right ? "right_" : "left_";
+  std::error_code ec;
+  for (fs::directory_iterator it(root, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.size() < prefix.size() + 9 || name.compare(0, prefix.size(), prefix) != 0) continue;
+    if (name.compare(name.size() - 4, 4, ".mkv") != 0) continue;
+    int number = 0;
+    const char* first = name.data() + prefix.size();
+    const char* last = name.data() + name.size() - 4;
+    auto r = std::from_chars(first, last, number);
+    if (r.ec != std::errc() || r.ptr != last || number < 0) continue;
+    if (segment_file_name(eye, number) == name) out.insert(number);
+  }
+  return out;
+}
+
+struct EyeVideo {
+  std::int64_t frames = 0;  // usable from position 0 on
+  std::string damage;       // "left_00001.mkv: missing", ... ("" = none)
+};
+
+// Segments 0..S-2 were closed before S-1 was opened, so they hold N frames each: they get
+// the cheap structural check, and only the last one is decoded to count (a killed
+// recording), so `info` stays fast on long sessions. The first missing or damaged segment
+// ends the usable video; a damaged (cut) one still gives its decodable frames.
+EyeVideo scan_eye(const SessionReader& r, const fs::path& root, SourceId eye) {
+  const SessionMetadata& meta = r.metadata();
+  const std::int64_t n = meta.video.frames_per_segment;
+  const bool matroska = meta.video.container == "matroska";
+  const std::set<int> present = present_segments(root, eye);
+  EyeVideo out;
+  if (present.empty()) {
+    if (meta.complete && meta.frames > 0) out.damage = segment_file_name(eye, 0) + ": missing";
+    return out;
+  }
+  const int last = *present.rbegin();
+  for (int s = 0; s <= last; ++s) {
+    const std::string name = segment_file_name(eye, s);
+    if (!present.count(s)) {
+      out.damage = name + ": missing (" + std::to_string(present.size()) + " other " + to_string(eye) +
+                   " segments, up to " + segment_file_name(eye, last) + ")";
+      return out;
+    }
+    const std::string path = r.segment_path(eye, s);
+    if (s == last && !meta.complete) {  // the segment being written when the recording stopped
+      out.frames += count_decodable_frames(path);
+      return out;
+    }
+    const std::string problem = matroska ? matroska_problem(root / name) : std::string();
+    if (!problem.empty()) {
+      const std::int64_t good =
+          problem.rfind("truncated", 0) == 0 ? std::min(n, count_decodable_frames(path)) : std::int64_t{0};
+      out.frames += good;
+      out.damage = name + ": damaged, " + problem + ", " + std::to_string(good) + " of its frames decodable";
+      return out;
+    }
+    if (s < last) {
+      out.frames += n;
+    } else if (meta.frames > out.frames && meta.frames <= out.frames + n) {
+      out.frames = meta.frames;  // cleanly closed and consistent: no need to decode the last segment
+    } else {
+      out.frames += count_decodable_frames(path);
+    }
+  }
+  // A cleanly closed session that lacks its last segment(s).
+  if (meta.complete && out.frames < meta.frames && out.frames % n == 0 && out.frames / n == last + 1)
+    out.damage = segment_file_name(eye, last + 1) + ": missing";
+  return out;
+}
+
 }  // namespace
 
 Result<std::shared_ptr<const SessionReader>> SessionReader::open(const std::string& dir) {
@@ -74,13 +173,13 @@ Result<std::shared_ptr<const SessionReader>> SessionReader::open(const std::stri
   const fs::path root(dir);
   std::error_code ec;
   if (!fs::is_directory(root, ec)) return R::failure(dir + ": not a session folder (no such folder)");
-  std::ifstream jin(root / kSessionJson, std::ios::binary);
-  if (!jin) return R::failure(dir + ": not a session folder (no session.json)");
-  std::stringstream jbuf;
-  jbuf << jin.rdbuf();
-  auto doc = json::parse(jbuf.str());
-  if (!doc) return R::failure("session.json: " + doc.error());
-  auto meta = metadata_from_json(*doc);
+  std::string text;
+  switch (read_whole_file(root / kSessionJson, text)) {
+    case FileRead::Missing: return R::failure(dir + ": not a session folder (no session.json)");
+    case FileRead::Unreadable: return R::failure(std::string(kSessionJson) + ": cannot read " + (root / kSessionJson).string());
+    case FileRead::Ok: break;
+  }
+  auto meta = parse_session_json(text);
   if (!meta) return R::failure(meta.error());
 
   auto reader = std::shared_ptr<SessionReader>(new SessionReader());
@@ -90,34 +189,52 @@ Result<std::shared_ptr<const SessionReader>> SessionReader::open(const std::stri
   r.truncated_ = !r.meta_.complete;
   if (r.truncated_) r.warnings_.push_back("session.json: recording did not end cleanly (complete is not true)");
 
-  int dropped_frames_tail = 0, dropped_force_tail = 0;
-  std::vector<FrameRecord> rows;
-  if (Status s = read_csv(root / kFramesCsv, kFramesCsvHeader, parse_frames_csv_row, rows, dropped_frames_tail); !s)
-    return R::failure(s.error());
-  if (Status s = read_csv(root / kForceCsv, kForceCsvHeader, parse_force_csv_row, r.force_, dropped_force_tail); !s)
-    return R::failure(s.error());
-  if (dropped_frames_tail || dropped_force_tail) {
+  // frames.csv maps video positions to times: without it nothing can be replayed.
+  switch (read_whole_file(root / kFramesCsv, text)) {
+    case FileRead::Missing: return R::failure(std::string(kFramesCsv) + ": missing (" + (root / kFramesCsv).string() + ")");
+    case FileRead::Unreadable: return R::failure(std::string(kFramesCsv) + ": cannot read " + (root / kFramesCsv).string());
+    case FileRead::Ok: break;
+  }
+  auto frames = parse_frames_csv(text);
+  if (!frames) return R::failure(frames.error());
+  std::vector<FrameRecord> rows = std::move(frames->rows);
+
+  // force.csv is independent of the video: a session without it still replays its video.
+  int dropped_force_tail = 0;
+  switch (read_whole_file(root / kForceCsv, text)) {
+    case FileRead::Missing: text.clear(); break;
+    case FileRead::Unreadable: return R::failure(std::string(kForceCsv) + ": cannot read " + (root / kForceCsv).string());
+    case FileRead::Ok: break;
+  }
+  if (text.empty()) {
     r.truncated_ = true;
-    r.warnings_.push_back("dropped a partial last line (frames.csv: " + std::to_string(dropped_frames_tail) +
+    r.warnings_.push_back(std::string(kForceCsv) + ": missing or empty; the session is read without force samples");
+  } else {
+    auto force = parse_force_csv(text);
+    if (!force) return R::failure(force.error());
+    r.force_ = std::move(force->rows);
+    dropped_force_tail = force->dropped_tail;
+  }
+  if (frames->dropped_tail || dropped_force_tail) {
+    r.truncated_ = true;
+    r.warnings_.push_back("dropped a partial last line (frames.csv: " + std::to_string(frames->dropped_tail) +
                           ", force.csv: " + std::to_string(dropped_force_tail) + ")");
   }
 
-  // Segments 0..S-2 were closed before S-1 was opened, so they hold N frames each; only
-  // the last one needs decoding to count.
-  const std::int64_t n = r.meta_.video.frames_per_segment;
-  for (SourceId eye : {SourceId::Left, SourceId::Right}) {
-    int segments = 0;
-    while (fs::exists(root / segment_file_name(eye, segments), ec)) ++segments;
-    std::int64_t frames = 0;
-    const std::int64_t full = static_cast<std::int64_t>(std::max(segments - 1, 0)) * n;
-    if (segments > 0 && r.meta_.complete && r.meta_.frames > full && r.meta_.frames <= full + n)
-      frames = r.meta_.frames;  // cleanly closed and consistent: no need to decode the last segment
-    else if (segments > 0)
-      frames = full + count_decodable_frames(reader->segment_path(eye, segments - 1));
-    (eye == SourceId::Left ? r.video_left_ : r.video_right_) = frames;
-  }
+  const EyeVideo left = scan_eye(r, root, SourceId::Left);
+  const EyeVideo right = scan_eye(r, root, SourceId::Right);
+  r.video_left_ = left.frames;
+  r.video_right_ = right.frames;
   const std::int64_t replayable =
       std::min<std::int64_t>(static_cast<std::int64_t>(rows.size()), std::min(r.video_left_, r.video_right_));
+  for (const EyeVideo* e : {&left, &right}) {
+    if (e->damage.empty()) continue;
+    // Damage (not a recording cut short) that leaves nothing to replay is an error.
+    if (replayable == 0 && !rows.empty()) return R::failure(e->damage + "; no stereo pair is replayable");
+    r.truncated_ = true;
+    r.warnings_.push_back(e->damage + "; replaying the first " + std::to_string(replayable) + " of " +
+                          std::to_string(rows.size()) + " pairs");
+  }
   if (replayable < static_cast<std::int64_t>(rows.size())) {
     r.truncated_ = true;
     r.warnings_.push_back("frames.csv: " + std::to_string(rows.size() - static_cast<std::size_t>(replayable)) +
@@ -208,6 +325,13 @@ Result<cv::Mat> SessionVideoReader::read(std::int64_t position) {
     return R::failure(std::string("video decode: ") + e.what());
   }
   ++next_in_segment_;
+  const VideoLayout& layout = session_->metadata().video;
+  if (decoded_.cols != layout.width || decoded_.rows != layout.height) {
+    segment_ = -1;
+    return R::failure(session_->segment_path(eye_, segment) + ": frame " + std::to_string(inside) + " decodes as " +
+                      std::to_string(decoded_.cols) + "x" + std::to_string(decoded_.rows) + ", session is " +
+                      std::to_string(layout.width) + "x" + std::to_string(layout.height));
+  }
   cv::Mat out;
   if (!session_->metadata().video.color && decoded_.channels() == 3) cv::cvtColor(decoded_, out, cv::COLOR_BGR2GRAY);
   else out = decoded_.clone();

@@ -35,6 +35,12 @@ Status write_file_atomically(const std::string& path, const std::string& text) {
   return Status::success();
 }
 
+Status write_session_metadata(const std::string& dir, const SessionMetadata& meta) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return Status::failure(dir + ": not a session folder (no such folder)");
+  return write_file_atomically((fs::path(dir) / kSessionJson).string(), to_json(meta).dump(2));
+}
+
 namespace {
 
 // An append-only text file written in whole lines, so a kill never leaves half a row

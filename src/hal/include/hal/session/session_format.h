@@ -67,6 +67,26 @@ struct PalpatedPointAnnotation {
   std::string label;
 };
 
+// session.json members this build does not know (added by a later build of the same
+// format_version, or by a person), kept verbatim so that reading the metadata and writing it
+// back loses nothing. Each Value is null or an object of the unknown members in file order;
+// to_json writes them after the known members of the same object (a known key wins).
+struct UnknownMembers {
+  json::Value top;                 // top level
+  json::Value devices;
+  json::Value calibration;
+  json::Value video;
+  json::Value counts;
+  json::Value scenario;            // written only when SessionMetadata::scenario is set
+  json::Value annotations;         // beside "templates" and "palpated_points"
+  // One per annotation entry, index-matched with SessionMetadata::templates /
+  // palpated_points (shorter is fine). Code that removes or reorders annotations does the
+  // same here.
+  std::vector<json::Value> templates;
+  std::vector<json::Value> palpated_points;
+  bool empty() const;
+};
+
 struct SessionMetadata {
   int format_version = kFormatVersion;
   std::string created_utc;                // wall-clock start, ISO 8601, for people only
@@ -88,11 +108,17 @@ struct SessionMetadata {
   std::int64_t force_samples = 0;
   std::int64_t dropped_left = 0;          // gaps in the left device frame counter
   std::int64_t dropped_right = 0;
+
+  UnknownMembers unknown;                 // what metadata_from_json did not know, for to_json
 };
 
 json::Value to_json(const SessionMetadata& meta);
-// Refuses format_version > kFormatVersion with a message naming both versions.
+// Refuses format_version > kFormatVersion with a message naming both versions. Members it
+// does not know go to SessionMetadata::unknown (so to_json writes them back).
 Result<SessionMetadata> metadata_from_json(const json::Value& doc);
+// session.json text (as read from disk) -> metadata: json::parse + metadata_from_json, with
+// errors starting "session.json: " and naming the line of a JSON syntax error.
+Result<SessionMetadata> parse_session_json(const std::string& text);
 
 // One frames.csv row.
 struct FrameRecord {
@@ -104,11 +130,27 @@ struct FrameRecord {
 };
 
 // CSV rows (no trailing newline). Doubles print with enough digits to round-trip.
+// Numbers are printed and parsed with std::to_chars/from_chars: the process locale (a
+// German LC_NUMERIC) never changes the files.
 std::string frames_csv_row(const FrameRecord& r);
 std::string force_csv_row(const ForceSample& s);
-// Strict parse of one data row; the error names the column.
+// Strict parse of one data row; the error names the file and the column. Times must be
+// finite; empty wavelengths are lost peaks (NaN); fx_n,fy_n,f_n all empty = no force.
 Result<FrameRecord> parse_frames_csv_row(const std::string& line);
 Result<ForceSample> parse_force_csv_row(const std::string& line);
+
+// A whole frames.csv / force.csv as read from disk: the header line, then one row per line
+// (blank lines skipped). Errors name the file and line ("force.csv line 7: bad fx_n 'abc'"):
+// a row that does not parse, a wrong header, a time that goes backwards (t_left_s or
+// t_right_s; time_s). Exception: the last line when it has no newline, or does not parse,
+// is the tail of a killed recording: dropped and counted in dropped_tail.
+template <typename Row>
+struct CsvTable {
+  std::vector<Row> rows;
+  int dropped_tail = 0;
+};
+Result<CsvTable<FrameRecord>> parse_frames_csv(const std::string& text);
+Result<CsvTable<ForceSample>> parse_force_csv(const std::string& text);
 
 // The sample of `samples` nearest in time to t_s (ties: the earlier), or nullopt if empty.
 std::optional<ForceSample> nearest_force_sample(const std::vector<ForceSample>& samples, double t_s);

@@ -74,4 +74,9 @@ class SessionWriter {
 // Writes `text` to `path` atomically (path.tmp + rename).
 Status write_file_atomically(const std::string& path, const std::string& text);
 
+// Re-saves the session.json of an existing session folder `dir` from `meta` (atomically),
+// e.g. after adding annotations to metadata read with SessionReader. The members this build
+// does not know (meta.unknown) are written back unchanged.
+Status write_session_metadata(const std::string& dir, const SessionMetadata& meta);
+
 }  // namespace palpation::hal::session

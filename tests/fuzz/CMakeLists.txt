@@ -1,0 +1,29 @@
+# libFuzzer targets for the session parsers (PALPATION_BUILD_FUZZ=ON, clang only):
+#   fuzz_session_json  session.json (json::parse, metadata_from_json, to_json)
+#   fuzz_force_csv     force.csv / frames.csv (whole file and single rows)
+# The parsers (json.cpp, session_format.cpp) are compiled again here with coverage
+# instrumentation; the seed corpora are in corpus/. The normal build runs every corpus file
+# through the same entry functions (fuzz_entries.h) in hal_tests (SessionFuzzCorpus.*).
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(WARNING "PALPATION_BUILD_FUZZ=ON needs clang (libFuzzer); the fuzz targets are not built with "
+                  "${CMAKE_CXX_COMPILER_ID}. Configure with CC=clang CXX=clang++.")
+  return()
+endif()
+
+# (palpation_warnings has GCC-only options; clang gets its own set here.)
+set(palpation_fuzz_warnings -Wall -Wextra -Wpedantic -Wshadow)
+set(palpation_fuzz_sanitizers -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+add_library(palpation_fuzz_session STATIC
+  ${PALPATION_SOURCE_DIR}/src/hal/src/session/json.cpp
+  ${PALPATION_SOURCE_DIR}/src/hal/src/session/session_format.cpp)
+target_include_directories(palpation_fuzz_session PUBLIC ${PALPATION_SOURCE_DIR}/src/hal/include)
+target_link_libraries(palpation_fuzz_session PUBLIC palpation::core opencv_core)
+target_compile_options(palpation_fuzz_session PUBLIC -fsanitize=fuzzer-no-link ${palpation_fuzz_sanitizers} -g)
+target_compile_options(palpation_fuzz_session PRIVATE ${palpation_fuzz_warnings})
+
+foreach(target fuzz_session_json fuzz_force_csv)
+  add_executable(${target} ${target}.cpp)
+  target_link_libraries(${target} PRIVATE palpation_fuzz_session)
+  target_compile_options(${target} PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers} ${palpation_fuzz_warnings})
+  target_link_options(${target} PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers})
+endforeach()
