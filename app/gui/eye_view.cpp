@@ -72,6 +72,7 @@ QString EyeView::marker_text() const {
     case FeedState::NoSignal: return QStringLiteral("NO SIGNAL");
     case FeedState::Stale: return QStringLiteral("STALE %1 s").arg(age_s_, 0, 'f', 1);
     case FeedState::Stopped: return QStringLiteral("STOPPED");
+    case FeedState::Paused: return QStringLiteral("PAUSED");
   }
   return {};
 }

@@ -13,7 +13,7 @@
 
 namespace palpation::gui {
 
-enum class FeedState { NoSignal, Live, Stale, Stopped };
+enum class FeedState { NoSignal, Live, Stale, Stopped, Paused };  // Paused: a replay held on its frame
 
 // The tracked tool on a view, in the shown image's pixels: the template box (side, rotation)
 // and the tip, or only a status line (e.g. "TOOL LOST (low_score)") when there is no position.

@@ -64,6 +64,9 @@ int main(int argc, char** argv) {
   wo.live_out = options->live_out;
   wo.show_right_eye_window = options->show_right_eye;
   wo.measure_gui = options->print_stats;
+  wo.selection = options->devices;
+  wo.record_folder = options->record_folder;
+  wo.open_session = options->open_session;
   palpation::gui::MainWindow window(std::move(*devices), clock, wo);
   window.resize(1400, 1000);
   window.show();

@@ -6,12 +6,15 @@
 #include "gui/force_panel.h"
 #include "gui/live_palpation_panel.h"
 #include "gui/palpation_panel.h"
+#include "gui/record_panel.h"
+#include "gui/replay_panel.h"
 #include "gui/tracking_panel.h"
 #include "gui/right_eye_output.h"
 #include "gui/video_panel.h"
 
 #include <QAction>
 #include <QApplication>
+#include <QFileDialog>
 #include <QFrame>
 #include <QLabel>
 #include <QHBoxLayout>
@@ -21,6 +24,8 @@
 #include <QStatusBar>
 #include <QVBoxLayout>
 
+#include <pipeline/track_csv.h>
+#include <stiffness/grouping.h>
 #include <tracking/calibration_io.h>
 
 #include <opencv2/imgproc.hpp>
@@ -66,8 +71,19 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
   tracking_ = new TrackingPanel(central);
   live_palpation_ = new LivePalpationPanel(central);
   live_palpation_->set_canvas_provider([this] { return shown_frame_ ? shown_frame_->left_bgr : cv::Mat(); });
+  RecordPanelContext rc;
+  rc.session = session_.get();
+  rc.selection = &options_.selection;
+  rc.rig = &rig_;
+  rc.calibration_file = options_.calibration_file;
+  rc.folder = options_.record_folder.empty() ? std::string("sessions") : options_.record_folder;
+  rc.clock = clock_;
+  record_ = new RecordPanel(rc, central);
+  replay_ = new ReplayPanel(central);
   layout->addWidget(framed(controls_, central));
+  layout->addWidget(framed(record_, central));
   layout->addWidget(video_, 3);
+  layout->addWidget(framed(replay_, central));
   auto* signals_row = new QHBoxLayout;
   signals_row->addWidget(framed(force_, central), 1);
   signals_row->addWidget(framed(tracking_, central), 1);
@@ -128,7 +144,81 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
     const QSignalBlocker block(right_eye_action_);
     right_eye_action_->setChecked(right_eye_->isVisible());
   }
-  if (options_.autostart) session_->start_capturing();
+  // Capturing and replaying are two sources of the same views: starting one ends the other.
+  connect(session_.get(), &CaptureSession::capturingChanged, this, [this](bool on) {
+    if (on && player_) close_session();
+  });
+  if (!options_.open_session.empty()) {
+    if (Status st = open_session(QString::fromStdString(options_.open_session)); !st)
+      error_label_->setText(QString::fromStdString(st.error()));
+  } else if (options_.autostart) {
+    session_->start_capturing();
+  }
+}
+
+Status MainWindow::open_session(const QString& dir) {
+  acquisition::SessionPlayerOptions po;
+  po.start_paused = true;
+  auto player = acquisition::SessionPlayer::open(dir.toStdString(), po, clock_);
+  if (!player) return Status::failure(player.error());
+  if (record_->recording()) (void)record_->stop_recording();
+  close_session();
+  session_->stop_capturing();
+  live_->restart_stream();
+  player_ = std::move(player.value());
+  acquisition::SessionPlayer* p = player_.get();
+  pipeline::LivePipeline* live = live_.get();
+  using acquisition::SessionPlayer;
+  // As for the capture session: views and force panel queued, the pipeline direct (it only
+  // queues); a seek restarts the pipeline's stream before the first pair after it.
+  connect(p, &SessionPlayer::pairReady, this, &MainWindow::on_pair, Qt::QueuedConnection);
+  connect(p, &SessionPlayer::forceSamples, force_, &ForcePanel::add_samples, Qt::QueuedConnection);
+  connect(p, &SessionPlayer::pairReady, live, [live](const hal::StereoPair& pair) { live->submit_pair(pair); },
+          Qt::DirectConnection);
+  connect(p, &SessionPlayer::forceSamples, live, [live](const std::vector<hal::ForceSample>& s) { live->submit_force(s); },
+          Qt::DirectConnection);
+  connect(p, &SessionPlayer::seeked, live, [live](qint64) { live->restart_stream(); }, Qt::DirectConnection);
+  connect(p, &SessionPlayer::positionChanged, replay_, &ReplayPanel::show_position, Qt::QueuedConnection);
+  connect(p, &SessionPlayer::playingChanged, replay_, &ReplayPanel::show_playing, Qt::QueuedConnection);
+  connect(p, &SessionPlayer::playingChanged, video_, [this](bool playing) { video_->set_paused(!playing); },
+          Qt::QueuedConnection);
+  connect(p, &SessionPlayer::finishedPlaying, replay_, [this] {
+    replay_->show_playing(false);
+    video_->set_paused(true);
+  }, Qt::QueuedConnection);
+  connect(p, &SessionPlayer::playerError, this, [this](const QString& m) { error_label_->setText(m); },
+          Qt::QueuedConnection);
+  replay_->set_player(p, dir);
+  video_->set_capturing(true);
+  video_->set_paused(true);
+  force_->set_capturing(true);
+  source_label_->setText(tr("replay of %1 (%2 pairs)").arg(dir).arg(p->frame_count()));
+  // The session's own calibration is what its frames need; the live pipeline runs with the
+  // active one, so say when they differ.
+  const std::string own = p->session().calibration_path();
+  if (!own.empty() && active_calibration_) {
+    auto c = tracking::load_calibration(own);
+    if (c && (cv::norm(c->P1, active_calibration_->P1, cv::NORM_INF) > 1e-6 ||
+              cv::norm(c->P2, active_calibration_->P2, cv::NORM_INF) > 1e-6))
+      error_label_->setText(tr("the session's calibration differs from the active one: restart with --calib %1")
+                                .arg(QString::fromStdString(own)));
+  }
+  p->step(1);  // show the first frame
+  return Status::success();
+}
+
+void MainWindow::close_session() {
+  if (!player_) return;
+  player_->stop();  // no signal after it returns
+  player_.reset();
+  replay_->set_player(nullptr, QString());
+  video_->set_paused(false);
+  if (!session_->is_capturing()) {  // (a capture starting is what closed it)
+    video_->set_capturing(false);
+    force_->set_capturing(false);
+  }
+  live_->restart_stream();
+  source_label_->setText(QString::fromStdString(rig_.description));
 }
 
 MainWindow::~MainWindow() {
@@ -158,6 +248,23 @@ void MainWindow::start_live_pipeline() {
   connect(live, &pipeline::LivePipeline::palpationChanged, this,
           [this](std::shared_ptr<const pipeline::PalpationSnapshot> snap) {
             live_palpation_->show_snapshot(snap);
+            const std::size_t n = snap->analysis ? snap->analysis->points.size() : 0;
+            if (n < annotated_points_) annotated_points_ = 0;  // the map was reset
+            if (auto* rec = record_ ? record_->recorder() : nullptr) {
+              for (std::size_t i = annotated_points_; i < n; ++i) {
+                const auto& pt = snap->analysis->points[i];
+                hal::session::PalpatedPointAnnotation a;
+                a.x_px = pt.press.contact_px.x;
+                a.y_px = pt.press.contact_px.y;
+                a.label = "press " + std::to_string(i + 1) + ": " + stiffness::to_string(pt.cls) +
+                          (std::isfinite(pt.elastic_depth_mm)
+                               ? ", elastic depth " + pipeline::format_fixed(pt.elastic_depth_mm, 2) + " mm"
+                               : std::string(", not measured")) +
+                          " (at " + std::to_string(n) + " points)";
+                rec->add_palpated_point(pt.press.t_contact_s, a);
+              }
+            }
+            annotated_points_ = n;
             const bool has_points = snap->analysis && !snap->analysis->points.empty();
             if (has_points) {
               view_map_.set_moved_map(snap->map, snap->mean_disparity_px, snap->right_map, ++view_map_key_);
@@ -202,6 +309,21 @@ void MainWindow::start_live_pipeline() {
 
 void MainWindow::click_rectified(QPointF px, double at_time_s) {
   live_->request_click(cv::Point2d(px.x(), px.y()), at_time_s, false);
+  annotate_click(cv::Point2d(px.x(), px.y()), false);
+}
+
+// A click while recording: the template goes into the session's annotations (the frame is
+// the newest recorded pair at the click's time).
+void MainWindow::annotate_click(cv::Point2d px, bool raw_px) {
+  auto* rec = record_ ? record_->recorder() : nullptr;
+  if (!rec) return;
+  hal::session::TemplateAnnotation t;
+  t.eye = "left";
+  t.x_px = px.x;
+  t.y_px = px.y;
+  t.width_px = t.height_px = live_->options().tracker.template_size;  // the size asked for (smaller near a border)
+  t.label = raw_px ? "tool tip (raw left pixel)" : "tool tip (rectified left pixel)";
+  rec->add_template(latest_pair_time_s_, t);
 }
 
 void MainWindow::on_left_view_clicked(QPointF px, Qt::MouseButton button) {
@@ -212,9 +334,12 @@ void MainWindow::on_left_view_clicked(QPointF px, Qt::MouseButton button) {
   }
   if (button != Qt::LeftButton) return;
   live_->request_click(cv::Point2d(px.x(), px.y()), -std::numeric_limits<double>::infinity(), !rectified_view());
+  annotate_click(cv::Point2d(px.x(), px.y()), !rectified_view());
 }
 
 Status MainWindow::finish_live() {
+  if (record_) (void)record_->stop_recording();
+  if (player_) player_->stop();
   session_->stop_capturing();
   if (!live_ || live_finished_) return Status::success();
   live_finished_ = true;
@@ -293,6 +418,13 @@ void MainWindow::update_tool_markers(const pipeline::LiveFrame& f) {
 
 void MainWindow::build_menus() {
   QMenu* file = menuBar()->addMenu(tr("&File"));
+  file->addAction(tr("&Open session..."), this, [this] {
+    const QString dir = QFileDialog::getExistingDirectory(this, tr("Open a session folder"));
+    if (dir.isEmpty()) return;
+    if (Status st = open_session(dir); !st) error_label_->setText(QString::fromStdString(st.error()));
+  }, QKeySequence::Open);
+  file->addAction(tr("&Close session"), this, &MainWindow::close_session);
+  file->addSeparator();
   file->addAction(tr("&Quit"), this, &QWidget::close, QKeySequence::Quit);
   QMenu* capture = menuBar()->addMenu(tr("&Capture"));
   QAction* start = capture->addAction(tr("&Start Capturing"), session_.get(), &CaptureSession::start_capturing);
@@ -377,6 +509,7 @@ void MainWindow::check_calibration_against(cv::Size camera_size) {
 void MainWindow::on_pair(const hal::StereoPair& pair) {
   // Coalesce: if the GUI fell behind, only the newest pair is converted and drawn.
   latest_pair_ = pair;
+  latest_pair_time_s_ = std::max(pair.left.time_s, pair.right.time_s);
   if (pair_scheduled_) return;
   pair_scheduled_ = true;
   QTimer::singleShot(0, this, &MainWindow::show_latest_pair);

@@ -6,6 +6,7 @@
 
 #include <acquisition/capture_session.h>
 #include <acquisition/device_factory.h>
+#include <acquisition/session_player.h>
 #include <core/clock.h>
 #include <tracking/calibration.h>
 #include <tracking/rectifier.h>
@@ -32,6 +33,8 @@ class CalibrationDialog;
 class ControlBar;
 class ForcePanel;
 class LivePalpationPanel;
+class RecordPanel;
+class ReplayPanel;
 class TrackingPanel;
 class RightEyeOutput;
 class VideoPanel;
@@ -48,6 +51,9 @@ struct MainWindowOptions {
   bool show_right_eye_window = false;  // without a right-eye screen: open the right-eye output as a window
   bool measure_gui = false;         // measure the GUI thread's stalls (a 5 ms heartbeat) for --print-stats
   std::string live_out;             // the live pipeline's files go here on exit (empty: none)
+  acquisition::DeviceSelection selection;  // the device names (what a recording writes into session.json)
+  std::string record_folder;        // Record puts sessions into record_folder/NAME (empty: ./sessions)
+  std::string open_session;         // --open-session DIR: open this recording for replay on launch
 };
 
 // Frame-to-screen and GUI-thread figures of the live loop (--print-stats).
@@ -74,6 +80,13 @@ class MainWindow final : public QMainWindow {
   PalpationPanel* palpation_panel() const { return palpation_; }
   LivePalpationPanel* live_palpation_panel() const { return live_palpation_; }
   TrackingPanel* tracking_panel() const { return tracking_; }
+  RecordPanel* record_panel() const { return record_; }
+  ReplayPanel* replay_panel() const { return replay_; }
+  // File > Open session...: stops capturing (and recording) and replays DIR through the
+  // views and the live pipeline, paused on its first frame; the one-line error.
+  Status open_session(const QString& dir);
+  void close_session();
+  acquisition::SessionPlayer* player() const { return player_.get(); }
   pipeline::LivePipeline& live_pipeline() { return *live_; }
   // What a left click at rectified-left pixel `px` does, on the first pair at or after at_time_s.
   void click_rectified(QPointF px, double at_time_s);
@@ -152,6 +165,13 @@ class MainWindow final : public QMainWindow {
   double heartbeat_last_s_ = -1.0;
   double last_painted_time_s_ = std::numeric_limits<double>::quiet_NaN();
   bool live_finished_ = false;
+
+  RecordPanel* record_ = nullptr;
+  ReplayPanel* replay_ = nullptr;
+  std::unique_ptr<acquisition::SessionPlayer> player_;
+  std::size_t annotated_points_ = 0;
+  double latest_pair_time_s_ = 0.0;  // session clock of the newest pair (annotation frames)  // palpated points already handed to the recorder
+  void annotate_click(cv::Point2d px, bool raw_px);
 };
 
 }  // namespace palpation::gui

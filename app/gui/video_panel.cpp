@@ -33,6 +33,11 @@ void VideoPanel::show_pair(const hal::StereoPair& pair) {
   }
 }
 
+void VideoPanel::set_paused(bool paused) {
+  paused_ = paused;
+  check_staleness();
+}
+
 void VideoPanel::set_capturing(bool capturing) {
   capturing_ = capturing;
   if (capturing) last_pair_s_ = -1.0;  // NO SIGNAL until the first pair of this run
@@ -44,6 +49,8 @@ void VideoPanel::check_staleness() {
   double age_s = 0.0;
   if (!capturing_) {
     state = pairs_shown_ > 0 ? FeedState::Stopped : FeedState::NoSignal;
+  } else if (paused_ && last_pair_s_ >= 0.0) {
+    state = FeedState::Paused;  // a replay held on its frame is not a stale feed
   } else if (last_pair_s_ < 0.0) {
     state = FeedState::NoSignal;
   } else {

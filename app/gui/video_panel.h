@@ -29,6 +29,8 @@ class VideoPanel final : public QWidget {
  public slots:
   void show_pair(const palpation::hal::StereoPair& pair);
   void set_capturing(bool capturing);
+  // A replay paused (or stepped): the views say PAUSED instead of STALE.
+  void set_paused(bool paused);
 
  private:
   void check_staleness();
@@ -40,6 +42,7 @@ class VideoPanel final : public QWidget {
   double last_pair_s_ = -1.0;  // clock time of the last pair shown, < 0: none since start
   double stale_after_s_ = 0.3;
   bool capturing_ = false;
+  bool paused_ = false;
   long long pairs_shown_ = 0;
 };
 

@@ -27,6 +27,8 @@ const std::vector<pipeline::OptionSpec>& specs() {
       {"live-out", "DIR", "on exit write the live pipeline's track.csv, palpation_log.csv, points.csv, summary.json, map.png"},
       {"safety-max", "N", "force at which the right-eye cue turns red (default 12 N)"},
       {"no-right-eye", "", "do not open the right-eye output window at launch (View > Right-eye output opens it)"},
+      {"open-session", "DIR", "open this recorded session for replay on launch (as File > Open session...), paused on its first frame"},
+      {"record-dir", "DIR", "folder that Record puts sessions into (default ./sessions)"},
     };
     v.insert(v.end(), own.begin(), own.end());
     return v;
@@ -90,6 +92,8 @@ Result<WorkstationOptions> parse_workstation_options(const std::vector<std::stri
   auto safety = args->get_double("safety-max", 12.0, 0.5, 100.0);
   if (!safety) return Error{safety.error()};
   o.safety_max_n = *safety;
+  o.open_session = args->get_or("open-session", "");
+  o.record_folder = args->get_or("record-dir", "sessions");
   return o;
 }
 

@@ -31,6 +31,8 @@ struct WorkstationOptions {
   std::string live_out;                  // --live-out DIR: the live pipeline's files on exit
   double safety_max_n = 12.0;            // --safety-max: the right-eye cue turns red
   bool show_right_eye = true;            // open the right-eye output as a window (--no-right-eye: not)
+  std::string open_session;              // --open-session DIR: replay this recording
+  std::string record_folder = "sessions";  // --record-dir: where Record puts sessions
   bool help = false;
 };
 

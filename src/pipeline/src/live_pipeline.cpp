@@ -190,6 +190,21 @@ class LivePipeline::Impl {
     input_cv_.notify_one();
   }
 
+  // A discontinuity in the input (a replay seeked): what is queued is dropped, the tracker
+  // stops, the force/track join and the online analysis start afresh.
+  void restart_stream() {
+    {
+      std::lock_guard<std::mutex> lock(input_mutex_);
+      pairs_.clear();
+      force_.clear();
+      click_.reset();
+      stop_tracking_ = true;
+      restart_stream_ = true;
+    }
+    input_cv_.notify_one();
+    reset_map();
+  }
+
   void wait_until_idle() {
     {
       std::unique_lock<std::mutex> lock(input_mutex_);
@@ -324,7 +339,7 @@ class LivePipeline::Impl {
     for (;;) {
       std::optional<QueuedPair> pair;
       std::vector<hal::ForceSample> force;
-      bool stop_tracking = false, finishing = false;
+      bool stop_tracking = false, finishing = false, restart = false;
       {
         std::unique_lock<std::mutex> lock(input_mutex_);
         input_cv_.wait(lock, [&] { return finishing_ || !pairs_.empty() || !force_.empty() || stop_tracking_; });
@@ -337,6 +352,8 @@ class LivePipeline::Impl {
         force.swap(force_);
         stop_tracking = stop_tracking_;
         stop_tracking_ = false;
+        restart = restart_stream_;
+        restart_stream_ = false;
         finishing = finishing_ && pairs_.empty();  // a click waits for its pair (due_click, per pair)
         tracking_busy_ = true;
       }
@@ -345,6 +362,11 @@ class LivePipeline::Impl {
         if (stop_tracking) {
           tracker_.reset();
           contact_mm_.reset();
+        }
+        if (restart) {
+          joiner_ = ForceTrackJoiner(kMaxTrackGapS);
+          latest_force_.reset();
+          disparities_.clear();
         }
         for (const auto& s : force) {
           joiner_.add_force(s);
@@ -815,6 +837,7 @@ class LivePipeline::Impl {
   std::condition_variable input_cv_;
   std::condition_variable idle_cv_;  // tracking_busy_ went false (wait_until_idle)
   bool tracking_busy_ = false;
+  bool restart_stream_ = false;
   bool tracking_done_ = false;
   std::deque<QueuedPair> pairs_;
   std::vector<hal::ForceSample> force_;
@@ -907,6 +930,7 @@ void LivePipeline::submit_force(const std::vector<hal::ForceSample>& samples) { 
 void LivePipeline::request_click(cv::Point2d px, double at_time_s, bool raw_px) { impl_->request_click(px, at_time_s, raw_px); }
 void LivePipeline::stop_tracking() { impl_->stop_tracking(); }
 void LivePipeline::wait_until_idle() { impl_->wait_until_idle(); }
+void LivePipeline::restart_stream() { impl_->restart_stream(); }
 void LivePipeline::reset_map() { impl_->reset_map(); }
 void LivePipeline::set_reference_map(const stiffness::StiffnessMap& map, double d) { impl_->set_reference_map(map, d); }
 void LivePipeline::set_target_force_n(double n) { impl_->set_target_force_n(n); }

@@ -130,6 +130,8 @@ json::Value to_json(const SessionMetadata& m) {
   j["format_version"] = m.format_version;
   j["complete"] = m.complete;
   j["created_utc"] = m.created_utc;
+  if (!m.name.empty()) j["name"] = m.name;
+  if (!m.notes.empty()) j["notes"] = m.notes;
   j["start_time_s"] = m.start_time_s;
   j["fps"] = m.fps;
   j["force_rate_hz"] = m.force_rate_hz;
@@ -225,6 +227,8 @@ Result<SessionMetadata> metadata_from_json(const json::Value& j) {
   top.known("format_version");
   top.boolean("complete", m.complete);
   top.string("created_utc", m.created_utc);
+  top.string("name", m.name);
+  top.string("notes", m.notes);
   top.number("start_time_s", m.start_time_s);
   top.number("fps", m.fps);
   top.number("force_rate_hz", m.force_rate_hz);

@@ -142,6 +142,9 @@ class LivePipeline final : public QObject {
   // batches every time, so its files are byte-identical across runs; the live loop never
   // calls it. Not from a worker (a direct-connected slot of this pipeline's signals).
   void wait_until_idle();
+  // The input jumps (a replay was seeked or stepped back): queued input is dropped, tracking
+  // stops, the force/track join and the map start afresh (as reset_map()).
+  void restart_stream();
   // Forget the points and the map (the force/track history too): a fresh map.
   void reset_map();
   // A map to show on the right eye while the live analysis has no point yet (e.g. an analysed

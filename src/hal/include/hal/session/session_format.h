@@ -90,6 +90,8 @@ struct UnknownMembers {
 struct SessionMetadata {
   int format_version = kFormatVersion;
   std::string created_utc;                // wall-clock start, ISO 8601, for people only
+  std::string name;                       // the session's name as given at Record (optional, "name")
+  std::string notes;                      // the user's notes (optional, "notes")
   double start_time_s = 0.0;              // session monotonic clock at the start
   double fps = 30.0;                      // nominal camera frame rate
   double force_rate_hz = 0.0;             // nominal interrogator rate, 0 = no force sensor
