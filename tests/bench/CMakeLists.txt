@@ -29,6 +29,11 @@ if(TARGET bench_live)
   target_link_libraries(bench_live PRIVATE palpation::pipeline palpation::acquisition)
 endif()
 
+# bench_session records and replays through the acquisition recorder/player and the live pipeline.
+if(TARGET bench_session)
+  target_link_libraries(bench_session PRIVATE palpation::pipeline palpation::acquisition)
+endif()
+
 # bench_stiffness joins 30 Hz track rows to the force as the live pipeline does.
 if(TARGET bench_stiffness)
   target_link_libraries(bench_stiffness PRIVATE palpation::pipeline)

@@ -260,6 +260,16 @@ class SessionPlayer::Impl {
       double error_s = std::numeric_limits<double>::quiet_NaN();
       if (paced) {
         if (!anchored_) {
+          // Pre-roll: start the clock once the read-ahead is full (at most 0.5 s), so the
+          // first pairs after play or a seek are not late while the decoders warm up.
+          const auto want = static_cast<std::size_t>(std::min<std::int64_t>(
+              static_cast<std::int64_t>(std::max<std::size_t>(options_.read_ahead_pairs, 1)), last_ - next_ + 1));
+          const std::uint64_t control = control_;
+          cv_.wait_for(lock, std::chrono::milliseconds(500), [&] {
+            return stopping_ || control_ != control || (decoded_[0].size() >= want && decoded_[1].size() >= want);
+          });
+          if (stopping_) return;
+          if (control_ != control) continue;
           anchor_clock_s_ = clock_->now_s();
           anchor_session_s_ = session_time(pos);
           anchored_ = true;
