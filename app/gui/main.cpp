@@ -47,6 +47,30 @@ int main(int argc, char** argv) {
     return 0;
   }
   auto clock = std::make_shared<palpation::MonotonicClock>();
+  // A session folder named for the devices is replayed by the session player (File > Open
+  // session...), not by replay cameras behind the 30 ms capture rounds: those decode inline
+  // in the grabber threads and decode every frame they skip, which on a loaded machine fell
+  // to about one frame per second (docs/gui.md). The capture session keeps the simulated rig.
+  {
+    namespace acq = palpation::acquisition;
+    auto l = acq::parse_camera_name(options->devices.camera_left);
+    if (l && l->kind == acq::DeviceKind::Session) {
+      auto r = acq::parse_camera_name(options->devices.camera_right);
+      auto f = acq::parse_force_name(options->devices.force);
+      const bool same = r && r->kind == acq::DeviceKind::Session && r->path == l->path && f &&
+                        (options->devices.force == "none" || (f->kind == acq::DeviceKind::Session && f->path == l->path));
+      if (!same) {
+        std::cerr << "palpation-workstation: a session folder replays as a whole: give the same folder for "
+                     "--camera-left, --camera-right and --force (or --force none), or use --open-session DIR\n";
+        return 2;
+      }
+      if (options->open_session.empty()) options->open_session = l->path;
+      const auto sim = options->devices.sim;
+      options->devices = acq::DeviceSelection{};
+      options->devices.sim = sim;
+    }
+  }
+  if (!options->open_session.empty()) options->autostart = false;
   auto devices = palpation::acquisition::make_rig_devices(options->devices, clock);
   if (!devices) {
     std::cerr << "palpation-workstation: " << devices.error() << "\n";

@@ -280,11 +280,16 @@ class SessionPlayer::Impl {
         for (;;) {
           const double remaining = due - clock_->now_s();
           if (remaining <= 0) break;
-          if (remaining > 0.002) {
+          if (remaining > 0.0015) {
             cv_.wait_for(lock, std::chrono::duration<double>(std::min(remaining - 0.001, 0.02)));
-          } else {  // the last 2 ms: short sleeps, a condition wait can oversleep by a timer slack
+          } else {
+            // The last ~1 ms: yield-spin. A sleep here wakes > 1 ms late now and then on this
+            // (virtual) machine (a 30 Hz sleep loop: 6-14 of 900 wakes; spinning: 0-3).
+            // Bounded in real time, so a stop or a control call (or a test's manual clock
+            // that does not move) is seen within 2 ms.
             lock.unlock();
-            std::this_thread::sleep_for(std::chrono::microseconds(100));
+            const auto spin_end = std::chrono::steady_clock::now() + std::chrono::milliseconds(2);
+            while (clock_->now_s() < due && std::chrono::steady_clock::now() < spin_end) std::this_thread::yield();
             lock.lock();
           }
           if (stopping_ || control_ != control) {
@@ -318,7 +323,8 @@ class SessionPlayer::Impl {
       const bool tail = pos == static_cast<std::int64_t>(session_->frames().size()) - 1;
       while (next_force_ < force.size() && (tail || force[next_force_].time_s <= t)) samples.push_back(force[next_force_++]);
       emitting_ = true;
-      cv_.notify_all();  // decoders refill
+      // The decoders refill after the pair went out (the notify below): woken now, both could
+      // take the two cores between the due time and the emit.
       lock.unlock();
 
       std::string error;

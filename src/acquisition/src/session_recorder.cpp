@@ -13,6 +13,7 @@
 #include <deque>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <mutex>
 #include <thread>
 
@@ -281,6 +282,32 @@ class SessionRecorder::Impl {
       if (stop_reason_.empty()) {
         Status s = Status::success();
         if (!writer_ && !pairs.empty()) s = ensure_writer(pairs.front());
+        // The reader refuses rows whose times go back (a device clock that stepped, a
+        // capture restarted): they are left out here, counted and logged, so what is written
+        // always reads back.
+        std::int64_t backwards = 0;
+        for (auto it = pairs.begin(); it != pairs.end();) {
+          if (it->left.time_s < last_left_s_ || it->right.time_s < last_right_s_) {
+            ++backwards;
+            it = pairs.erase(it);
+          } else {
+            last_left_s_ = it->left.time_s;
+            last_right_s_ = it->right.time_s;
+            ++it;
+          }
+        }
+        const std::size_t force_in = force.size();
+        force.erase(std::remove_if(force.begin(), force.end(),
+                                   [&](const hal::ForceSample& f) {
+                                     if (f.time_s < last_force_s_) return true;
+                                     last_force_s_ = f.time_s;
+                                     return false;
+                                   }),
+                    force.end());
+        if (backwards > 0 || force.size() < force_in)
+          write_event({clock_->now_s(), "drop",
+                       std::to_string(backwards) + " pair(s) and " + std::to_string(force_in - force.size()) +
+                           " force sample(s) whose time went backwards"});
         if (s && writer_) {
           early_force_.insert(early_force_.end(), force.begin(), force.end());
           if (!early_force_.empty()) {
@@ -315,6 +342,10 @@ class SessionRecorder::Impl {
           if (s && pairs.empty()) s = writer_->flush();
         } else if (s) {
           early_force_.insert(early_force_.end(), force.begin(), force.end());  // before the first pair
+          // Bounded: without video nothing is written; keep the newest minute (at 1 kHz).
+          if (early_force_.size() > kMaxEarlyForce)
+            early_force_.erase(early_force_.begin(),
+                               early_force_.begin() + static_cast<std::ptrdiff_t>(early_force_.size() - kMaxEarlyForce));
           // A session without pairs yet keeps its annotations for when the writer exists.
           std::lock_guard<std::mutex> lock(mutex_);
           templates_.insert(templates_.begin(), templates.begin(), templates.end());
@@ -362,6 +393,10 @@ class SessionRecorder::Impl {
   std::unique_ptr<hs::SessionWriter> writer_;
   std::vector<hal::ForceSample> early_force_;
   std::vector<double> pair_times_;
+  double last_left_s_ = -std::numeric_limits<double>::infinity();
+  double last_right_s_ = -std::numeric_limits<double>::infinity();
+  double last_force_s_ = -std::numeric_limits<double>::infinity();
+  static constexpr std::size_t kMaxEarlyForce = 60000;
   std::ofstream events_;
   std::vector<Event> early_events_;
   double last_disk_check_s_ = -1e300;

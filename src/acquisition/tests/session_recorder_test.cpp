@@ -155,6 +155,25 @@ TEST(SessionRecorder, StopsCleanlyWhenTheDiskIsAlmostFullAndKeepsWhatWasWritten)
   EXPECT_NE(read_text(dir + "/events.csv").find(",disk,"), std::string::npos);
 }
 
+TEST(SessionRecorder, TimesThatGoBackAreLeftOutSoTheSessionStillReads) {
+  const std::string dir = ht::scratch_dir("rec");
+  auto r = SessionRecorder::start(dir, test_metadata(), "", {}, nullptr);
+  ASSERT_TRUE(r) << r.error();
+  std::uint64_t serial = 0;
+  feed(**r, 10, serial);
+  auto back = ht::synthetic_pair(3);  // a capture restarted on an older clock
+  back.index = 10;
+  (*r)->submit_pair(back);
+  (*r)->submit_force({ht::synthetic_force(5)});  // 5 ms: long before the last sample
+  ASSERT_TRUE((*r)->stop());
+  auto s = hal::session::SessionReader::open(dir);
+  ASSERT_TRUE(s) << s.error();
+  EXPECT_EQ((*s)->frames().size(), 10u);
+  EXPECT_EQ((*s)->force().size(), static_cast<std::size_t>(serial));
+  EXPECT_NE(read_text(dir + "/events.csv").find("whose time went backwards"), std::string::npos)
+      << read_text(dir + "/events.csv");
+}
+
 TEST(SessionRecorder, RefusesANonEmptyFolderAndALossyCodec) {
   const std::string dir = ht::scratch_dir("rec");
   std::filesystem::create_directories(dir);
