@@ -41,7 +41,7 @@ struct SessionRecorderOptions {
   std::string codec = "HFYU";             // FourCC: HFYU (default) or FFV1
   bool color = true;                      // BGR; false: grey streams
   int frames_per_segment = 15;            // 0.5 s at 30 Hz: the most a kill can lose
-  std::size_t max_pending_pairs = 30;     // pairs waiting for the encoder (1 s, ~55 MB at 640x480); beyond: dropped
+  std::size_t max_pending_pairs = 60;     // pairs waiting for the encoder (2 s, ~110 MB at 640x480); beyond: dropped
   double flush_interval_s = 0.25;         // CSV rows reach the disk at least this often
   double checkpoint_interval_s = 1.0;     // session.json with the running counts
   std::uint64_t min_free_bytes = 500ull << 20;  // stop cleanly below this much free space
