@@ -2,6 +2,7 @@
 // capture (the simulated rig by default) -> rectify -> tool-tip tracker from a scripted click
 // -> online presses -> stiffness map, for --seconds of real time, then the pipeline's files.
 #include "cli/commands.h"
+#include "cli/qt_app.h"
 
 #include <acquisition/capture_session.h>
 #include <acquisition/device_factory.h>
@@ -85,15 +86,7 @@ int run_live(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   auto calib = tracking::load_calibration(calib_path, focus);
   if (!calib) return fail("--calib " + calib_path + ": " + calib.error(), 2);
 
-  std::unique_ptr<QCoreApplication> app;  // Qt wants one for its threads; tests may already have one
-  int qt_argc = 1;
-  char qt_name[] = "palpation";
-  char* qt_argv[] = {qt_name, nullptr};
-  if (!QCoreApplication::instance()) {
-    app = std::make_unique<QCoreApplication>(qt_argc, qt_argv);
-    // Qt adopts the user's locale (setlocale(LC_ALL, "")): the files' numbers must not.
-    std::setlocale(LC_NUMERIC, "C");
-  }
+  const auto app = core_app_if_none();  // Qt wants one for its threads
 
   auto clock = std::make_shared<MonotonicClock>();
   auto devices = acquisition::make_rig_devices(*selection, clock);

@@ -2,6 +2,7 @@
 // --seconds of real time through the workstation's recorder (own thread, HuffYUV, 0.5 s
 // segments, drops counted, never blocking the grabbers).
 #include "cli/commands.h"
+#include "cli/qt_app.h"
 
 #include <acquisition/capture_session.h>
 #include <acquisition/device_factory.h>
@@ -87,14 +88,7 @@ int run_record(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   if (codec != "HFYU" && codec != "FFV1") return fail("--codec " + codec + ": use HFYU or FFV1", 2);
   const std::string dir = *args->get("out");
 
-  std::unique_ptr<QCoreApplication> app;  // Qt wants one for its threads; tests may already have one
-  int qt_argc = 1;
-  char qt_name[] = "palpation";
-  char* qt_argv[] = {qt_name, nullptr};
-  if (!QCoreApplication::instance()) {
-    app = std::make_unique<QCoreApplication>(qt_argc, qt_argv);
-    std::setlocale(LC_NUMERIC, "C");  // Qt adopts the user's locale: the files' numbers must not
-  }
+  const auto app = core_app_if_none();  // Qt wants one for its threads
 
   auto clock = std::make_shared<MonotonicClock>();
   auto devices = acquisition::make_rig_devices(*selection, clock);

@@ -4,6 +4,7 @@
 // submission waits for the pipeline to take it in, so no pair is skipped and two replays of
 // one session with the same options write byte-identical files.
 #include "cli/commands.h"
+#include "cli/qt_app.h"
 
 #include <acquisition/session_player.h>
 #include <pipeline/live_pipeline.h>
@@ -118,14 +119,7 @@ int run_replay(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
     return fail("--click needs a stereo calibration: the session has none (give --calib FILE)", 2);
   }
 
-  std::unique_ptr<QCoreApplication> app;  // Qt wants one for its threads; tests may already have one
-  int qt_argc = 1;
-  char qt_name[] = "palpation";
-  char* qt_argv[] = {qt_name, nullptr};
-  if (!QCoreApplication::instance()) {
-    app = std::make_unique<QCoreApplication>(qt_argc, qt_argv);
-    std::setlocale(LC_NUMERIC, "C");  // Qt adopts the user's locale: the files' numbers must not
-  }
+  const auto app = core_app_if_none();  // Qt wants one for its threads
 
   auto clock = std::make_shared<MonotonicClock>();
   pipeline::LivePipelineOptions lo;

@@ -5,6 +5,7 @@
 
 #include <pipeline/command_line.h>
 #include "cli/commands.h"
+#include "cli/import_export_common.h"
 
 #include <hal/session/session_writer.h>
 #include <hal/sim/sim_rig.h>
@@ -183,23 +184,6 @@ Result<SimulateOptions> parse_options(const Args& args) {
   return o;
 }
 
-// mkdtemp of DIR.partial-XXXXXX beside DIR (creating DIR's parents).
-Result<fs::path> make_partial_dir(const fs::path& out) {
-  fs::path parent = out.has_parent_path() ? out.parent_path() : fs::path(".");
-  std::error_code ec;
-  fs::create_directories(parent, ec);
-  std::string tmpl = (parent / (out.filename().string() + ".partial-XXXXXX")).string();
-  std::vector<char> buf(tmpl.begin(), tmpl.end());
-  buf.push_back('\0');
-  if (!::mkdtemp(buf.data()))
-    return Result<fs::path>::failure("--out: cannot create a folder in " + parent.string() + " (" +
-                                     std::strerror(errno) + ")");
-  // mkdtemp makes it 0700; a session folder gets the usual permissions.
-  const mode_t mask = ::umask(0);
-  ::umask(mask);
-  fs::permissions(buf.data(), static_cast<fs::perms>(0777 & ~mask), ec);
-  return fs::path(buf.data());
-}
 
 // Moves the finished folder into place (replacing DIR when --force).
 Status publish(const fs::path& partial, const fs::path& out) {
@@ -350,7 +334,7 @@ int run_simulate(const CommandArgs& argv, std::ostream& out, std::ostream& err) 
     err << "palpation simulate: " << rig.error() << "\n";
     return 2;
   }
-  auto partial = make_partial_dir(opt->out);
+  auto partial = io::make_partial_dir(opt->out);
   if (!partial) {
     err << "palpation simulate: " << partial.error() << "\n";
     return 2;

@@ -1,5 +1,5 @@
 #pragma once
-// Helpers shared by `palpation import` and `palpation export`: locale-independent number
+// Helpers shared by `palpation import`, `export` and `simulate`: locale-independent number
 // parsing (std::from_chars, never the process locale), the --out checks, and building a
 // session in DIR.partial-XXXXXX beside DIR that is renamed into place only when complete.
 
