@@ -24,6 +24,7 @@
 #include <QStatusBar>
 #include <QVBoxLayout>
 
+#include <pipeline/recording.h>
 #include <pipeline/track_csv.h>
 #include <stiffness/grouping.h>
 #include <tracking/calibration_io.h>
@@ -55,6 +56,7 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
                        QWidget* parent)
     : QMainWindow(parent), clock_(std::move(clock)), options_(options) {
   setWindowTitle(tr("Palpation workstation"));
+  const auto recording_metadata = pipeline::recording_metadata(options_.selection, devices);  // while the devices are here
   session_ = std::make_unique<CaptureSession>(std::move(devices.devices), clock_);
   rig_ = std::move(devices);
 
@@ -73,7 +75,7 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
   live_palpation_->set_canvas_provider([this] { return shown_frame_ ? shown_frame_->left_bgr : cv::Mat(); });
   RecordPanelContext rc;
   rc.session = session_.get();
-  rc.selection = &options_.selection;
+  rc.metadata = recording_metadata;
   rc.rig = &rig_;
   rc.calibration_file = options_.calibration_file;
   rc.folder = options_.record_folder.empty() ? std::string("sessions") : options_.record_folder;

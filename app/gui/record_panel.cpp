@@ -65,14 +65,15 @@ RecordPanel::~RecordPanel() { (void)stop_recording(); }
 
 Status RecordPanel::start_recording() {
   if (recorder_) return Status::success();
-  if (!context_.session || !context_.selection || !context_.rig) return Status::failure("recording: no capture session");
+  if (!context_.session || !context_.rig) return Status::failure("recording: no capture session");
   const std::string name = name_->text().trimmed().toStdString();
   if (name.empty() || name.find('/') != std::string::npos || name == "." || name == "..")
     return Status::failure("session name '" + name + "': give a folder name without '/'");
   const std::string dir = (std::filesystem::path(context_.folder) / name).string();
   auto calib = pipeline::recording_calibration_yaml(context_.calibration_file, *context_.rig);
   if (!calib) return Status::failure(calib.error());
-  auto meta = pipeline::recording_metadata(*context_.selection, *context_.rig);
+  auto meta = context_.metadata;
+  meta.created_utc = hal::session::utc_now_iso8601();
   meta.name = name;
   meta.notes = notes_->text().trimmed().toStdString();
   auto r = acquisition::SessionRecorder::start(dir, meta, *calib, {}, context_.clock);

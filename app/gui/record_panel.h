@@ -25,8 +25,10 @@ namespace palpation::gui {
 
 struct RecordPanelContext {
   acquisition::CaptureSession* session = nullptr;
-  const acquisition::DeviceSelection* selection = nullptr;  // device names for session.json
-  const acquisition::RigDevices* rig = nullptr;             // fps, force rate, the sim rig's calibration
+  // Devices, fps and force rate for session.json (pipeline::recording_metadata, taken before
+  // the devices moved into the capture session).
+  hal::session::SessionMetadata metadata;
+  const acquisition::RigDevices* rig = nullptr;             // the sim rig's calibration
   std::string calibration_file;                             // copied in when set
   std::string folder;                                       // sessions go into folder/NAME
   std::shared_ptr<const Clock> clock;

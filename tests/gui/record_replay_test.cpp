@@ -18,6 +18,7 @@
 #include <QSpinBox>
 #include <QtTest>
 
+#include <cmath>
 #include <filesystem>
 #include <sstream>
 #include <unistd.h>
@@ -76,6 +77,10 @@ class RecordReplayTest : public QObject {
     QVERIFY((*s)->frames().size() >= 30);
     QCOMPARE((*s)->metadata().video.codec, std::string("HFYU"));
     QCOMPARE((*s)->metadata().name, std::string("take1"));
+    // From the devices (read before they moved into the capture session).
+    QCOMPARE((*s)->metadata().left_camera, std::string("sim"));
+    QVERIFY(std::abs((*s)->metadata().fps - 1.0 / 0.030) < 1e-6);
+    QCOMPARE((*s)->metadata().force_rate_hz, 1000.0);
     QCOMPARE(QString::fromStdString((*s)->metadata().notes), QString("phantom 3, Rüdiger's needle driver, 0,5 mm/s"));
     QCOMPARE((*s)->metadata().templates.size(), std::size_t(1));
     QCOMPARE((*s)->metadata().templates[0].x_px, 250.0);
