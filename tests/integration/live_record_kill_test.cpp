@@ -109,7 +109,9 @@ TEST(RecordKill, AKilledRecordingKeepsAllButTheLastSecondAndReplays) {
   const long long force = json_int(json, "force_samples");
   EXPECT_GE(frames, second_before.pairs) << "pairs received by " << second_before.t_s << " s, killed at " << kill_t << " s";
   EXPECT_GE(force, second_before.force) << "force samples by " << second_before.t_s << " s";
-  EXPECT_LE(frames, seen.back().pairs);
+  // Nothing invented: at most what was received by the last progress line, plus the pair or
+  // two that can arrive between that line and the kill.
+  EXPECT_LE(frames, seen.back().pairs + 2);
 
   // The result replays through the pipeline, every pair.
   std::ostringstream rout, rerr;
