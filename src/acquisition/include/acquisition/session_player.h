@@ -7,8 +7,9 @@
 // Why not the replay devices behind CaptureSession: the capture round timer (30 ms) does
 // not run at the recording's frame rate and a grabber thread decodes inline, so pairs came
 // late, doubled or skipped. Here:
-//  - two decoder threads (left, right) read ahead a bounded number of pairs from disk
-//    (memory stays flat however long the session is);
+//  - two decoder threads (left, right) read ahead a bounded number of pairs from disk (the
+//    video's memory stays flat however long the session is; frames.csv and force.csv are
+//    held by the SessionReader: ~80 bytes a force sample);
 //  - a pacer thread emits each pair at its recorded time (scaled by the speed) on the
 //    given Clock, every pair, none skipped; the force samples up to a pair's time go out
 //    just before it, in serial order;
