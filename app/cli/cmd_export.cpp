@@ -9,6 +9,8 @@
 #include "cli/commands.h"
 #include "cli/import_export_common.h"
 
+#include <pipeline/track_csv.h>
+
 #include <hal/session/session_reader.h>
 #include <hal/session/session_writer.h>
 
@@ -186,8 +188,7 @@ int run_export(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
     return fail(failure->code, failure->message);
   }
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  char secs[32];
-  std::snprintf(secs, sizeof secs, "%.2f", wall_s);
+  const std::string secs = pipeline::format_fixed(wall_s, 2);  // not the process locale
   const auto& first = frames[static_cast<std::size_t>(positions.front())];
   const auto& last = frames[static_cast<std::size_t>(positions.back())];
   out << "wrote " << out_dir->string() << ": " << positions.size() << " pairs (frames " << first.frame << " .. "

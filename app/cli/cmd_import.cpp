@@ -8,6 +8,8 @@
 #include "cli/commands.h"
 #include "cli/import_export_common.h"
 
+#include <pipeline/track_csv.h>
+
 #include <hal/session/session_writer.h>
 
 #include <opencv2/core.hpp>
@@ -510,8 +512,7 @@ int run_import(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   }
   for (const auto& w : warnings) err << "palpation import: warning: " << w << "\n";
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  char secs[32];
-  std::snprintf(secs, sizeof secs, "%.2f", wall_s);
+  const std::string secs = pipeline::format_fixed(wall_s, 2);  // not the process locale
   out << "wrote " << out_dir->string() << ": " << pairs << " pairs " << size_text(l0)
       << (m.video.color ? " BGR" : " grey") << " at " << io::format_double(fps) << " fps, " << force.size()
       << " force samples" << (calib_text.empty() ? ", no calibration" : ", calibration.yaml") << " in " << secs

@@ -9,10 +9,10 @@
 #include <acquisition/session_recorder.h>
 #include <pipeline/device_options.h>
 #include <pipeline/recording.h>
+#include <pipeline/track_csv.h>
 
 #include <QCoreApplication>
 
-#include <charconv>
 #include <chrono>
 #include <clocale>
 #include <csignal>
@@ -39,14 +39,9 @@ const std::vector<OptionSpec>& specs() {
   return s;
 }
 
-std::string fixed(double v, int digits) {
-  char buf[64];
-  auto r = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::fixed, digits);
-  return std::string(buf, r.ptr);
-}
 
 std::string progress_line(const acquisition::RecorderStats& s) {
-  return "t_s=" + fixed(s.elapsed_s, 2) + " pairs=" + std::to_string(s.pairs_received) +
+  return "t_s=" + pipeline::format_fixed(s.elapsed_s, 2) + " pairs=" + std::to_string(s.pairs_received) +
          " written=" + std::to_string(s.pairs_written) + " dropped=" + std::to_string(s.pairs_dropped) +
          " force=" + std::to_string(s.force_samples_written) + " bytes=" + std::to_string(s.bytes_on_disk);
 }
@@ -133,7 +128,7 @@ int run_record(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   if (progress) out << progress_line(st) << std::endl;
   out << st.pairs_written << " pairs, " << st.force_samples_written << " force samples, " << st.pairs_dropped
       << " dropped by the recorder, " << counters.dropped_left << "/" << counters.dropped_right
-      << " frames lost by the grabbers, " << (st.bytes_on_disk >> 20) << " MB in " << fixed(st.elapsed_s, 2)
+      << " frames lost by the grabbers, " << (st.bytes_on_disk >> 20) << " MB in " << pipeline::format_fixed(st.elapsed_s, 2)
       << " s -> " << dir << "\n";
   if (!stopped_by_itself.empty()) return fail(stopped_by_itself, 1);
   if (!closed) return fail(closed.error(), 1);

@@ -8,11 +8,11 @@
 
 #include <acquisition/session_player.h>
 #include <pipeline/live_pipeline.h>
+#include <pipeline/track_csv.h>
 #include <tracking/calibration_io.h>
 
 #include <QCoreApplication>
 
-#include <charconv>
 #include <clocale>
 #include <cmath>
 #include <memory>
@@ -39,13 +39,7 @@ const std::vector<OptionSpec>& specs() {
   return s;
 }
 
-std::string fixed(double v, int digits) {
-  char buf[64];
-  auto r = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::fixed, digits);
-  return std::string(buf, r.ptr);
-}
 
-std::string ms_text(double v) { return std::isfinite(v) ? fixed(v, 3) : std::string(); }
 
 }  // namespace
 
@@ -105,8 +99,8 @@ int run_replay(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
     if (t <= *to) po.last_position = static_cast<std::int64_t>(i);
   }
   if (po.first_position < 0 || po.last_position < po.first_position)
-    return fail("no pair of " + dir + " lies in the range --from/--to (" + fixed(frames.front().t_left_s, 3) + " .. " +
-                    fixed(frames.back().t_left_s, 3) + " s)",
+    return fail("no pair of " + dir + " lies in the range --from/--to (" + pipeline::format_fixed(frames.front().t_left_s, 3) + " .. " +
+                    pipeline::format_fixed(frames.back().t_left_s, 3) + " s)",
                 2);
 
   std::string calib_path = args->get_or("calib", (*session)->calibration_path());
@@ -194,10 +188,10 @@ int run_replay(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   if (args->flag("print-stats")) {
     out << "player_pairs=" << ps.pairs_emitted << "\nplayer_force_samples=" << ps.force_samples_emitted
         << "\nplayer_late_pairs=" << ps.late_pairs << "\nplayer_resyncs=" << ps.resyncs
-        << "\nplayer_decode_errors=" << ps.decode_errors << "\nplayer_timing_error_p50_ms=" << ms_text(ps.timing_error_p50_ms)
-        << "\nplayer_timing_error_p99_ms=" << ms_text(ps.timing_error_p99_ms)
-        << "\nplayer_timing_error_max_ms=" << ms_text(ps.timing_error_max_ms)
-        << "\nplayer_decode_ms_p50=" << ms_text(ps.decode_ms_p50) << "\n"
+        << "\nplayer_decode_errors=" << ps.decode_errors << "\nplayer_timing_error_p50_ms=" << pipeline::format_fixed(ps.timing_error_p50_ms, 3)
+        << "\nplayer_timing_error_p99_ms=" << pipeline::format_fixed(ps.timing_error_p99_ms, 3)
+        << "\nplayer_timing_error_max_ms=" << pipeline::format_fixed(ps.timing_error_max_ms, 3)
+        << "\nplayer_decode_ms_p50=" << pipeline::format_fixed(ps.decode_ms_p50, 3) << "\n"
         << pipeline::stats_text(stats);
   }
   return 0;

@@ -2,6 +2,8 @@
 
 #include <acquisition/capture_session.h>  // register_capture_metatypes
 
+#include "recent_values.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -15,25 +17,6 @@ namespace palpation::acquisition {
 namespace hs = hal::session;
 
 namespace {
-
-// Percentile of an unsorted copy (small windows: the stats are read rarely).
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  const auto k = static_cast<std::size_t>(std::min<double>(static_cast<double>(v.size() - 1),
-                                                           std::floor(q * static_cast<double>(v.size() - 1) + 0.5)));
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
-  return v[k];
-}
-
-// A bounded window of the most recent values (flat memory over a long replay).
-struct Window {
-  std::vector<double> values;
-  std::size_t next = 0;
-  void add(double x, std::size_t capacity = 20000) {
-    if (values.size() < capacity) values.push_back(x);
-    else values[next++ % capacity] = x;
-  }
-};
 
 // The sample with this serial (force.csv is in serial order), else nullopt.
 std::optional<hal::ForceSample> sample_with_serial(const std::vector<hal::ForceSample>& force, std::uint64_t serial) {
@@ -186,10 +169,10 @@ class SessionPlayer::Impl {
   SessionPlayerStats stats() const {
     std::lock_guard<std::mutex> lock(mutex_);
     SessionPlayerStats s = stats_;
-    s.timing_error_p50_ms = percentile(timing_ms_.values, 0.5);
-    s.timing_error_p99_ms = percentile(timing_ms_.values, 0.99);
+    s.timing_error_p50_ms = timing_ms_.percentile(0.5);
+    s.timing_error_p99_ms = timing_ms_.percentile(0.99);
     s.timing_error_max_ms = timing_max_ms_;
-    s.decode_ms_p50 = percentile(decode_ms_.values, 0.5);
+    s.decode_ms_p50 = decode_ms_.percentile(0.5);
     return s;
   }
 
@@ -402,7 +385,7 @@ class SessionPlayer::Impl {
   std::deque<Decoded> decoded_[2];
   std::int64_t decode_next_[2] = {0, 0};
   SessionPlayerStats stats_;
-  Window timing_ms_, decode_ms_;
+  RecentValues timing_ms_{20000}, decode_ms_{20000};
   double timing_max_ms_ = std::numeric_limits<double>::quiet_NaN();
 
   std::thread decoders_[2];

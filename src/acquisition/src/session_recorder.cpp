@@ -3,6 +3,8 @@
 #include <acquisition/capture_session.h>  // register_capture_metatypes
 #include <hal/session/session_writer.h>
 
+#include "recent_values.h"
+
 #include <sys/statvfs.h>
 
 #include <algorithm>
@@ -162,11 +164,7 @@ class SessionRecorder::Impl {
     s.pending_pairs = static_cast<std::int64_t>(pairs_.size());
     s.bytes_on_disk = bytes_on_disk_;
     s.free_bytes = free_bytes_;
-    if (!encode_ms_.empty()) {
-      std::vector<double> v = encode_ms_;
-      std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-      s.encode_ms_p50 = v[v.size() / 2];
-    }
+    s.encode_ms_p50 = encode_ms_.percentile(0.5);
     s.stop_reason = stop_reason_;
     return s;
   }
@@ -309,14 +307,16 @@ class SessionRecorder::Impl {
                        std::to_string(backwards) + " pair(s) and " + std::to_string(force_in - force.size()) +
                            " force sample(s) whose time went backwards"});
         if (s && writer_) {
-          early_force_.insert(early_force_.end(), force.begin(), force.end());
-          if (!early_force_.empty()) {
-            s = writer_->write_force(early_force_);
+          if (!early_force_.empty()) {  // the samples from before the first pair go first, once
+            force.insert(force.begin(), early_force_.begin(), early_force_.end());
+            early_force_.clear();
+          }
+          if (!force.empty()) {
+            s = writer_->write_force(force);
             if (s) {
               std::lock_guard<std::mutex> lock(mutex_);
-              force_written_ += static_cast<std::int64_t>(early_force_.size());
+              force_written_ += static_cast<std::int64_t>(force.size());
             }
-            early_force_.clear();
           }
           for (const auto& p : pairs) {
             if (!s) break;
@@ -327,8 +327,7 @@ class SessionRecorder::Impl {
               pair_times_.push_back(std::max(p.left.time_s, p.right.time_s));
               std::lock_guard<std::mutex> lock(mutex_);
               ++pairs_written_;
-              if (encode_ms_.size() < 4096) encode_ms_.push_back((t1 - t0) * 1000.0);
-              else encode_ms_[encode_index_++ % 4096] = (t1 - t0) * 1000.0;
+              encode_ms_.add((t1 - t0) * 1000.0);
             }
           }
           for (auto& t : templates) {
@@ -412,8 +411,7 @@ class SessionRecorder::Impl {
   std::int64_t pairs_received_ = 0, pairs_written_ = 0, pairs_dropped_ = 0, drops_unlogged_ = 0, force_written_ = 0;
   std::uint64_t bytes_on_disk_ = 0;
   std::optional<std::uint64_t> free_bytes_;
-  std::vector<double> encode_ms_;
-  std::size_t encode_index_ = 0;
+  RecentValues encode_ms_{4096};
   std::string stop_reason_, first_error_;
   double end_s_ = 0.0;
   std::thread thread_;
