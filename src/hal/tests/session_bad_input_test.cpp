@@ -28,13 +28,6 @@ using namespace palpation::hal::session::testing;
 
 namespace {
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 void spit(const fs::path& p, const std::string& text) { std::ofstream(p, std::ios::binary | std::ios::trunc) << text; }
 
 bool one_line(const std::string& s) { return !s.empty() && s.find('\n') == std::string::npos; }

@@ -75,13 +75,6 @@ KillResult record_and_kill(const std::string& dir, int kill_after_frame, int ext
   return kr;
 }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 }  // namespace
 
 class SessionCrash : public ::testing::TestWithParam<int> {};

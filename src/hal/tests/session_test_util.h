@@ -9,10 +9,20 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
 #include <unistd.h>
 
 namespace palpation::hal::session::testing {
+
+// The whole file as bytes (empty when it cannot be read).
+inline std::string slurp(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
 
 inline std::string scratch_dir(const std::string& name) {
   auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
