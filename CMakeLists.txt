@@ -24,6 +24,7 @@ endif()
 
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d video)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(yaml-cpp 0.7 REQUIRED)  # ROS camera_info files (tracking), see docs/architecture.md
 find_package(Threads REQUIRED)
 find_package(Qt5 5.15 REQUIRED COMPONENTS Core Concurrent Network)
 if(PALPATION_BUILD_GUI)

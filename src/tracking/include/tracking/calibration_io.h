@@ -51,8 +51,10 @@ struct RosCameraInfo {
   std::string distortion_model;
   cv::Mat K, D, R, P;  // 3x3, 1xN, 3x3, 3x4 (CV_64F)
 };
-// Parses the YAML subset camera_info files use: `key: scalar`, and `key:` followed by an
-// indented map with rows, cols, data: [flow list, possibly over several lines]; # comments.
+// Parses a camera_info file's text (any valid YAML spelling: block or flow style, comments,
+// anchors/aliases, quoted scalars; read with yaml-cpp). Numbers are read independently of the
+// locale. Errors are one line, with the YAML line number where there is one ("line 7: ...");
+// import_ros_camera_info puts the file name in front.
 Result<RosCameraInfo> parse_ros_camera_info(const std::string& text);
 Result<StereoCalibration> import_ros_camera_info(const std::string& left_path, const std::string& right_path);
 

@@ -1,0 +1,2 @@
+- image_width
+- 640

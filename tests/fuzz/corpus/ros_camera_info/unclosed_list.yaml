@@ -1,0 +1,4 @@
+image_width: 640
+image_height: 480
+camera_matrix:
+  data: [1, 2
