@@ -16,6 +16,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <limits>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -114,9 +116,7 @@ int run_export(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
     return fail(2, dir + ": no stereo pairs with left time in [" + *args->get("from") + ", " + *args->get("to") +
                        "] (" + span + ")");
   }
-  std::vector<hal::ForceSample> force;
-  for (const auto& s : session->force())
-    if (s.time_s >= *from && s.time_s <= *to) force.push_back(s);
+  std::int64_t force_written = 0;
 
   std::string calib_text;
   if (const std::string cp = session->calibration_path(); !cp.empty()) {
@@ -151,10 +151,15 @@ int run_export(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   auto write_all = [&]() -> std::optional<ExportError> {
     auto writer = hal::session::SessionWriter::create(partial->string(), wo);
     if (!writer) return ExportError{1, writer.error()};
-    for (std::size_t i = 0; i < force.size(); i += kForceChunk) {
-      std::vector<hal::ForceSample> chunk(force.begin() + static_cast<std::ptrdiff_t>(i),
-                                          force.begin() + static_cast<std::ptrdiff_t>(std::min(force.size(), i + kForceChunk)));
+    // The samples with from <= time_s <= to, streamed (force.csv is in time order).
+    hal::session::ForceCursor cursor(session);
+    if (Status s = cursor.seek_after(std::nextafter(*from, -std::numeric_limits<double>::infinity())); !s)
+      return ExportError{1, s.error()};
+    for (std::vector<hal::ForceSample> chunk;; chunk.clear()) {
+      if (Status s = cursor.read_until(*to, chunk, kForceChunk); !s) return ExportError{1, s.error()};
+      if (chunk.empty()) break;
       if (Status s = (*writer)->write_force(chunk); !s) return ExportError{1, s.error()};
+      force_written += static_cast<std::int64_t>(chunk.size());
     }
     hal::session::SessionVideoReader left(session, hal::SourceId::Left);
     hal::session::SessionVideoReader right(session, hal::SourceId::Right);
@@ -193,7 +198,7 @@ int run_export(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   const auto& last = frames[static_cast<std::size_t>(positions.back())];
   out << "wrote " << out_dir->string() << ": " << positions.size() << " pairs (frames " << first.frame << " .. "
       << last.frame << ", " << io::format_double(first.t_left_s) << " .. " << io::format_double(last.t_left_s)
-      << " s), " << force.size() << " force samples, " << m.templates.size() << " templates, "
+      << " s), " << force_written << " force samples, " << m.templates.size() << " templates, "
       << m.palpated_points.size() << " palpated points in " << secs << " s\n";
   return 0;
 }

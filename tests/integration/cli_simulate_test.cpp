@@ -158,7 +158,7 @@ TEST_F(SimulatePhantom, CsvMatchesTheRig) {
   ASSERT_TRUE(rig.ok()) << rig.error();
   auto session = hal::session::SessionReader::open(dir_->string());
   ASSERT_TRUE(session.ok()) << session.error();
-  const auto& force = (*session)->force();
+  const auto force = (*session)->load_force().value();
   auto truth = (*rig)->force_samples(0.0, 1.2);
   ASSERT_EQ(force.size(), truth.size());
   for (std::size_t i = 0; i < force.size(); i += 97) {

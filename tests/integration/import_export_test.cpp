@@ -130,7 +130,7 @@ TEST(ImportCli, PngSequenceRoundTripsPixelExact) {
   EXPECT_TRUE(s->metadata().video.color);
   EXPECT_EQ(s->metadata().left_camera, "import:" + (in / "left_*.png").string());
   EXPECT_TRUE(s->metadata().calibration_file.empty());
-  EXPECT_TRUE(s->force().empty());
+  EXPECT_EQ(s->force_count(), 0);
   hal::session::SessionVideoReader lv(s, hal::SourceId::Left), rv(s, hal::SourceId::Right);
   for (int k = 0; k < 12; ++k) {
     const auto& fr = s->frames()[static_cast<std::size_t>(k)];
@@ -217,10 +217,11 @@ TEST(ImportCli, ForceSamplesJoinTheNearestSerial) {
   ASSERT_TRUE(s);
   ASSERT_EQ(s->frames().size(), 5u);
   EXPECT_FALSE(s->metadata().video.color);
-  ASSERT_EQ(s->force().size(), 50u);
-  EXPECT_FALSE(s->force()[10].force_valid);
-  EXPECT_TRUE(std::isnan(s->force()[10].wavelength_nm[2]));
-  EXPECT_DOUBLE_EQ(s->force()[20].f_n, 0.2);
+  const auto force = s->load_force().value();
+  ASSERT_EQ(force.size(), 50u);
+  EXPECT_FALSE(force[10].force_valid);
+  EXPECT_TRUE(std::isnan(force[10].wavelength_nm[2]));
+  EXPECT_DOUBLE_EQ(force[20].f_n, 0.2);
   EXPECT_EQ(s->metadata().force_sensor, "import:" + (in / "force.csv").string());
   EXPECT_NEAR(s->metadata().force_rate_hz, 100.0, 1e-6);
   // Frame k at k/10 s; samples at 0.003 + 0.01 i: the nearest is i = 10 k (3 ms after; the one before is 7 ms).
@@ -400,13 +401,15 @@ TEST_F(ExportCli, RangeHoldsExactlyThePairsAndForceInRangePixelExact) {
   }
   EXPECT_EQ(cut->frames().front().frame, 6);
   std::vector<hal::ForceSample> force_in_range;
-  for (const auto& s : src->force())
+  const auto src_force = src->load_force().value();
+  for (const auto& s : src_force)
     if (s.time_s >= 0.2 && s.time_s <= 0.5) force_in_range.push_back(s);
   EXPECT_GT(force_in_range.size(), 290u);
-  ASSERT_EQ(cut->force().size(), force_in_range.size());
+  const auto cut_force = cut->load_force().value();
+  ASSERT_EQ(cut_force.size(), force_in_range.size());
   for (std::size_t i = 0; i < force_in_range.size(); ++i) {
-    EXPECT_EQ(cut->force()[i].serial, force_in_range[i].serial);
-    EXPECT_EQ(cut->force()[i].time_s, force_in_range[i].time_s);
+    EXPECT_EQ(cut_force[i].serial, force_in_range[i].serial);
+    EXPECT_EQ(cut_force[i].time_s, force_in_range[i].time_s);
   }
   EXPECT_EQ(slurp(out / "calibration.yaml"), slurp(*dir_ / "calibration.yaml"));
   const auto& m = cut->metadata();

@@ -18,14 +18,6 @@ namespace hs = hal::session;
 
 namespace {
 
-// The sample with this serial (force.csv is in serial order), else nullopt.
-std::optional<hal::ForceSample> sample_with_serial(const std::vector<hal::ForceSample>& force, std::uint64_t serial) {
-  auto it = std::lower_bound(force.begin(), force.end(), serial,
-                             [](const hal::ForceSample& s, std::uint64_t v) { return s.serial < v; });
-  if (it == force.end() || it->serial != serial) return std::nullopt;
-  return *it;
-}
-
 }  // namespace
 
 class SessionPlayer::Impl {
@@ -180,7 +172,35 @@ class SessionPlayer::Impl {
   struct Decoded {
     std::int64_t position = 0;
     Result<cv::Mat> image = Result<cv::Mat>::failure("not decoded");
+    // Left eye only: the force samples since the previous pair, and the one paired with this
+    // pair, read from disk here so the pacer never waits on force.csv.
+    std::vector<hal::ForceSample> force;
+    std::optional<hal::ForceSample> paired_force;
+    std::string force_error;
   };
+
+  // Fills d's force fields for position pos; `cursor_pos` is the position the cursor last
+  // served (anything else than pos - 1 is a seek).
+  void read_force(hs::ForceCursor& cursor, std::int64_t& cursor_pos, Decoded& d) const {
+    const std::int64_t pos = d.position;
+    Status st;
+    if (pos != cursor_pos + 1)  // continue after the pair before this one (as hal::ReplayForceSensor does)
+      st = cursor.seek_after(pos > 0 ? session_time(pos - 1) : -std::numeric_limits<double>::infinity());
+    cursor_pos = pos;
+    const bool tail = pos == static_cast<std::int64_t>(session_->frames().size()) - 1;  // after the last pair: the rest
+    const double t = session_time(pos);
+    if (st) st = cursor.read_until(tail ? std::numeric_limits<double>::infinity() : t, d.force);
+    const auto& rec = session_->frames()[static_cast<std::size_t>(pos)];
+    if (st && rec.force_serial) {
+      auto paired = cursor.with_serial(*rec.force_serial);
+      if (!paired) st = Status::failure(paired.error());
+      else d.paired_force = *paired ? *paired : hs::nearest_force_sample(d.force, t);
+    }
+    if (!st) {
+      d.force_error = st.error();
+      cursor_pos = -2;  // seek again next time
+    }
+  }
 
   // The next pair delivered is `p`; decoders restart there. Caller holds mutex_.
   void reset_to_locked(std::int64_t p) {
@@ -191,22 +211,14 @@ class SessionPlayer::Impl {
     delivered_ = -1;
     seek_pending_ = true;
     anchored_ = false;
-    // Force continues after the pair before the target (as hal::ReplayForceSensor does).
-    const auto& force = session_->force();
-    if (p <= 0) {
-      next_force_ = 0;
-    } else {
-      const double t = session_->frames()[static_cast<std::size_t>(p - 1)].time_s();
-      next_force_ = static_cast<std::size_t>(
-          std::upper_bound(force.begin(), force.end(), t, [](double v, const hal::ForceSample& s) { return v < s.time_s; }) -
-          force.begin());
-    }
   }
 
   double session_time(std::int64_t p) const { return session_->frames()[static_cast<std::size_t>(p)].time_s(); }
 
   void decode_loop(hal::SourceId eye, int e) {
     hs::SessionVideoReader reader(session_, eye);
+    hs::ForceCursor force(session_);  // used by the left decoder only
+    std::int64_t force_pos = -2;
     std::unique_lock<std::mutex> lock(mutex_);
     for (;;) {
       cv_.wait(lock, [&] {
@@ -218,8 +230,9 @@ class SessionPlayer::Impl {
       const std::int64_t pos = decode_next_[e];
       lock.unlock();
       const double t0 = clock_->now_s();
-      Decoded d{pos, reader.read(pos)};
+      Decoded d{pos, reader.read(pos), {}, std::nullopt, {}};
       const double t1 = clock_->now_s();
+      if (e == 0) read_force(force, force_pos, d);
       lock.lock();
       if (gen != generation_) continue;  // seeked meanwhile: decode_next_ was reset
       decoded_[e].push_back(std::move(d));
@@ -299,12 +312,8 @@ class SessionPlayer::Impl {
       const bool seeked = seek_pending_;
       seek_pending_ = false;
       const std::uint64_t gen = generation_;
-      // Force samples up to this pair's time; after the session's last pair, the tail too.
-      const auto& force = session_->force();
-      std::vector<hal::ForceSample> samples;
-      const double t = session_time(pos);
-      const bool tail = pos == static_cast<std::int64_t>(session_->frames().size()) - 1;
-      while (next_force_ < force.size() && (tail || force[next_force_].time_s <= t)) samples.push_back(force[next_force_++]);
+      // Force samples up to this pair's time (after the session's last pair, the tail too).
+      std::vector<hal::ForceSample> samples = std::move(l.force);
       emitting_ = true;
       // The decoders refill after the pair went out (the notify below): woken now, both could
       // take the two cores between the due time and the emit.
@@ -323,10 +332,8 @@ class SessionPlayer::Impl {
         pair.right.image = std::move(r.image.value());
         pair.right.time_s = rec.t_right_s;
         pair.right.index = rec.frame;
-        if (rec.force_serial) {
-          pair.force = sample_with_serial(force, *rec.force_serial);
-          if (!pair.force) pair.force = hs::nearest_force_sample(samples, t);
-        }
+        pair.force = l.paired_force;
+        if (!l.force_error.empty()) error = l.force_error;
       }
       if (seeked) emit q_->seeked(pos);
       if (!samples.empty()) emit q_->forceSamples(samples);
@@ -381,7 +388,6 @@ class SessionPlayer::Impl {
   bool emitting_ = false;
   bool anchored_ = false;
   double anchor_clock_s_ = 0.0, anchor_session_s_ = 0.0;
-  std::size_t next_force_ = 0;
   std::deque<Decoded> decoded_[2];
   std::int64_t decode_next_[2] = {0, 0};
   SessionPlayerStats stats_;

@@ -103,8 +103,10 @@ TEST(SessionPlayer, AsFastDeliversEveryPairInOrderPixelExactWithItsForceFirst) {
     EXPECT_GE(seen.force_time_at_pair[static_cast<std::size_t>(i)], pair.force->time_s - 1e-12);
   }
   // Every sample once, in serial order, the tail after the last pair included.
-  ASSERT_EQ(seen.force.size(), (*session)->force().size());
-  for (std::size_t i = 0; i < seen.force.size(); ++i) EXPECT_EQ(seen.force[i].serial, (*session)->force()[i].serial);
+  const auto force = (*session)->load_force();
+  ASSERT_TRUE(force.ok()) << force.error();
+  ASSERT_EQ(seen.force.size(), force->size());
+  for (std::size_t i = 0; i < seen.force.size(); ++i) EXPECT_EQ(seen.force[i].serial, (*force)[i].serial);
   EXPECT_TRUE(seen.seeks.empty());
   EXPECT_EQ((*p)->stats().pairs_emitted, kPairs);
 }

@@ -79,7 +79,7 @@ TEST(SessionRecorder, WritesEveryPairAndSamplePixelExactWithAnnotationsAndEvents
   EXPECT_FALSE((*s)->truncated());
   EXPECT_EQ((*s)->metadata().video.codec, "HFYU");
   ASSERT_EQ((*s)->frames().size(), 20u);
-  ASSERT_EQ((*s)->force().size(), static_cast<std::size_t>(serial));
+  ASSERT_EQ((*s)->force_count(), static_cast<std::int64_t>(serial));
   hal::session::SessionVideoReader left(*s, hal::SourceId::Left), right(*s, hal::SourceId::Right);
   for (int i = 0; i < 20; ++i) {
     auto l = left.read(i);
@@ -169,7 +169,7 @@ TEST(SessionRecorder, TimesThatGoBackAreLeftOutSoTheSessionStillReads) {
   auto s = hal::session::SessionReader::open(dir);
   ASSERT_TRUE(s) << s.error();
   EXPECT_EQ((*s)->frames().size(), 10u);
-  EXPECT_EQ((*s)->force().size(), static_cast<std::size_t>(serial));
+  EXPECT_EQ((*s)->force_count(), static_cast<std::int64_t>(serial));
   EXPECT_NE(read_text(dir + "/events.csv").find("whose time went backwards"), std::string::npos)
       << read_text(dir + "/events.csv");
 }

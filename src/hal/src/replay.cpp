@@ -23,8 +23,8 @@ ReplayTimeline::ReplayTimeline(std::shared_ptr<const session::SessionReader> ses
   paused_ = options_.start_paused;
   if (paused_) held_ = frame_count() > 0 ? 0 : -1;
   const auto& f = session_->frames();
-  const auto& force = session_->force();
-  anchor_session_s_ = !f.empty() ? f.front().time_s() : (!force.empty() ? force.front().time_s : 0.0);
+  const auto& force = session_->force_blocks();
+  anchor_session_s_ = !f.empty() ? f.front().time_s() : (!force.empty() ? force.front().first_time_s : 0.0);
 }
 
 std::int64_t ReplayTimeline::frame_count() const { return static_cast<std::int64_t>(session_->frames().size()); }
@@ -215,7 +215,8 @@ Result<Frame> ReplayCamera::grab(double timeout_s) {
 
 // ---------------------------------------------------------------------------------------
 
-ReplayForceSensor::ReplayForceSensor(std::shared_ptr<ReplayTimeline> timeline) : timeline_(std::move(timeline)) {}
+ReplayForceSensor::ReplayForceSensor(std::shared_ptr<ReplayTimeline> timeline)
+    : timeline_(std::move(timeline)), force_(timeline_->shared_session()) {}
 
 Status ReplayForceSensor::open() {
   open_ = true;
@@ -230,8 +231,9 @@ ForceSensorInfo ReplayForceSensor::info() const {
 
 Result<std::vector<ForceSample>> ReplayForceSensor::read(double timeout_s) {
   using R = Result<std::vector<ForceSample>>;
+  // At most one block per read, so an as-fast replay never holds the whole table.
+  constexpr auto kMaxBatch = static_cast<std::size_t>(session::kForceBlockRows);
   if (!open_) return R::failure("replay force sensor: not open");
-  const auto& samples = timeline_->session().force();
   const auto& frames = timeline_->session().frames();
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(std::max(0.0, timeout_s));
   for (;;) {
@@ -240,23 +242,15 @@ Result<std::vector<ForceSample>> ReplayForceSensor::read(double timeout_s) {
       generation_ = v.generation;
       const double after = v.reset_to > 0 ? frames[static_cast<std::size_t>(v.reset_to - 1)].time_s()
                                           : -std::numeric_limits<double>::infinity();
-      next_ = static_cast<std::size_t>(
-          std::upper_bound(samples.begin(), samples.end(), after,
-                           [](double t, const ForceSample& s) { return t < s.time_s; }) -
-          samples.begin());
+      if (Status st = force_.seek_after(after); !st) return R::failure(st.error());
     }
-    if (next_ >= samples.size())
-      return R::failure(std::string(kEndOfSession) + " (" + std::to_string(samples.size()) + " force samples)");
-    std::size_t end = next_;
-    if (v.all_frames_due) end = samples.size();
-    else
-      while (end < samples.size() && samples[end].time_s <= v.limit_time_s) ++end;
-    if (end > next_) {
-      std::vector<ForceSample> out(samples.begin() + static_cast<std::ptrdiff_t>(next_),
-                                   samples.begin() + static_cast<std::ptrdiff_t>(end));
-      next_ = end;
-      return out;
-    }
+    if (force_.at_end())
+      return R::failure(std::string(kEndOfSession) + " (" + std::to_string(timeline_->session().force_count()) +
+                        " force samples)");
+    std::vector<ForceSample> out;
+    const double limit = v.all_frames_due ? std::numeric_limits<double>::infinity() : v.limit_time_s;
+    if (Status st = force_.read_until(limit, out, kMaxBatch); !st) return R::failure(st.error());
+    if (!out.empty()) return out;
     if (std::chrono::steady_clock::now() >= deadline)
       return R::failure(timeline_->paused() ? "timeout: replay paused" : "timeout: no new replay force sample");
     std::this_thread::sleep_for(kPollInterval);

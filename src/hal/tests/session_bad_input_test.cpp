@@ -292,7 +292,7 @@ TEST(SessionBadInput, MissingForceCsvReadsTheVideoWithoutForce) {
   auto r = SessionReader::open(dir);
   ASSERT_TRUE(r.ok()) << r.error();
   EXPECT_EQ((*r)->frames().size(), 25u);
-  EXPECT_TRUE((*r)->force().empty());
+  EXPECT_EQ((*r)->force_count(), 0);
   EXPECT_TRUE((*r)->truncated());
   EXPECT_TRUE(contains(all_warnings(**r), "force.csv: missing")) << all_warnings(**r);
   fs::remove_all(dir);
@@ -305,7 +305,7 @@ TEST(SessionBadInput, MissingMiddleSegmentKeepsThePairsBeforeIt) {
   auto r = SessionReader::open(dir);
   ASSERT_TRUE(r.ok()) << r.error();
   EXPECT_EQ((*r)->frames().size(), 10u);
-  EXPECT_EQ((*r)->force().size(), 75u);  // force is independent of the video
+  EXPECT_EQ((*r)->force_count(), 75);  // force is independent of the video
   EXPECT_TRUE((*r)->truncated());
   const std::string w = all_warnings(**r);
   EXPECT_TRUE(contains(w, "left_00001.mkv: missing")) << w;
@@ -472,7 +472,7 @@ TEST(SessionLocale, GermanNumericLocaleReadsAndWritesIdentically) {
   ASSERT_TRUE(r.ok()) << r.error();
   EXPECT_DOUBLE_EQ((*r)->metadata().start_time_s, 0.25);
   EXPECT_DOUBLE_EQ((*r)->frames()[1].t_left_s, 1.0 / 30.0);
-  EXPECT_DOUBLE_EQ((*r)->force()[1].time_s, 1.0 / 90.0);
+  EXPECT_DOUBLE_EQ((*r)->load_force().value()[1].time_s, 1.0 / 90.0);
   ASSERT_TRUE(meta.ok()) << meta.error();
   EXPECT_DOUBLE_EQ(meta->fps, 29.97);
   ASSERT_TRUE(row.ok()) << row.error();

@@ -91,8 +91,9 @@ TEST_P(SessionCrash, KilledRecordingReplaysAllButTheLastSecond) {
   EXPECT_TRUE(s.truncated());
   EXPECT_FALSE(s.metadata().complete);
   const auto frames = static_cast<int>(s.frames().size());
+  const std::vector<ForceSample> force = s.load_force().value();
   std::printf("killed after pair %d: %d pairs and %zu force samples replayable\n", kr.last_written, frames,
-              s.force().size());
+              force.size());
   // Everything up to about a second before the kill is there ...
   EXPECT_GE(frames, kr.last_written + 1 - static_cast<int>(kFps)) << "last written " << kr.last_written;
   EXPECT_LE(frames, kr.last_written + 1);
@@ -109,10 +110,10 @@ TEST_P(SessionCrash, KilledRecordingReplaysAllButTheLastSecond) {
   // Force rows up to about a second before the kill, in serial order, none invented.
   const double t_kill = (kr.last_written + 1) / kFps;
   if (t_kill > 1.0) {
-    ASSERT_FALSE(s.force().empty());
-    EXPECT_GE(s.force().back().time_s, t_kill - 1.0);
+    ASSERT_FALSE(force.empty());
+    EXPECT_GE(force.back().time_s, t_kill - 1.0);
   }
-  for (std::size_t i = 0; i < s.force().size(); ++i) ASSERT_EQ(s.force()[i].serial, i);
+  for (std::size_t i = 0; i < force.size(); ++i) ASSERT_EQ(force[i].serial, i);
   EXPECT_FALSE(fs::exists(fs::path(dir) / "session.json.tmp") &&
                !json::parse(slurp(fs::path(dir) / "session.json")).ok());
   fs::remove_all(dir);
@@ -132,7 +133,7 @@ TEST(SessionTruncation, PartialLastCsvLineIsDropped) {
   { std::ofstream(fs::path(dir) / "force.csv", std::ios::app) << "0.002,2,1535.0"; }  // cut mid-row
   auto r = SessionReader::open(dir);
   ASSERT_TRUE(r.ok()) << r.error();
-  EXPECT_EQ((*r)->force().size(), 2u);
+  EXPECT_EQ((*r)->force_count(), 2);
   EXPECT_TRUE((*r)->truncated());
 
   // Damage in the middle of a file is an error naming the file and line, not silently skipped.

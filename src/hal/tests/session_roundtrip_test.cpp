@@ -109,7 +109,9 @@ TEST(SessionRoundTrip, VideoPixelExactCsvAndJson) {
   EXPECT_FALSE(s.truncated());
   EXPECT_TRUE(s.warnings().empty()) << s.warnings().front();
   ASSERT_EQ(s.frames().size(), static_cast<std::size_t>(frames));
-  ASSERT_EQ(s.force().size(), all_force.size());
+  const std::vector<ForceSample> force = s.load_force().value();
+  ASSERT_EQ(force.size(), all_force.size());
+  EXPECT_EQ(s.force_count(), static_cast<std::int64_t>(all_force.size()));
 
   // CSV values.
   for (int k = 0; k < frames; ++k) {
@@ -123,7 +125,7 @@ TEST(SessionRoundTrip, VideoPixelExactCsvAndJson) {
   }
   for (std::size_t i = 0; i < all_force.size(); ++i) {
     const ForceSample& a = all_force[i];
-    const ForceSample& b = s.force()[i];
+    const ForceSample& b = force[i];
     EXPECT_EQ(a.serial, b.serial);
     EXPECT_DOUBLE_EQ(a.time_s, b.time_s);
     EXPECT_EQ(a.wavelength_nm, b.wavelength_nm);
@@ -300,7 +302,7 @@ TEST(SessionWriterFlush, RowsReachTheFileOnTheClock) {
   ASSERT_TRUE(r.ok()) << r.error();
   EXPECT_TRUE((*r)->truncated());
   EXPECT_EQ((*r)->metadata().force_samples, 3);
-  EXPECT_EQ((*r)->force().size(), 3u);
+  EXPECT_EQ((*r)->force_count(), 3);
   ASSERT_TRUE((*w)->close().ok());
   fs::remove_all(dir);
 }

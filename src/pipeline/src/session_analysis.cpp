@@ -117,13 +117,16 @@ Result<SessionInput> input_from_session(const std::string& dir) {
   if (!fs::is_directory(dir)) return Result<SessionInput>::failure("--session " + dir + ": not a folder");
   auto reader = hal::session::SessionReader::open(dir);
   if (!reader) return Result<SessionInput>::failure("--session " + dir + ": " + reader.error());
-  if ((*reader)->force().empty()) return Result<SessionInput>::failure("--session " + dir + ": no force samples (force.csv is empty)");
+  if ((*reader)->force_count() == 0)
+    return Result<SessionInput>::failure("--session " + dir + ": no force samples (force.csv is empty)");
+  auto force = (*reader)->load_force();
+  if (!force) return Result<SessionInput>::failure("--session " + dir + ": " + force.error());
   auto track = read_tool_track(dir);
   if (!track) return Result<SessionInput>::failure("--session " + dir + ": " + track.error());
   SessionInput in;
   std::vector<TrackPoint> points(track->time_s.size());
   for (std::size_t i = 0; i < points.size(); ++i) points[i] = {track->time_s[i], track->mm[i], track->px[i]};
-  in.log = join_force_and_track((*reader)->force(), points, kMaxTrackGapS);
+  in.log = join_force_and_track(*force, points, kMaxTrackGapS);
   in.track_time_s = track->time_s;
   in.disparity_px = track->disparity_px;
   in.notes.push_back("tool positions from " + track->source +

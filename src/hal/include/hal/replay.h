@@ -53,6 +53,7 @@ class ReplayTimeline {
   // The position of the frame due now (-1 before the first one).
   std::int64_t position() const;
   const session::SessionReader& session() const { return *session_; }
+  const std::shared_ptr<const session::SessionReader>& shared_session() const { return session_; }
   std::shared_ptr<const session::SessionReader> session_ptr() const { return session_; }
 
   // Device side.
@@ -122,7 +123,7 @@ class ReplayForceSensor final : public ForceSensor {
   std::shared_ptr<ReplayTimeline> timeline_;
   bool open_ = false;
   std::uint64_t generation_ = 0;
-  std::size_t next_ = 0;  // index into session().force()
+  session::ForceCursor force_;
 };
 
 // Convenience: opens DIR and builds the timeline.

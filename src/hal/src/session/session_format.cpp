@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <ctime>
 #include <limits>
+#include <optional>
+#include <sstream>
 #include <system_error>
 
 namespace palpation::hal::session {
@@ -454,41 +456,71 @@ Result<Row> with_file(Result<Row> r, const char* file) {
   return Result<Row>::failure(std::string(file) + ": " + r.error());
 }
 
-// The shared line loop of parse_frames_csv / parse_force_csv. `check(row, previous)`
-// returns an error (without the file name) or "" for a row that parsed.
-template <typename Row, typename ParseFn, typename CheckFn>
-Result<CsvTable<Row>> parse_table(const std::string& text, const char* file, const char* header, ParseFn parse,
-                                  CheckFn check) {
-  using R = Result<CsvTable<Row>>;
-  CsvTable<Row> table;
-  std::size_t pos = 0;
+// The shared line loop of parse_frames_csv / parse_force_csv and scan_force_csv: reads
+// `in` line by line (never the whole file at once) and hands each good row, with the byte
+// offset of its line, to on_row. `check(row, previous)` returns an error (without the file
+// name) or "" for a row that parsed.
+template <typename Row, typename ParseFn, typename CheckFn, typename RowFn>
+Result<CsvScan> scan_table(std::istream& in, const char* file, const char* header, ParseFn parse, CheckFn check,
+                           RowFn on_row) {
+  using R = Result<CsvScan>;
+  CsvScan scan;
+  std::uint64_t offset = 0;
   std::size_t line_no = 0;
   const std::string name = file;
-  while (pos < text.size()) {
-    std::size_t nl = text.find('\n', pos);
-    const bool complete_line = nl != std::string::npos;
-    std::string line = text.substr(pos, complete_line ? nl - pos : std::string::npos);
-    pos = complete_line ? nl + 1 : text.size();
+  std::optional<Row> previous;
+  std::string line;
+  // A row that does not parse is an error unless it is the file's last line (a kill's tail):
+  // held until the next line shows whether it was.
+  std::string pending_error;
+  while (std::getline(in, line)) {
+    const bool complete_line = !in.eof();
+    const std::uint64_t line_offset = offset;
+    offset += line.size() + (complete_line ? 1 : 0);
     ++line_no;
+    if (!pending_error.empty()) return R::failure(pending_error);
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line_no == 1) {
       if (line != header) return R::failure(name + " line 1: header is " + quoted(line) + ", expected '" + header + "'");
+      scan.end_offset = offset;
       continue;
     }
-    if (line.empty() && complete_line) continue;
+    if (line.empty() && complete_line) {
+      scan.end_offset = offset;
+      continue;
+    }
     auto row = parse(line);
-    const bool last = pos >= text.size();
-    if (!complete_line || (!row && last)) {
-      ++table.dropped_tail;  // cut short by a kill
+    if (!complete_line) {
+      ++scan.dropped_tail;  // cut short by a kill
       continue;
     }
     const std::string where = name + " line " + std::to_string(line_no) + ": ";
-    if (!row) return R::failure(where + row.error());
-    if (!table.rows.empty())
-      if (std::string e = check(*row, table.rows.back()); !e.empty()) return R::failure(where + e);
-    table.rows.push_back(std::move(*row));
+    if (!row) {
+      pending_error = where + row.error();
+      ++scan.dropped_tail;  // unless another line follows
+      continue;
+    }
+    if (previous)
+      if (std::string e = check(*row, *previous); !e.empty()) return R::failure(where + e);
+    on_row(*row, line_offset, line_no);
+    previous = std::move(*row);
+    ++scan.rows;
+    scan.end_offset = offset;
   }
+  if (in.bad()) return R::failure(name + ": read error after line " + std::to_string(line_no));
   if (line_no == 0) return R::failure(name + ": empty file (no header)");
+  return scan;
+}
+
+template <typename Row, typename ParseFn, typename CheckFn>
+Result<CsvTable<Row>> parse_table(const std::string& text, const char* file, const char* header, ParseFn parse,
+                                  CheckFn check) {
+  CsvTable<Row> table;
+  std::istringstream in(text);
+  auto scan = scan_table<Row>(in, file, header, parse, check,
+                              [&](const Row& r, std::uint64_t, std::size_t) { table.rows.push_back(r); });
+  if (!scan) return Result<CsvTable<Row>>::failure(scan.error());
+  table.dropped_tail = scan->dropped_tail;
   return table;
 }
 
@@ -526,12 +558,20 @@ Result<CsvTable<FrameRecord>> parse_frames_csv(const std::string& text) {
                                   });
 }
 
+namespace {
+std::string check_force_row(const ForceSample& s, const ForceSample& prev) {
+  if (s.time_s < prev.time_s) return backwards("time_s", s.time_s, prev.time_s);
+  return "";
+}
+}  // namespace
+
 Result<CsvTable<ForceSample>> parse_force_csv(const std::string& text) {
-  return parse_table<ForceSample>(text, kForceCsv, kForceCsvHeader, force_row,
-                                  [](const ForceSample& s, const ForceSample& prev) -> std::string {
-                                    if (s.time_s < prev.time_s) return backwards("time_s", s.time_s, prev.time_s);
-                                    return "";
-                                  });
+  return parse_table<ForceSample>(text, kForceCsv, kForceCsvHeader, force_row, check_force_row);
+}
+
+Result<CsvScan> scan_force_csv(std::istream& in,
+                               const std::function<void(const ForceSample&, std::uint64_t, std::size_t)>& on_row) {
+  return scan_table<ForceSample>(in, kForceCsv, kForceCsvHeader, force_row, check_force_row, on_row);
 }
 
 std::optional<ForceSample> nearest_force_sample(const std::vector<ForceSample>& samples, double t_s) {

@@ -200,20 +200,49 @@ Result<std::shared_ptr<const SessionReader>> SessionReader::open(const std::stri
   std::vector<FrameRecord> rows = std::move(frames->rows);
 
   // force.csv is independent of the video: a session without it still replays its video.
+  // It is scanned once (validated, indexed by block), never held whole.
   int dropped_force_tail = 0;
-  switch (read_whole_file(root / kForceCsv, text)) {
-    case FileRead::Missing: text.clear(); break;
-    case FileRead::Unreadable: return R::failure(std::string(kForceCsv) + ": cannot read " + (root / kForceCsv).string());
-    case FileRead::Ok: break;
-  }
-  if (text.empty()) {
+  const fs::path force_path = root / kForceCsv;
+  const bool force_present = fs::exists(force_path, ec);
+  const std::uintmax_t force_size = force_present ? fs::file_size(force_path, ec) : 0;
+  if (force_present && (ec || fs::is_directory(force_path, ec)))
+    return R::failure(std::string(kForceCsv) + ": cannot read " + force_path.string());
+  if (!force_present || force_size == 0) {
     r.truncated_ = true;
     r.warnings_.push_back(std::string(kForceCsv) + ": missing or empty; the session is read without force samples");
   } else {
-    auto force = parse_force_csv(text);
-    if (!force) return R::failure(force.error());
-    r.force_ = std::move(force->rows);
-    dropped_force_tail = force->dropped_tail;
+    std::ifstream in(force_path, std::ios::binary);
+    if (!in) return R::failure(std::string(kForceCsv) + ": cannot read " + force_path.string());
+    std::vector<ForceBlock>& blocks = r.force_blocks_;
+    bool have_previous = false;
+    std::uint64_t previous_serial = 0;
+    auto scan = scan_force_csv(in, [&](const ForceSample& s, std::uint64_t offset, std::size_t line) {
+      if (blocks.empty() || blocks.back().rows == kForceBlockRows) {
+        ForceBlock b;
+        b.offset = offset;
+        b.first_row = r.force_count_;
+        b.first_line = line;
+        b.first_time_s = s.time_s;
+        b.first_serial = s.serial;
+        blocks.push_back(b);
+      }
+      ForceBlock& b = blocks.back();
+      ++b.rows;
+      b.last_time_s = s.time_s;
+      b.last_serial = s.serial;
+      if (have_previous && s.serial <= previous_serial) r.force_serials_increasing_ = false;
+      have_previous = true;
+      previous_serial = s.serial;
+      ++r.force_count_;
+    });
+    if (!scan) return R::failure(scan.error());
+    for (std::size_t i = 0; i < blocks.size(); ++i)
+      blocks[i].bytes = (i + 1 < blocks.size() ? blocks[i + 1].offset : scan->end_offset) - blocks[i].offset;
+    if (!blocks.empty()) {
+      r.force_first_time_s_ = blocks.front().first_time_s;
+      r.force_last_time_s_ = blocks.back().last_time_s;
+    }
+    dropped_force_tail = scan->dropped_tail;
   }
   if (frames->dropped_tail || dropped_force_tail) {
     r.truncated_ = true;
@@ -245,7 +274,7 @@ Result<std::shared_ptr<const SessionReader>> SessionReader::open(const std::stri
     r.warnings_.push_back("video holds frames beyond frames.csv (left " + std::to_string(r.video_left_) + ", right " +
                           std::to_string(r.video_right_) + ", rows " + std::to_string(replayable) + ")");
   if (r.meta_.complete && (r.meta_.frames != replayable ||
-                           r.meta_.force_samples != static_cast<std::int64_t>(r.force_.size()))) {
+                           r.meta_.force_samples != r.force_count_)) {
     r.truncated_ = true;
     r.warnings_.push_back("session.json counts (" + std::to_string(r.meta_.frames) + " frames, " +
                           std::to_string(r.meta_.force_samples) + " force samples) disagree with the files");
@@ -257,20 +286,138 @@ Result<std::shared_ptr<const SessionReader>> SessionReader::open(const std::stri
 SessionSummary SessionReader::summary() const {
   SessionSummary s;
   s.frames = static_cast<std::int64_t>(frames_.size());
-  s.force_samples = static_cast<std::int64_t>(force_.size());
+  s.force_samples = force_count_;
   s.fps = meta_.fps;
   s.force_rate_hz = meta_.force_rate_hz;
   s.dropped_left = meta_.dropped_left;
   s.dropped_right = meta_.dropped_right;
   s.truncated = truncated_;
   if (!frames_.empty()) s.duration_s = frames_.back().time_s() - frames_.front().time_s() + 1.0 / meta_.fps;
-  else if (force_.size() > 1) s.duration_s = force_.back().time_s - force_.front().time_s;
+  else if (force_count_ > 1) s.duration_s = force_last_time_s_ - force_first_time_s_;
   s.measured_force_rate_hz = std::numeric_limits<double>::quiet_NaN();
-  if (force_.size() > 1) {
-    const double span = force_.back().time_s - force_.front().time_s;
-    if (span > 0) s.measured_force_rate_hz = static_cast<double>(force_.size() - 1) / span;
+  if (force_count_ > 1) {
+    const double span = force_last_time_s_ - force_first_time_s_;
+    if (span > 0) s.measured_force_rate_hz = static_cast<double>(force_count_ - 1) / span;
   }
   return s;
+}
+
+Result<std::vector<ForceSample>> SessionReader::load_force() const {
+  std::vector<ForceSample> all;
+  all.reserve(static_cast<std::size_t>(force_count_));
+  // A cursor needs a shared_ptr to keep the reader alive; this one outlives the call anyway.
+  ForceCursor cursor(std::shared_ptr<const SessionReader>(std::shared_ptr<const SessionReader>(), this));
+  if (Status st = cursor.read_until(std::numeric_limits<double>::infinity(), all); !st)
+    return Result<std::vector<ForceSample>>::failure(st.error());
+  return all;
+}
+
+ForceCursor::ForceCursor(std::shared_ptr<const SessionReader> session) : session_(std::move(session)) {}
+
+bool ForceCursor::at_end() const { return block_ >= session_->force_blocks().size(); }
+
+Status ForceCursor::load(std::size_t block, std::vector<ForceSample>& rows) {
+  const ForceBlock& b = session_->force_blocks()[block];
+  const std::string path = (fs::path(session_->dir()) / kForceCsv).string();
+  if (!in_.is_open()) {
+    in_.open(path, std::ios::binary);
+    if (!in_) return Status::failure(std::string(kForceCsv) + ": cannot reopen " + path);
+  }
+  in_.clear();
+  in_.seekg(static_cast<std::streamoff>(b.offset));
+  buffer_.resize(static_cast<std::size_t>(b.bytes));
+  in_.read(buffer_.data(), static_cast<std::streamsize>(b.bytes));
+  if (static_cast<std::uint64_t>(in_.gcount()) != b.bytes)
+    return Status::failure(std::string(kForceCsv) + ": shorter than when the session was opened (changed since?)");
+  rows.clear();
+  rows.reserve(static_cast<std::size_t>(b.rows));
+  std::size_t pos = 0;
+  std::size_t line_no = b.first_line;
+  std::string line;
+  while (pos < buffer_.size()) {
+    std::size_t nl = buffer_.find('\n', pos);
+    if (nl == std::string::npos) nl = buffer_.size();
+    line.assign(buffer_, pos, nl - pos);
+    pos = nl + 1;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (!line.empty()) {
+      auto row = parse_force_csv_row(line);
+      if (!row)
+        return Status::failure(std::string(kForceCsv) + " line " + std::to_string(line_no) + ": " + row.error() +
+                               " (changed since the session was opened?)");
+      rows.push_back(*row);
+    }
+    ++line_no;
+  }
+  if (static_cast<std::int64_t>(rows.size()) != b.rows)
+    return Status::failure(std::string(kForceCsv) + ": block at line " + std::to_string(b.first_line) + " has " +
+                           std::to_string(rows.size()) + " rows, " + std::to_string(b.rows) +
+                           " when the session was opened (changed since?)");
+  return Status::success();
+}
+
+Status ForceCursor::seek_after(double t_s) {
+  const auto& blocks = session_->force_blocks();
+  // The first block holding a sample later than t_s (times do not decrease down the file).
+  auto it = std::partition_point(blocks.begin(), blocks.end(), [&](const ForceBlock& b) { return b.last_time_s <= t_s; });
+  block_ = static_cast<std::size_t>(it - blocks.begin());
+  rows_.clear();
+  next_ = 0;
+  if (at_end()) return Status::success();
+  if (Status st = load(block_, rows_); !st) {
+    block_ = blocks.size();
+    return st;
+  }
+  next_ = static_cast<std::size_t>(
+      std::upper_bound(rows_.begin(), rows_.end(), t_s, [](double t, const ForceSample& s) { return t < s.time_s; }) -
+      rows_.begin());
+  return Status::success();
+}
+
+Status ForceCursor::read_until(double t_s, std::vector<ForceSample>& out, std::size_t max_samples) {
+  const auto& blocks = session_->force_blocks();
+  std::size_t taken = 0;
+  while (!at_end() && taken < max_samples) {
+    if (rows_.empty()) {  // not loaded yet (a new cursor, or the block after the last one read)
+      if (Status st = load(block_, rows_); !st) {
+        block_ = blocks.size();
+        return st;
+      }
+      next_ = 0;
+    }
+    while (next_ < rows_.size() && taken < max_samples && rows_[next_].time_s <= t_s) {
+      out.push_back(rows_[next_++]);
+      ++taken;
+    }
+    if (next_ < rows_.size()) break;  // the next sample is later than t_s (or max reached)
+    ++block_;
+    rows_.clear();
+    next_ = 0;
+    if (!at_end() && blocks[block_].first_time_s > t_s) break;  // don't load a block not needed yet
+  }
+  return Status::success();
+}
+
+Result<std::optional<ForceSample>> ForceCursor::with_serial(std::uint64_t serial) {
+  using R = Result<std::optional<ForceSample>>;
+  auto find_in = [&](const std::vector<ForceSample>& rows) -> std::optional<ForceSample> {
+    auto it = std::lower_bound(rows.begin(), rows.end(), serial,
+                               [](const ForceSample& s, std::uint64_t v) { return s.serial < v; });
+    if (it == rows.end() || it->serial != serial) return std::nullopt;
+    return *it;
+  };
+  if (!session_->force_serials_increasing()) return R(std::nullopt);
+  const auto& blocks = session_->force_blocks();
+  auto it = std::partition_point(blocks.begin(), blocks.end(), [&](const ForceBlock& b) { return b.last_serial < serial; });
+  if (it == blocks.end() || it->first_serial > serial) return R(std::nullopt);
+  const auto b = static_cast<std::size_t>(it - blocks.begin());
+  if (b == block_ && !rows_.empty()) return R(find_in(rows_));
+  if (b != lookup_block_) {
+    lookup_block_ = static_cast<std::size_t>(-1);
+    if (Status st = load(b, lookup_rows_); !st) return R::failure(st.error());
+    lookup_block_ = b;
+  }
+  return R(find_in(lookup_rows_));
 }
 
 std::string SessionReader::calibration_path() const {

@@ -7,6 +7,8 @@
 #include <hal/types.h>
 
 #include <cstdint>
+#include <functional>
+#include <istream>
 #include <optional>
 #include <string>
 #include <vector>
@@ -153,6 +155,16 @@ struct CsvTable {
 };
 Result<CsvTable<FrameRecord>> parse_frames_csv(const std::string& text);
 Result<CsvTable<ForceSample>> parse_force_csv(const std::string& text);
+
+// force.csv read as a stream, with the rules of parse_force_csv, for files too long to hold:
+// on_row(sample, byte offset of its line, line number) for each good row, in order.
+struct CsvScan {
+  std::int64_t rows = 0;
+  int dropped_tail = 0;
+  std::uint64_t end_offset = 0;  // just past the last good line (a dropped tail lies beyond)
+};
+Result<CsvScan> scan_force_csv(std::istream& in,
+                               const std::function<void(const ForceSample&, std::uint64_t, std::size_t)>& on_row);
 
 // The sample of `samples` nearest in time to t_s (ties: the earlier), or nullopt if empty.
 std::optional<ForceSample> nearest_force_sample(const std::vector<ForceSample>& samples, double t_s);

@@ -3,6 +3,11 @@
 // recording was killed: it then holds everything that made it to disk (CSV rows without
 // both video frames are dropped, a partial last CSV line is ignored) and reports
 // truncated() = true. A format_version newer than this build is refused.
+//
+// The video and force.csv stay on disk: the reader holds frames.csv (a seek index, about
+// 40 bytes a pair) and a block index of force.csv (a few bytes per 4096 samples), so an
+// hour's session opens in the same memory as a minute's. SessionVideoReader decodes the
+// video, ForceCursor reads the force samples, each from its own file handle.
 
 #include <core/result.h>
 #include <hal/session/session_format.h>
@@ -10,7 +15,10 @@
 
 #include <opencv2/videoio.hpp>
 
+#include <fstream>
+#include <limits>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -29,6 +37,20 @@ struct SessionSummary {
   double measured_force_rate_hz = 0.0;  // from the samples; NaN when fewer than two
 };
 
+// Where one block of up to kForceBlockRows consecutive force.csv rows is in the file.
+struct ForceBlock {
+  std::uint64_t offset = 0;  // byte offset of the block's first line
+  std::uint64_t bytes = 0;   // up to the next block (or the last good line)
+  std::int64_t first_row = 0;
+  std::int64_t rows = 0;
+  std::size_t first_line = 0;  // line number in force.csv, for error messages
+  double first_time_s = 0.0;
+  double last_time_s = 0.0;
+  std::uint64_t first_serial = 0;
+  std::uint64_t last_serial = 0;
+};
+inline constexpr std::int64_t kForceBlockRows = 4096;  // ~4 s at 1 kHz, ~330 kB decoded
+
 class SessionReader {
  public:
   static Result<std::shared_ptr<const SessionReader>> open(const std::string& dir);
@@ -36,7 +58,13 @@ class SessionReader {
   const std::string& dir() const { return dir_; }
   const SessionMetadata& metadata() const { return meta_; }
   const std::vector<FrameRecord>& frames() const { return frames_; }  // position p = video frame p
-  const std::vector<ForceSample>& force() const { return force_; }    // in file (serial) order
+  std::int64_t force_count() const { return force_count_; }
+  const std::vector<ForceBlock>& force_blocks() const { return force_blocks_; }
+  // Serials increase down the file (as every recorder writes them): ForceCursor::with_serial works.
+  bool force_serials_increasing() const { return force_serials_increasing_; }
+  // The whole force table in file order, for offline analysis that needs all of it at once
+  // (replay and export stream it through a ForceCursor instead).
+  Result<std::vector<ForceSample>> load_force() const;
   bool truncated() const { return truncated_; }
   // Human-readable notes about what was recovered ("frames.csv: 12 rows without video").
   const std::vector<std::string>& warnings() const { return warnings_; }
@@ -51,11 +79,43 @@ class SessionReader {
   std::string dir_;
   SessionMetadata meta_;
   std::vector<FrameRecord> frames_;
-  std::vector<ForceSample> force_;
+  std::vector<ForceBlock> force_blocks_;
+  std::int64_t force_count_ = 0;
+  bool force_serials_increasing_ = true;
+  double force_first_time_s_ = 0.0;
+  double force_last_time_s_ = 0.0;
   std::vector<std::string> warnings_;
   std::int64_t video_left_ = 0;
   std::int64_t video_right_ = 0;
   bool truncated_ = false;
+};
+
+// Reads force.csv forward from any time, one block in memory at a time (plus one more for
+// serial look-ups). Blocks were validated when the session was opened; an error here means
+// the file changed since. Not thread-safe: one cursor per thread.
+class ForceCursor {
+ public:
+  explicit ForceCursor(std::shared_ptr<const SessionReader> session);
+  // The next sample read is the first with time_s > t_s (-infinity: the first of the file).
+  Status seek_after(double t_s);
+  // Appends the next samples with time_s <= t_s, at most max_samples of them.
+  Status read_until(double t_s, std::vector<ForceSample>& out,
+                    std::size_t max_samples = std::numeric_limits<std::size_t>::max());
+  bool at_end() const;
+  // The sample with this serial, or nullopt (none, or serials not in file order).
+  Result<std::optional<ForceSample>> with_serial(std::uint64_t serial);
+
+ private:
+  Status load(std::size_t block, std::vector<ForceSample>& rows);
+
+  std::shared_ptr<const SessionReader> session_;
+  std::ifstream in_;
+  std::string buffer_;
+  std::size_t block_ = 0;  // the block rows_ holds; == blocks.size() at the end
+  std::vector<ForceSample> rows_;
+  std::size_t next_ = 0;   // index into rows_
+  std::size_t lookup_block_ = static_cast<std::size_t>(-1);
+  std::vector<ForceSample> lookup_rows_;
 };
 
 // Decodes one eye's video by position across its segments. Sequential reads decode the
