@@ -11,7 +11,14 @@
 //   bench_session replay  DIR [--seconds S=0 (whole session)]
 //       SessionPlayer as fast as possible with no consumer (decode rate, pairs/s), then at 1x
 //       (timing error of each pair against its recorded time: p50/p99/max, late pairs), RSS
-//       every 10 s.
+//       every 10 s; the RSS before and after opening the session.
+//   bench_session long    --minutes M --out DIR
+//       writes a session M minutes long with 1 kHz force and one 320x240 pair every 10 s:
+//       an hour's force table for the replay's memory figure without an hour of video.
+//   bench_session replay  DIR --fast-only    (as above, without the 1x run)
+//       --spin-ms X (default 1), --decoder-nice N (default 5): SessionPlayerOptions.
+//       Both also print the RSS with the whole force table loaded, as the reader held it
+//       before force.csv was streamed.
 #include <acquisition/capture_session.h>
 #include <acquisition/device_factory.h>
 #include <acquisition/session_player.h>
@@ -20,6 +27,9 @@
 #include <pipeline/process_memory.h>
 #include <pipeline/recording.h>
 #include <tracking/calibration_io.h>
+#include <hal/session/session_writer.h>
+
+#include <opencv2/core.hpp>
 
 #include <QCoreApplication>
 
@@ -207,12 +217,18 @@ int run_replay(int argc, char** argv) {
   }
   const std::string dir = argv[2];
   const double seconds = std::atof(arg(argc, argv, "--seconds", "0"));
+  bool fast_only = false;
+  for (int i = 3; i < argc; ++i) fast_only = fast_only || std::strcmp(argv[i], "--fast-only") == 0;
   auto clock = std::make_shared<MonotonicClock>();
+  const double rss_before_open = pipeline::resident_memory_mb();
   auto session = hal::session::SessionReader::open(dir);
   if (!session) {
     std::fprintf(stderr, "bench_session: %s\n", session.error().c_str());
     return 1;
   }
+  std::printf("opened: RSS %.1f MB before, %.1f MB after (%lld force samples in %zu blocks, %zu pairs)\n",
+              rss_before_open, pipeline::resident_memory_mb(), static_cast<long long>((*session)->force_count()),
+              (*session)->force_blocks().size(), (*session)->frames().size());
   const auto& frames = (*session)->frames();
   std::int64_t last = static_cast<std::int64_t>(frames.size()) - 1;
   if (seconds > 0)
@@ -220,10 +236,20 @@ int run_replay(int argc, char** argv) {
   std::printf("bench_session replay: %s, %lld pairs (%s, %dx%d), load average %s\n", dir.c_str(),
               static_cast<long long>(last + 1), (*session)->metadata().video.codec.c_str(),
               (*session)->metadata().video.width, (*session)->metadata().video.height, loadavg().c_str());
+  {
+    // For comparison: the whole force table in memory, as the reader held it before it streamed.
+    auto all = (*session)->load_force();
+    std::printf("for comparison, the whole force table loaded: RSS %.1f MB (%s)\n", pipeline::resident_memory_mb(),
+                all ? (std::to_string(all->size()) + " samples").c_str() : all.error().c_str());
+  }
+  std::printf("after releasing it: RSS %.1f MB\n", pipeline::resident_memory_mb());
   for (const bool fast : {true, false}) {
+    if (!fast && fast_only) break;
     acquisition::SessionPlayerOptions o;
     o.as_fast = fast;
     o.start_paused = true;
+    o.spin_before_due_s = std::atof(arg(argc, argv, "--spin-ms", "1")) / 1000.0;
+    o.decoder_nice = std::atoi(arg(argc, argv, "--decoder-nice", "5"));
     o.last_position = last;
     acquisition::SessionPlayer player(*session, o, clock);
     std::atomic<std::int64_t> count{0};
@@ -262,9 +288,9 @@ int run_replay(int argc, char** argv) {
                   static_cast<long long>(s.pairs_emitted), wall, static_cast<double>(s.pairs_emitted) / wall,
                   s.decode_ms_p50, pipeline::resident_memory_mb());
     } else {
-      std::printf("1x: %lld pairs in %.2f s (recorded span %.2f s); timing error p50 %.3f ms, p99 %.3f ms, max %.3f ms; "
+      std::printf("1x (spin %.1f ms, decoder nice +%d): %lld pairs in %.2f s (recorded span %.2f s); timing error p50 %.3f ms, p99 %.3f ms, max %.3f ms; "
                   "late (> 1 ms) %lld, resyncs %lld; RSS %.1f MB\n",
-                  static_cast<long long>(s.pairs_emitted), wall,
+                  o.spin_before_due_s * 1000.0, o.decoder_nice, static_cast<long long>(s.pairs_emitted), wall,
                   frames[static_cast<std::size_t>(last)].time_s() - frames.front().time_s(), s.timing_error_p50_ms,
                   s.timing_error_p99_ms, s.timing_error_max_ms, static_cast<long long>(s.late_pairs),
                   static_cast<long long>(s.resyncs), pipeline::resident_memory_mb());
@@ -279,6 +305,73 @@ int run_replay(int argc, char** argv) {
   return 0;
 }
 
+// A long session for the memory figure: force at 1 kHz, a noise pair every 10 s.
+int run_long(int argc, char** argv) {
+  const double minutes = std::atof(arg(argc, argv, "--minutes", "60"));
+  const std::string dir = arg(argc, argv, "--out", "");
+  if (dir.empty() || !(minutes > 0)) {
+    std::fprintf(stderr, "bench_session long --minutes M --out DIR\n");
+    return 2;
+  }
+  hal::session::SessionWriterOptions o;
+  o.metadata.fps = 0.1;
+  o.metadata.force_rate_hz = 1000.0;
+  o.metadata.left_camera = o.metadata.right_camera = "bench:noise";
+  o.metadata.force_sensor = "bench:synthetic";
+  o.metadata.video.width = 320;
+  o.metadata.video.height = 240;
+  o.metadata.video.codec = "HFYU";
+  auto w = hal::session::SessionWriter::create(dir, o);
+  if (!w) {
+    std::fprintf(stderr, "bench_session: %s\n", w.error().c_str());
+    return 1;
+  }
+  const auto pairs = static_cast<std::int64_t>(minutes * 6.0);
+  std::uint64_t serial = 0;
+  cv::RNG rng(7);
+  for (std::int64_t k = 0; k < pairs; ++k) {
+    hal::StereoPair p;
+    p.index = k;
+    for (hal::Frame* f : {&p.left, &p.right}) {
+      f->image.create(240, 320, CV_8UC3);
+      rng.fill(f->image, cv::RNG::UNIFORM, 0, 256);
+      f->time_s = 10.0 * static_cast<double>(k);
+      f->index = k;
+    }
+    p.left.source = hal::SourceId::Left;
+    p.right.source = hal::SourceId::Right;
+    std::vector<hal::ForceSample> force;
+    while (static_cast<double>(serial) / 1000.0 <= p.left.time_s + 9.999) {
+      hal::ForceSample s;
+      s.serial = serial;
+      s.time_s = static_cast<double>(serial) / 1000.0;
+      for (int i = 0; i < 4; ++i) s.wavelength_nm[static_cast<std::size_t>(i)] = 1535.0 + 5.0 * i + 1e-4 * rng.uniform(0.0, 1.0);
+      s.fx_n = rng.uniform(-1.0, 1.0);
+      s.fy_n = rng.uniform(-1.0, 1.0);
+      s.f_n = std::hypot(s.fx_n, s.fy_n);
+      s.force_valid = true;
+      force.push_back(s);
+      ++serial;
+      if (static_cast<double>(serial) / 1000.0 > p.left.time_s + 0.0005 && !p.force) p.force = s;
+    }
+    if (Status st = (*w)->write_force(force); !st) {
+      std::fprintf(stderr, "bench_session: %s\n", st.error().c_str());
+      return 1;
+    }
+    if (Status st = (*w)->write_pair(p); !st) {
+      std::fprintf(stderr, "bench_session: %s\n", st.error().c_str());
+      return 1;
+    }
+  }
+  if (Status st = (*w)->close(); !st) {
+    std::fprintf(stderr, "bench_session: %s\n", st.error().c_str());
+    return 1;
+  }
+  std::printf("wrote %s: %lld pairs, %llu force samples (%.0f min)\n", dir.c_str(), static_cast<long long>(pairs),
+              static_cast<unsigned long long>(serial), minutes);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -289,6 +382,7 @@ int main(int argc, char** argv) {
   if (mode == "record") return run_record(argc, argv);
   if (mode == "max") return run_max(argc, argv);
   if (mode == "replay") return run_replay(argc, argv);
-  std::fprintf(stderr, "usage: bench_session record|max|replay ... (see the source's header)\n");
+  if (mode == "long") return run_long(argc, argv);
+  std::fprintf(stderr, "usage: bench_session record|max|replay|long ... (see the source's header)\n");
   return 2;
 }

@@ -12,6 +12,12 @@
 #include <mutex>
 #include <thread>
 
+#include <cerrno>
+#include <sys/prctl.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 namespace palpation::acquisition {
 
 namespace hs = hal::session;
@@ -216,6 +222,13 @@ class SessionPlayer::Impl {
   double session_time(std::int64_t p) const { return session_->frames()[static_cast<std::size_t>(p)].time_s(); }
 
   void decode_loop(hal::SourceId eye, int e) {
+    // Decoding runs ahead (read_ahead_pairs): it can yield a core to the pacer at a due time.
+    if (options_.decoder_nice > 0) {
+      const auto tid = static_cast<id_t>(::syscall(SYS_gettid));
+      errno = 0;
+      const int nice_now = ::getpriority(PRIO_PROCESS, tid);
+      if (errno == 0) ::setpriority(PRIO_PROCESS, tid, std::min(19, nice_now + options_.decoder_nice));
+    }
     hs::SessionVideoReader reader(session_, eye);
     hs::ForceCursor force(session_);  // used by the left decoder only
     std::int64_t force_pos = -2;
@@ -247,6 +260,9 @@ class SessionPlayer::Impl {
   }
 
   void pace_loop() {
+    // Wake-ups as exact as the kernel gives (the default slack is 50 us).
+    ::prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
+    const double spin_s = std::clamp(options_.spin_before_due_s, 0.0, 0.02);
     std::unique_lock<std::mutex> lock(mutex_);
     for (;;) {
       cv_.wait(lock, [&] { return stopping_ || ready_locked(); });
@@ -276,15 +292,15 @@ class SessionPlayer::Impl {
         for (;;) {
           const double remaining = due - clock_->now_s();
           if (remaining <= 0) break;
-          if (remaining > 0.0015) {
-            cv_.wait_for(lock, std::chrono::duration<double>(std::min(remaining - 0.001, 0.02)));
+          if (remaining > spin_s + 0.0005) {
+            cv_.wait_for(lock, std::chrono::duration<double>(std::min(remaining - spin_s, 0.02)));
           } else {
-            // The last ~1 ms: yield-spin. A sleep here wakes > 1 ms late now and then on this
+            // The last spin_s: yield-spin. A sleep here wakes > 1 ms late now and then on this
             // (virtual) machine (a 30 Hz sleep loop: 6-14 of 900 wakes; spinning: 0-3).
             // Bounded in real time, so a stop or a control call (or a test's manual clock
-            // that does not move) is seen within 2 ms.
+            // that does not move) is seen within spin_s + 1 ms.
             lock.unlock();
-            const auto spin_end = std::chrono::steady_clock::now() + std::chrono::milliseconds(2);
+            const auto spin_end = std::chrono::steady_clock::now() + std::chrono::duration<double>(spin_s + 0.001);
             while (clock_->now_s() < due && std::chrono::steady_clock::now() < spin_end) std::this_thread::yield();
             lock.lock();
           }

@@ -44,6 +44,10 @@ struct SessionPlayerOptions {
   std::size_t read_ahead_pairs = 8;  // decoded pairs waiting per eye (bounds memory)
   double late_threshold_s = 0.001;   // a pair emitted later than this after its due time is late
   double resync_after_s = 0.1;       // further behind than this: the timeline restarts from the pair (no burst)
+  // The pacer sleeps until this long before a pair is due, then yield-spins: a sleep on this
+  // (virtual) machine now and then wakes milliseconds late (docs/session-format.md).
+  double spin_before_due_s = 0.001;
+  int decoder_nice = 5;              // the decoder threads' niceness above the process's: the pacer wins a busy core
 };
 
 struct SessionPlayerStats {
