@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <locale>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -39,6 +40,7 @@ const std::vector<OptionSpec>& specs() {
 
 bool write_file(const fs::path& p, const std::string& text) {
   std::ofstream f(p, std::ios::binary);
+  f.imbue(std::locale::classic());
   f << text;
   return static_cast<bool>(f);
 }

@@ -10,6 +10,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include <locale>
 #include <cmath>
 #include <iomanip>
 #include <ostream>
@@ -47,6 +48,7 @@ const std::vector<OptionSpec> kSpecs = {
 std::string num(double v) {
   if (!std::isfinite(v)) return "null";
   std::ostringstream s;
+  s.imbue(std::locale::classic());
   s << std::setprecision(10) << v;
   return s.str();
 }

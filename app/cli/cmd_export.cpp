@@ -43,7 +43,7 @@ constexpr std::size_t kForceChunk = 4096;
 Result<double> time_option(const Args& args, const char* name) {
   const std::string v = *args.get(name);
   double t = 0.0;
-  if (!io::parse_double(v, t)) return Result<double>::failure(std::string("--") + name + ": '" + v + "' is not a number");
+  if (!numbers::parse_double(v, t)) return Result<double>::failure(std::string("--") + name + ": '" + v + "' is not a number");
   return t;
 }
 
@@ -111,8 +111,8 @@ int run_export(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   }
   if (positions.empty()) {
     std::string span = frames.empty() ? "it has no pairs"
-                                      : "its pairs are at " + io::format_double(frames.front().t_left_s) + " .. " +
-                                            io::format_double(frames.back().t_left_s) + " s";
+                                      : "its pairs are at " + numbers::format_round_trip(frames.front().t_left_s) + " .. " +
+                                            numbers::format_round_trip(frames.back().t_left_s) + " s";
     return fail(2, dir + ": no stereo pairs with left time in [" + *args->get("from") + ", " + *args->get("to") +
                        "] (" + span + ")");
   }
@@ -197,7 +197,7 @@ int run_export(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   const auto& first = frames[static_cast<std::size_t>(positions.front())];
   const auto& last = frames[static_cast<std::size_t>(positions.back())];
   out << "wrote " << out_dir->string() << ": " << positions.size() << " pairs (frames " << first.frame << " .. "
-      << last.frame << ", " << io::format_double(first.t_left_s) << " .. " << io::format_double(last.t_left_s)
+      << last.frame << ", " << numbers::format_round_trip(first.t_left_s) << " .. " << numbers::format_round_trip(last.t_left_s)
       << " s), " << force_written << " force samples, " << m.templates.size() << " templates, "
       << m.palpated_points.size() << " palpated points in " << secs << " s\n";
   return 0;

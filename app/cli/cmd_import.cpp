@@ -245,13 +245,13 @@ Result<std::vector<hal::ForceSample>> read_force_csv(const std::string& path) {
     auto bad = [&](int i, const char* what) {
       return R::failure(where + ": " + names[i] + " '" + std::string(f[static_cast<std::size_t>(i)]) + "' is not " + what);
     };
-    if (!io::parse_double(f[0], s.time_s)) return bad(0, "a number");
-    if (!io::parse_u64(f[1], s.serial)) return bad(1, "a non-negative integer");
+    if (!numbers::parse_double(f[0], s.time_s)) return bad(0, "a number");
+    if (!numbers::parse_uint64(f[1], s.serial)) return bad(1, "a non-negative integer");
     for (int i = 0; i < 4; ++i) {
       const std::string_view field = f[static_cast<std::size_t>(2 + i)];
       double& wl = s.wavelength_nm[static_cast<std::size_t>(i)];
       if (field.empty()) wl = std::nan("");  // peak lost
-      else if (!io::parse_double(field, wl)) return bad(2 + i, "a number or empty");
+      else if (!numbers::parse_double(field, wl)) return bad(2 + i, "a number or empty");
     }
     const bool none = f[6].empty() && f[7].empty() && f[8].empty();
     if (none) {
@@ -261,9 +261,9 @@ Result<std::vector<hal::ForceSample>> read_force_csv(const std::string& path) {
       for (int i = 6; i < 9; ++i)
         if (f[static_cast<std::size_t>(i)].empty())
           return R::failure(where + ": " + names[i] + " is empty but not all of fx_n,fy_n,f_n are (empty = no force)");
-      if (!io::parse_double(f[6], s.fx_n)) return bad(6, "a number");
-      if (!io::parse_double(f[7], s.fy_n)) return bad(7, "a number");
-      if (!io::parse_double(f[8], s.f_n)) return bad(8, "a number");
+      if (!numbers::parse_double(f[6], s.fx_n)) return bad(6, "a number");
+      if (!numbers::parse_double(f[7], s.fy_n)) return bad(7, "a number");
+      if (!numbers::parse_double(f[8], s.f_n)) return bad(8, "a number");
       s.force_valid = true;
     }
     if (!out.empty()) {
@@ -271,8 +271,8 @@ Result<std::vector<hal::ForceSample>> read_force_csv(const std::string& path) {
         return R::failure(where + ": serial " + std::to_string(s.serial) + " is not after the previous row's " +
                           std::to_string(out.back().serial) + " (rows must be in serial order)");
       if (s.time_s < out.back().time_s)
-        return R::failure(where + ": time_s " + io::format_double(s.time_s) + " is before the previous row's " +
-                          io::format_double(out.back().time_s));
+        return R::failure(where + ": time_s " + numbers::format_round_trip(s.time_s) + " is before the previous row's " +
+                          numbers::format_round_trip(out.back().time_s));
     }
     out.push_back(s);
   }
@@ -369,7 +369,7 @@ int run_import(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   std::optional<double> fps_option;
   if (auto f = args->get("fps")) {
     double v = 0.0;
-    if (!io::parse_double(*f, v)) return fail(2, "--fps: '" + *f + "' is not a number");
+    if (!numbers::parse_double(*f, v)) return fail(2, "--fps: '" + *f + "' is not a number");
     if (!(v > 0.0) || v > kMaxFps) return fail(2, "--fps: " + *f + " is out of range (0, 1000]");
     fps_option = v;
   }
@@ -416,8 +416,8 @@ int run_import(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   } else if (sane_fps(left->reported_fps())) {
     fps = left->reported_fps();
     if (sane_fps(right->reported_fps()) && std::abs(right->reported_fps() - fps) > 1e-3 * fps)
-      warnings.push_back("left video reports " + io::format_double(fps) + " fps, right " +
-                         io::format_double(right->reported_fps()) + "; using the left's (--fps overrides)");
+      warnings.push_back("left video reports " + numbers::format_round_trip(fps) + " fps, right " +
+                         numbers::format_round_trip(right->reported_fps()) + "; using the left's (--fps overrides)");
   } else if (sane_fps(right->reported_fps())) {
     fps = right->reported_fps();
   }
@@ -506,15 +506,15 @@ int run_import(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   if (!force.empty()) {
     const double t_last = static_cast<double>(pairs - 1) / fps;
     if (force.back().time_s < 0.0 || force.front().time_s > t_last)
-      warnings.push_back("force samples (" + io::format_double(force.front().time_s) + " .. " +
-                         io::format_double(force.back().time_s) + " s) do not overlap the frames (0 .. " +
-                         io::format_double(t_last) + " s); times must be on the video clock");
+      warnings.push_back("force samples (" + numbers::format_round_trip(force.front().time_s) + " .. " +
+                         numbers::format_round_trip(force.back().time_s) + " s) do not overlap the frames (0 .. " +
+                         numbers::format_round_trip(t_last) + " s); times must be on the video clock");
   }
   for (const auto& w : warnings) err << "palpation import: warning: " << w << "\n";
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   const std::string secs = pipeline::format_fixed(wall_s, 2);  // not the process locale
   out << "wrote " << out_dir->string() << ": " << pairs << " pairs " << size_text(l0)
-      << (m.video.color ? " BGR" : " grey") << " at " << io::format_double(fps) << " fps, " << force.size()
+      << (m.video.color ? " BGR" : " grey") << " at " << numbers::format_round_trip(fps) << " fps, " << force.size()
       << " force samples" << (calib_text.empty() ? ", no calibration" : ", calibration.yaml") << " in " << secs
       << " s\n";
   return 0;

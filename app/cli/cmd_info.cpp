@@ -3,6 +3,7 @@
 #include <pipeline/command_line.h>
 #include "cli/commands.h"
 
+#include <core/numbers.h>
 #include <hal/session/json.h>
 #include <hal/session/session_reader.h>
 
@@ -67,11 +68,9 @@ hal::json::Value summary_json(const hal::session::SessionReader& r) {
   return j;
 }
 
-std::string num(double v, const char* f = "%.3f") {
+std::string num(double v, int digits = 3) {
   if (!std::isfinite(v)) return "unknown";
-  char buf[40];
-  std::snprintf(buf, sizeof buf, f, v);
-  return buf;
+  return numbers::format_fixed(v, digits);  // '.' whatever the locale
 }
 
 void print_human(const hal::session::SessionReader& r, std::ostream& out) {
@@ -85,10 +84,10 @@ void print_human(const hal::session::SessionReader& r, std::ostream& out) {
   line("state", s.truncated ? "TRUNCATED (the recording did not end cleanly)" : "complete");
   line("frames", std::to_string(s.frames) + " stereo pairs, " + std::to_string(m.video.width) + "x" +
                      std::to_string(m.video.height) + (m.video.color ? " BGR " : " grey ") + m.video.codec + " at " +
-                     num(s.fps, "%.2f") + " fps");
+                     num(s.fps, 2) + " fps");
   line("duration_s", num(s.duration_s));
-  line("force_samples", std::to_string(s.force_samples) + " (nominal " + num(s.force_rate_hz, "%.0f") +
-                            " Hz, measured " + num(s.measured_force_rate_hz, "%.1f") + " Hz)");
+  line("force_samples", std::to_string(s.force_samples) + " (nominal " + num(s.force_rate_hz, 0) +
+                            " Hz, measured " + num(s.measured_force_rate_hz, 1) + " Hz)");
   line("dropped", "left " + std::to_string(s.dropped_left) + ", right " + std::to_string(s.dropped_right));
   line("devices", "left " + m.left_camera + ", right " + m.right_camera + ", force " +
                       (m.force_sensor.empty() ? std::string("none") : m.force_sensor));
@@ -99,7 +98,7 @@ void print_human(const hal::session::SessionReader& r, std::ostream& out) {
   if (m.scenario) {
     std::string sc = m.scenario->name;
     if (!m.scenario->tumor.empty()) sc += " (tumor " + m.scenario->tumor + ")";
-    sc += ", seed " + std::to_string(m.scenario->seed) + ", " + num(m.scenario->seconds, "%.2f") + " s";
+    sc += ", seed " + std::to_string(m.scenario->seed) + ", " + num(m.scenario->seconds, 2) + " s";
     line("scenario", sc);
     std::string files;
     for (const auto& f : m.scenario->truth_files) files += (files.empty() ? "" : ", ") + f;

@@ -7,6 +7,7 @@
 #include "cli/commands.h"
 #include "cli/import_export_common.h"
 
+#include <core/numbers.h>
 #include <hal/session/session_writer.h>
 #include <hal/sim/sim_rig.h>
 #include <pipeline/recording.h>
@@ -14,6 +15,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include <locale>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -50,24 +52,15 @@ const std::vector<OptionSpec> kSpecs = {
 
 constexpr double kMaxSeconds = 600.0;  // 10 min of two FFV1 streams is already ~20 GB
 
-std::string fmt(double v) {
-  if (!std::isfinite(v)) return "";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6f", v);
-  return buf;
-}
-std::string fmt_px(double v) {
-  if (!std::isfinite(v)) return "";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.4f", v);
-  return buf;
-}
+std::string fmt(double v) { return numbers::format_fixed(v, 6); }     // "" when not finite
+std::string fmt_px(double v) { return numbers::format_fixed(v, 4); }
 
 class TruthFile {
  public:
   Status open(const fs::path& path, const std::string& header) {
     out_.open(path, std::ios::binary | std::ios::trunc);
     if (!out_) return Status::failure(path.string() + ": cannot write");
+    out_.imbue(std::locale::classic());
     out_ << header << "\n";
     return Status::success();
   }

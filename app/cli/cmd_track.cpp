@@ -1,5 +1,6 @@
 // palpation track: 3-D tool-tip tracking (thesis Algorithm 1) over a recorded session or a
 // pair of videos / image sequences, one CSV row per input frame. See docs/tracking.md.
+#include <core/numbers.h>
 #include <pipeline/command_line.h>
 #include "cli/commands.h"
 
@@ -15,6 +16,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
+#include <locale>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -133,17 +135,11 @@ Result<std::unique_ptr<FrameSource>> open_source(const std::string& what, const 
 
 Result<cv::Point2d> parse_click(const std::string& text) {
   const auto comma = text.find(',');
-  try {
-    if (comma == std::string::npos) throw std::invalid_argument("click");
-    std::size_t u1 = 0, u2 = 0;
-    const double x = std::stod(text.substr(0, comma), &u1);
-    const double y = std::stod(text.substr(comma + 1), &u2);
-    if (u1 != comma || u2 != text.size() - comma - 1 || !std::isfinite(x) || !std::isfinite(y))
-      throw std::invalid_argument("click");
-    return cv::Point2d(x, y);
-  } catch (const std::exception&) {
+  double x = 0, y = 0;
+  if (comma == std::string::npos || !numbers::parse_double(std::string_view(text).substr(0, comma), x) ||
+      !numbers::parse_double(std::string_view(text).substr(comma + 1), y))
     return Result<cv::Point2d>::failure("--click '" + text + "' is not X,Y");
-  }
+  return cv::Point2d(x, y);
 }
 
 // Rectified geometry straight from a YAML file's P1/P2 or Q (for already rectified inputs,
@@ -257,6 +253,7 @@ int run_track(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   }
 
   std::ofstream csv(*args->get("out"));
+  csv.imbue(std::locale::classic());
   if (!csv) return fail(*args->get("out") + ": cannot write", 2);
   csv << kHeader << "\n";
 

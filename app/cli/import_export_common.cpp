@@ -15,33 +15,6 @@ namespace palpation::cli::io {
 
 namespace fs = std::filesystem;
 
-bool parse_double(std::string_view s, double& out) {
-  if (s.empty() || s.front() == '+') return false;
-  double v = 0.0;
-  const char* end = s.data() + s.size();
-  auto [ptr, ec] = std::from_chars(s.data(), end, v, std::chars_format::general);
-  if (ec != std::errc() || ptr != end || !std::isfinite(v)) return false;
-  out = v;
-  return true;
-}
-
-bool parse_u64(std::string_view s, std::uint64_t& out) {
-  if (s.empty()) return false;
-  std::uint64_t v = 0;
-  const char* end = s.data() + s.size();
-  auto [ptr, ec] = std::from_chars(s.data(), end, v, 10);
-  if (ec != std::errc() || ptr != end) return false;
-  out = v;
-  return true;
-}
-
-std::string format_double(double v) {
-  char buf[64];
-  auto [ptr, ec] = std::to_chars(buf, buf + sizeof buf, v);
-  if (ec != std::errc()) return "?";
-  return std::string(buf, ptr);
-}
-
 Result<fs::path> check_new_out_dir(const std::string& out) {
   using R = Result<fs::path>;
   if (out.empty()) return R::failure("--out: empty path");

@@ -1,8 +1,8 @@
 #pragma once
-// Helpers shared by `palpation import`, `export` and `simulate`: locale-independent number
-// parsing (std::from_chars, never the process locale), the --out checks, and building a
+// Helpers shared by `palpation import`, `export` and `simulate`: the --out checks, and building a
 // session in DIR.partial-XXXXXX beside DIR that is renamed into place only when complete.
 
+#include <core/numbers.h>
 #include <core/result.h>
 
 #include <cstdint>
@@ -12,13 +12,7 @@
 
 namespace palpation::cli::io {
 
-// Whole-string parses with std::from_chars: no leading/trailing characters, finite values
-// only, no '+' sign, independent of setlocale().
-bool parse_double(std::string_view s, double& out);
-bool parse_u64(std::string_view s, std::uint64_t& out);
-
-// Shortest text that reads back as the same double (for messages).
-std::string format_double(double v);
+// Numbers: core/numbers.h (parse_double, parse_uint64, format_round_trip).
 
 // --out DIR: must not be a file and, if it is a folder, must be empty. "dir/" -> "dir".
 Result<std::filesystem::path> check_new_out_dir(const std::string& out);

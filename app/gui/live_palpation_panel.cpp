@@ -16,6 +16,7 @@
 #include <QTableWidget>
 #include <QVBoxLayout>
 
+#include <locale>
 #include <cmath>
 #include <fstream>
 
@@ -139,6 +140,7 @@ void LivePalpationPanel::show_snapshot(const std::shared_ptr<const pipeline::Pal
 Status LivePalpationPanel::export_csv(const QString& path) const {
   if (!snapshot_ || !snapshot_->analysis) return Status::failure("no points to export yet");
   std::ofstream f(path.toStdString(), std::ios::binary);
+  f.imbue(std::locale::classic());
   f << st::points_csv(*snapshot_->analysis);
   if (!f) return Status::failure(path.toStdString() + ": cannot write");
   return Status::success();

@@ -9,6 +9,7 @@
 #include <QDir>
 #include <QFileInfo>
 
+#include <locale>
 #include <cctype>
 #include <sstream>
 
@@ -152,6 +153,7 @@ Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<
   out.devices.right = std::make_unique<hal::sim::SimCamera>(out.sim_rig, hal::SourceId::Right, clock);
   if (with_force) out.devices.force = std::make_unique<hal::sim::SimForceSensor>(out.sim_rig, clock);
   std::ostringstream d;
+  d.imbue(std::locale::classic());
   d << "simulated rig: " << hal::sim::to_string(sel.sim.scenario);
   if (sel.sim.scenario == hal::sim::Scenario::Phantom) d << ", " << hal::sim::to_string(sel.sim.tumor) << " tumour";
   d << ", seed " << sel.sim.seed << ", " << sel.sim.seconds << " s looped";

@@ -8,6 +8,7 @@
 #include <sys/statvfs.h>
 
 #include <algorithm>
+#include <locale>
 #include <charconv>
 #include <chrono>
 #include <cmath>
@@ -85,6 +86,7 @@ class SessionRecorder::Impl {
   // folder); events before that wait in memory.
   Status open_events() {
     events_.open(fs::path(dir_) / kEventsCsv, std::ios::binary | std::ios::trunc);
+    events_.imbue(std::locale::classic());
     if (!events_) return Status::failure(dir_ + ": cannot create " + kEventsCsv);
     events_ << "time_s,event,detail\n";
     for (const auto& e : early_events_) write_event(e);

@@ -1,5 +1,8 @@
 #include <pipeline/command_line.h>
 
+#include <core/numbers.h>
+
+#include <locale>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -65,15 +68,11 @@ std::string Args::get_or(const std::string& name, const std::string& fallback) c
 Result<double> Args::get_double(const std::string& name, double fallback, double min, double max) const {
   auto v = get(name);
   if (!v) return fallback;
-  errno = 0;
-  char* end = nullptr;
-  double d = std::strtod(v->c_str(), &end);
-  if (v->empty() || *end != '\0' || errno == ERANGE || !std::isfinite(d))
-    return Result<double>::failure("--" + name + ": '" + *v + "' is not a number");
+  double d = 0.0;
+  if (!numbers::parse_double(*v, d)) return Result<double>::failure("--" + name + ": '" + *v + "' is not a number");
   if (d < min || d > max) {
-    std::ostringstream os;
-    os << "--" << name << ": " << *v << " is out of range [" << min << ", " << max << "]";
-    return Result<double>::failure(os.str());
+    auto bound = [](double b) { return std::isfinite(b) ? numbers::format_round_trip(b) : (b < 0 ? "-inf" : "inf"); };
+    return Result<double>::failure("--" + name + ": " + *v + " is out of range [" + bound(min) + ", " + bound(max) + "]");
   }
   return d;
 }
@@ -81,22 +80,18 @@ Result<double> Args::get_double(const std::string& name, double fallback, double
 Result<long long> Args::get_int(const std::string& name, long long fallback, long long min, long long max) const {
   auto v = get(name);
   if (!v) return fallback;
-  errno = 0;
-  char* end = nullptr;
-  long long n = std::strtoll(v->c_str(), &end, 10);
-  if (v->empty() || *end != '\0' || errno == ERANGE)
-    return Result<long long>::failure("--" + name + ": '" + *v + "' is not an integer");
-  if (n < min || n > max) {
-    std::ostringstream os;
-    os << "--" << name << ": " << *v << " is out of range [" << min << ", " << max << "]";
-    return Result<long long>::failure(os.str());
-  }
-  return n;
+  std::int64_t n = 0;
+  if (!numbers::parse_int64(*v, n)) return Result<long long>::failure("--" + name + ": '" + *v + "' is not an integer");
+  if (n < min || n > max)
+    return Result<long long>::failure("--" + name + ": " + *v + " is out of range [" + std::to_string(min) + ", " +
+                                      std::to_string(max) + "]");
+  return static_cast<long long>(n);
 }
 
 std::string usage(const std::string& command, const std::string& synopsis, const std::string& summary,
                   const std::vector<OptionSpec>& specs) {
   std::ostringstream os;
+  os.imbue(std::locale::classic());
   // Subcommands print as "palpation NAME"; a whole program (palpation-workstation) as itself.
   const std::string program = command.rfind("palpation", 0) == 0 ? command : "palpation " + command;
   os << "usage: " << program << " " << synopsis << "\n\n" << summary << "\n\noptions:\n";

@@ -5,6 +5,7 @@
 #include "pipeline/session_analysis.h"
 #include "pipeline/track_csv.h"
 
+#include <core/numbers.h>
 #include <stiffness/report.h>
 #include <tracking/rectifier.h>
 #include <tracking/triangulation.h>
@@ -12,6 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <locale>
 #include <algorithm>
 #include <charconv>
 #include <condition_variable>
@@ -77,13 +79,9 @@ LatencyStats LatencyWindow::stats() const {
 
 namespace {
 
+// A click's coordinate: core's strict number, a leading '+' allowed.
 bool parse_double(const std::string& s, double& out) {
-  if (s.empty()) return false;
-  const char* b = s.data();
-  const char* e = s.data() + s.size();
-  if (*b == '+') ++b;
-  const auto r = std::from_chars(b, e, out);
-  return r.ec == std::errc() && r.ptr == e && std::isfinite(out);
+  return numbers::parse_double(!s.empty() && s.front() == '+' ? std::string_view(s).substr(1) : std::string_view(s), out);
 }
 
 }  // namespace
@@ -448,8 +446,7 @@ class LivePipeline::Impl {
       const auto r = rectifier_->rectify_points(0, {cv::Point2f(static_cast<float>(px.x), static_cast<float>(px.y))});
       px = cv::Point2d(r[0].x, r[0].y);
     }
-    char where[64];
-    std::snprintf(where, sizeof where, "(%.1f, %.1f)", px.x, px.y);
+    const std::string where = "(" + format_fixed(px.x, 1) + ", " + format_fixed(px.y, 1) + ")";
     if (!(px.x >= 0 && px.y >= 0 && px.x < grey_l.cols && px.y < grey_l.rows)) {
       answer(false, std::string("click ") + where + " is outside the " + std::to_string(grey_l.cols) + "x" +
                         std::to_string(grey_l.rows) + " image");
@@ -779,8 +776,10 @@ class LivePipeline::Impl {
       track_csv_.reset();
       return;
     }
+    track_csv_->imbue(std::locale::classic());
     *track_csv_ << kTrackCsvHeader << "\n";
     log_csv_ = std::make_unique<std::ofstream>(fs::path(options_.output_dir) / "palpation_log.csv", std::ios::binary);
+    log_csv_->imbue(std::locale::classic());
     if (!*log_csv_) {
       output_error_ = options_.output_option + " " + options_.output_dir + ": cannot write palpation_log.csv";
       log_csv_.reset();
@@ -804,6 +803,7 @@ class LivePipeline::Impl {
     const fs::path dir(options_.output_dir);
     auto write = [](const fs::path& p, const std::string& text) {
       std::ofstream f(p, std::ios::binary);
+      f.imbue(std::locale::classic());
       f << text;
       return static_cast<bool>(f);
     };

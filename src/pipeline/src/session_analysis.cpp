@@ -4,6 +4,7 @@
 
 #include "pipeline/force_track_join.h"
 
+#include <core/numbers.h>
 #include <hal/session/session_format.h>
 #include <hal/session/session_reader.h>
 
@@ -32,10 +33,8 @@ struct CsvTable {
   }
   double number(std::size_t row, int col) const {
     if (col < 0 || static_cast<std::size_t>(col) >= rows[row].size() || rows[row][static_cast<std::size_t>(col)].empty()) return std::nan("");
-    char* end = nullptr;
-    const std::string& s = rows[row][static_cast<std::size_t>(col)];
-    const double v = std::strtod(s.c_str(), &end);
-    return (end && *end == '\0') ? v : std::nan("");
+    double v = 0.0;
+    return numbers::parse_double(rows[row][static_cast<std::size_t>(col)], v) ? v : std::nan("");
   }
 };
 

@@ -5,14 +5,6 @@
 
 namespace palpation::pipeline {
 
-std::string format_fixed(double v, int digits) {
-  if (!std::isfinite(v)) return "";
-  char buf[64];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::fixed, digits);
-  if (r.ec != std::errc()) return "";
-  return std::string(buf, r.ptr);  // as printf("%.*f") in the C locale, "-0.0000" included
-}
-
 std::string track_csv_row(std::int64_t frame, double time_s, const tracking::TrackSample& s) {
   std::string row = std::to_string(frame) + "," + format_fixed(time_s, 6);
   if (s.status == tracking::TrackStatus::ok) {

@@ -1,5 +1,6 @@
 #include "stiffness/grouping.h"
 
+#include <locale>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -339,6 +340,7 @@ Grouping group_points(const std::vector<double>& values, Feature feature, const 
   wide.homogeneous_cv = co.homogeneous_cv * co.wide_cv_factor;
   g.wide_p_value = homogeneous_ratio_p_value(g.ratio, n, larger_is_stiffer(feature), km, wide);
   std::ostringstream msg;
+  msg.imbue(std::locale::classic());
   msg.precision(3);
   msg << n << " points, " << k << " groups: ratio " << g.ratio << ", p " << g.p_value << " (H0: one tissue, CV "
       << co.homogeneous_cv << "); gap " << g.gap << " SD, p " << g.gap_p << " (H0: one group of any spread)";

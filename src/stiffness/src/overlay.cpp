@@ -1,8 +1,9 @@
 #include "stiffness/overlay.h"
 
+#include <core/numbers.h>
+
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 
 namespace palpation::stiffness {
 namespace {
@@ -21,10 +22,14 @@ cv::Scalar class_colour(StiffnessClass c) {
   return kNone;
 }
 
+// printf for the one "%.Nf" in f, with the C locale's '.' whatever the process locale.
 std::string fmt(const char* f, double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, f, v);
-  return b;
+  const std::string s(f);
+  const auto at = s.find("%.");
+  if (at == std::string::npos || at + 3 >= s.size() || s[at + 3] != 'f') return s;
+  const std::string number = std::isnan(v) ? "nan" : std::isinf(v) ? (v < 0 ? "-inf" : "inf")
+                                                                   : numbers::format_fixed(v, s[at + 2] - '0');
+  return s.substr(0, at) + number + s.substr(at + 4);
 }
 
 void outlined_text(cv::Mat& img, const std::string& s, cv::Point at, double scale, const cv::Scalar& colour, int thick = 1) {

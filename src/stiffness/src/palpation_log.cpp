@@ -1,5 +1,7 @@
 #include "stiffness/palpation_log.h"
 
+#include <core/numbers.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -34,11 +36,8 @@ std::vector<std::string> split_csv(const std::string& line) {
 
 // Not a number is data here (a lost FBG peak, a lost track), so it is kept as NaN.
 double parse_number(const std::string& s) {
-  if (s.empty()) return std::nan("");
-  char* end = nullptr;
-  double v = std::strtod(s.c_str(), &end);
-  if (end == s.c_str() || *end != '\0') return std::nan("");
-  return v;
+  double v = 0.0;
+  return numbers::parse_double(s, v) ? v : std::nan("");
 }
 
 // Linear interpolation of a position track over rows where it is missing, bridging gaps of

@@ -1,18 +1,17 @@
 #include "stiffness/report.h"
 
+#include <core/numbers.h>
+
 #include <cmath>
 #include <cstdio>
+#include <locale>
 #include <sstream>
 
 namespace palpation::stiffness {
 namespace {
 
-std::string num(double v, int precision = 6) {
-  if (!std::isfinite(v)) return "";
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*g", precision, v);
-  return b;
-}
+// %.*g of the C locale ("" for no value), whatever the process locale.
+std::string num(double v, int precision = 6) { return numbers::format_general(v, precision); }
 
 std::string jnum(double v, int precision = 6) {
   const std::string s = num(v, precision);
@@ -63,6 +62,7 @@ std::string point_flags(const PointAnalysis& p) {
 
 std::string points_csv(const PalpationAnalysis& a) {
   std::ostringstream o;
+  o.imbue(std::locale::classic());  // integers without a locale's grouping
   o << "point,u_px,v_px,t_contact_s,peak_force_N,d_max_mm,depth_at_target_mm,hc_K,hc_n,hc_lambda,hc_rmse,kv_k,kv_b,group,flag,elastic_depth_mm\n";
   for (const auto& p : a.points) {
     const auto& e = p.press;
@@ -78,6 +78,7 @@ std::string points_csv(const PalpationAnalysis& a) {
 
 std::string summary_json(const PalpationAnalysis& a, const std::vector<std::string>& extra_warnings) {
   std::ostringstream o;
+  o.imbue(std::locale::classic());  // integers without a locale's grouping
   int grouped = 0;
   for (const auto& p : a.points) grouped += p.used() ? 1 : 0;
   o << "{\n";

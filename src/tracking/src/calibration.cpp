@@ -3,6 +3,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <locale>
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -90,6 +91,7 @@ std::string rejection_summary(const std::vector<PairReport>& pairs) {
   for (const auto& p : pairs)
     if (p.verdict != PairVerdict::used) ++counts[to_string(p.verdict)];
   std::ostringstream s;
+  s.imbue(std::locale::classic());
   bool first = true;
   for (const auto& [why, n] : counts) {
     s << (first ? "" : ", ") << n << " " << why;

@@ -2,6 +2,7 @@
 
 #include <opencv2/core/persistence.hpp>
 
+#include <locale>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -466,6 +467,7 @@ Result<StereoCalibration> import_ros_camera_info(const std::string& left_path, c
     std::ifstream f(p);
     if (!f) return Result<std::string>::failure(p + ": no such file");
     std::ostringstream s;
+    s.imbue(std::locale::classic());
     s << f.rdbuf();
     return s.str();
   };

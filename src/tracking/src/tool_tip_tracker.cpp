@@ -2,6 +2,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <locale>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -270,6 +271,7 @@ Result<cv::Point2d> ToolTipTracker::match_right(const cv::Mat& left, const cv::M
   const cv::Rect fine = window_around(coarse, 9, rows, right.size(), true);
   if (fine.empty()) {
     std::ostringstream e;
+    e.imbue(std::locale::classic());
     e << "right match of click " << where << " (disparity about " << click.x - coarse.x << " px) is "
       << std::max(0.0, std::min({coarse.x, coarse.y, right.cols - 1 - coarse.x, right.rows - 1 - coarse.y}))
       << " px from the right image's border: a " << n << " px template needs " << n / 2 + 1 << " px";
@@ -334,6 +336,7 @@ Result<cv::Point2d> ToolTipTracker::match_right(const cv::Mat& left, const cv::M
     }
   }
   std::ostringstream e;
+  e.imbue(std::locale::classic());
   e.precision(3);
   e << "no right match for click " << where << " along the epipolar row (gradient NCC " << g.score
     << ", intensity ZNCC " << z.score << ", aligned ZNCC ";
@@ -354,6 +357,7 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
   geometry_ = geometry;
   const cv::Rect image_rect(0, 0, left.cols, left.rows);
   std::ostringstream where_s;
+  where_s.imbue(std::locale::classic());
   where_s << "(" << click.x << ", " << click.y << ")";
   const std::string where = where_s.str();
   if (!std::isfinite(click.x) || !std::isfinite(click.y) || !image_rect.contains(cv::Point(cvRound(click.x), cvRound(click.y))))
@@ -366,6 +370,7 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
   if (!template_fits(click, n, left.size())) {
     const double edge = std::min({click.x, click.y, left.cols - 1 - click.x, left.rows - 1 - click.y});
     std::ostringstream e;
+    e.imbue(std::locale::classic());
     e << "click " << where << " is " << std::max(0.0, edge) << " px from the image border: the smallest template ("
       << n_min << " px) needs " << n_min / 2 << " px";
     return Result<TrackSample>::failure(e.str());

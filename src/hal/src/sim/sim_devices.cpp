@@ -1,5 +1,6 @@
 #include <hal/sim/sim_devices.h>
 
+#include <locale>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -27,6 +28,7 @@ void nap(double max_s) {
 
 std::string seconds_text(double s) {
   std::ostringstream os;
+  os.imbue(std::locale::classic());
   os << s;
   return os.str();
 }

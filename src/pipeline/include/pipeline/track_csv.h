@@ -5,6 +5,7 @@
 // Numbers are written with std::to_chars (never the process locale); rows whose status is
 // not ok leave their numbers empty, so a lost track is never a number.
 
+#include <core/numbers.h>
 #include <tracking/tool_tip_tracker.h>
 
 #include <cstdint>
@@ -20,6 +21,6 @@ inline constexpr const char* kTrackCsvHeader =
 std::string track_csv_row(std::int64_t frame, double time_s, const tracking::TrackSample& sample);
 
 // Fixed-point text of v with `digits` decimals, '.' whatever the locale; "" when not finite.
-std::string format_fixed(double v, int digits);
+using numbers::format_fixed;
 
 }  // namespace palpation::pipeline
