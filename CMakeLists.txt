@@ -15,6 +15,10 @@ option(PALPATION_BUILD_BENCH "Build the benchmarks under tests/bench" ON)
 option(PALPATION_WERROR "Treat warnings as errors" OFF)
 option(PALPATION_BUILD_FUZZ "Build the libFuzzer targets under tests/fuzz (clang only)" OFF)
 
+include(GNUInstallDirs)
+# The programs' data (the default calibration): <prefix>/share/palpation (cmake/Install.cmake).
+set(PALPATION_INSTALL_DATADIR "${CMAKE_INSTALL_DATADIR}/palpation")
+set(PALPATION_INSTALL_FULL_DATADIR "${CMAKE_INSTALL_FULL_DATADIR}/palpation")
 include(cmake/Warnings.cmake)
 include(cmake/Library.cmake)
 if(PALPATION_SANITIZE)
@@ -50,3 +54,4 @@ add_subdirectory(src/surface)
 add_subdirectory(src/pipeline)
 add_subdirectory(app)
 add_subdirectory(tests)
+include(cmake/Install.cmake)  # cmake --install, CPack .deb

@@ -8,8 +8,7 @@ palpation_warnings(palpation_cli_lib)
 target_include_directories(palpation_cli_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(palpation_cli_lib PUBLIC palpation::hal palpation::acquisition palpation::tracking
                                                 palpation::stiffness palpation::surface palpation::pipeline)
-target_compile_definitions(palpation_cli_lib PRIVATE PALPATION_VERSION="${PROJECT_VERSION}"
-                                                     PALPATION_SOURCE_DIR="${PALPATION_SOURCE_DIR}")
+target_compile_definitions(palpation_cli_lib PRIVATE PALPATION_VERSION="${PROJECT_VERSION}")
 
 add_executable(palpation cli/main.cpp)
 palpation_warnings(palpation)
@@ -26,7 +25,6 @@ if(PALPATION_BUILD_GUI)
   palpation_warnings(palpation_gui_lib)
   target_include_directories(palpation_gui_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(palpation_gui_lib PUBLIC palpation::pipeline Qt5::Widgets Qt5::Concurrent)
-  target_compile_definitions(palpation_gui_lib PRIVATE PALPATION_SOURCE_DIR="${PALPATION_SOURCE_DIR}")
   add_executable(palpation-workstation gui/main.cpp)
   palpation_warnings(palpation-workstation)
   target_link_libraries(palpation-workstation PRIVATE palpation_gui_lib)

@@ -12,6 +12,11 @@ PACKAGES=(
   linux-libc-dev
   libgtest-dev libgmock-dev googletest
   libbenchmark-dev
+  nlohmann-json3-dev                 # JSON: session.json, summary.json, info --json
+  libyaml-cpp-dev                    # ROS camera_info YAML (tracking)
+  clang libclang-rt-dev              # libFuzzer targets (tests/fuzz); the runtimes are only recommended by clang
+  locales                            # the decimal-comma locale tests
+  dpkg-dev file                      # cpack's Debian package: dpkg-shlibdeps for Depends
   xauth xvfb
 )
 

@@ -6,6 +6,7 @@
 
 #include <acquisition/capture_session.h>
 #include <acquisition/device_factory.h>
+#include <pipeline/data_files.h>
 #include <pipeline/device_options.h>
 #include <pipeline/live_pipeline.h>
 #include <stiffness/grouping.h>
@@ -31,7 +32,7 @@ const std::vector<OptionSpec>& specs() {
         {"click", "X,Y@S", "tool tip at rectified-left pixel (X,Y), applied on the first pair at or after S s", true},
         {"seconds", "S", "how long to run, in seconds of real time (0 < S <= 3600)", true},
         {"out", "DIR", "folder for track.csv, palpation_log.csv, points.csv, summary.json, map.png", true},
-        {"calib", "FILE", "stereo calibration (default data/calib/sim_rig.yaml)", false},
+        {"calib", "FILE", "stereo calibration (default " + pipeline::default_calibration_file() + ")", false},
         {"focus", "N", "focus setting to pick from a calibration set", false},
         {"safety-max", "N", "force at which the right-eye cue turns red (default 12 N)", false},
         {"print-stats", "", "print the capture and pipeline counters and latencies (key=value)", false},
@@ -82,7 +83,7 @@ int run_live(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
     if (!f) return fail(f.error(), 2);
     focus = static_cast<int>(*f);
   }
-  const std::string calib_path = args->get_or("calib", std::string(PALPATION_SOURCE_DIR) + "/data/calib/sim_rig.yaml");
+  const std::string calib_path = args->get_or("calib", pipeline::default_calibration_file());
   auto calib = tracking::load_calibration(calib_path, focus);
   if (!calib) return fail("--calib " + calib_path + ": " + calib.error(), 2);
 

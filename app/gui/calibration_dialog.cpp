@@ -2,6 +2,7 @@
 
 #include "gui/frame_image.h"
 
+#include <pipeline/data_files.h>
 #include <tracking/calibration_images.h>
 #include <tracking/calibration_io.h>
 #include <tracking/rectifier.h>
@@ -59,7 +60,8 @@ QPixmap fit(const cv::Mat& bgr, int max_width) {
 }  // namespace
 
 CalibrationDialog::CalibrationDialog(QString output_dir, QWidget* parent)
-    : QDialog(parent), output_dir_(output_dir.isEmpty() ? QString(PALPATION_SOURCE_DIR) + "/data/calib" : output_dir) {
+    : QDialog(parent),
+      output_dir_(output_dir.isEmpty() ? QString::fromStdString(pipeline::user_calibration_dir()) : output_dir) {
   setWindowTitle("Stereo calibration");
   cols_ = new QSpinBox(this);
   cols_->setRange(3, 40);

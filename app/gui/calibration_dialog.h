@@ -3,7 +3,7 @@
 // the grabbers through addPair(), or loaded from image files), shows the detected corners
 // and a running view count, runs the calibration off the GUI thread with a progress bar,
 // then shows the report and the rectified pair with horizontal guide lines, and saves the
-// result (one entry per focus setting) to data/calib/.
+// result (one entry per focus setting) to a per-user folder (~/.local/share/palpation/calib).
 //
 // Threading: board detection and calibration run in QtConcurrent workers; their results
 // come back through QFutureWatcher (GUI thread). Only the GUI thread touches widgets.
@@ -32,7 +32,7 @@ class CalibrationDialog final : public QDialog {
   Q_OBJECT
 
  public:
-  // output_dir: where Save writes (default: the source tree's data/calib).
+  // output_dir: where Save writes (default: pipeline::user_calibration_dir(), per user and writable).
   explicit CalibrationDialog(QString output_dir = {}, QWidget* parent = nullptr);
   ~CalibrationDialog() override;
 

@@ -165,6 +165,10 @@ int main(int argc, char** argv) {
               << "\nrss_end_mb=" << palpation::pipeline::format_fixed(rss_end_mb, 1) << "\n";
     std::cout << "live_frames_shown=" << display.frames_shown << "\nlive_frames_coalesced=" << display.frames_coalesced
               << "\n";
+    // Which calibration the window uses and whether it loaded (the package test checks that the
+    // installed programs find their own data).
+    std::cout << "calibration_file=" << options->calibration_file
+              << "\ncalibration_error=" << window.calibration_error().toStdString() << "\n";
   }
   return rc;
 }

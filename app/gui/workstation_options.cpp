@@ -1,6 +1,7 @@
 #include "gui/workstation_options.h"
 
 #include <pipeline/command_line.h>
+#include <pipeline/data_files.h>
 #include <pipeline/device_options.h>
 #include <pipeline/live_pipeline.h>
 
@@ -18,7 +19,8 @@ const std::vector<pipeline::OptionSpec>& specs() {
       {"screenshot-scale", "F", "scale the screenshot by F (0.1-1; below 1 it is saved with an 8-bit palette)"},
       {"quit-after", "S", "quit after S seconds"},
       {"print-stats", "", "print the capture and live-pipeline counters and latencies (key=value) on exit"},
-      {"calib", "FILE", "active stereo calibration for the raw/rectified toggle (default data/calib/sim_rig.yaml)"},
+      {"calib", "FILE", "active stereo calibration for the raw/rectified toggle (default " +
+                             pipeline::default_calibration_file() + ")"},
       {"focus", "N", "focus setting to pick from a calibration set"},
       {"rectified", "", "start with rectified views"},
       {"show-stiffness-map", "", "overlay the stiffness map on the right view"},
@@ -73,7 +75,7 @@ Result<WorkstationOptions> parse_workstation_options(const std::vector<std::stri
   if (!quit) return Error{quit.error()};
   o.quit_after_s = *quit;
   o.print_stats = args->flag("print-stats");
-  o.calibration_file = args->get_or("calib", std::string(PALPATION_SOURCE_DIR) + "/data/calib/sim_rig.yaml");
+  o.calibration_file = args->get_or("calib", pipeline::default_calibration_file());
   if (args->has("focus")) {
     auto focus = args->get_int("focus", 0, 0, 1 << 20);
     if (!focus) return Error{focus.error()};

@@ -21,7 +21,7 @@ struct WorkstationOptions {
   double screenshot_after_s = 3.0;
   double screenshot_scale = 1.0;         // < 1: smaller PNG with an 8-bit palette (for docs/)
   double quit_after_s = 0.0;             // > 0: quit after that many seconds
-  std::string calibration_file;          // --calib; default data/calib/sim_rig.yaml of the source tree
+  std::string calibration_file;          // --calib; default pipeline::default_calibration_file()
   std::optional<int> focus;              // --focus: entry of a calibration set
   bool rectified = false;                // --rectified: start with rectified views
   bool show_stiffness_map = false;       // --show-stiffness-map on the right view

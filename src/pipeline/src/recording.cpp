@@ -1,6 +1,7 @@
 #include <pipeline/recording.h>
 
 #include <hal/sim/sim_rig.h>
+#include <pipeline/data_files.h>
 #include <tracking/calibration_io.h>
 
 #include <opencv2/core.hpp>
@@ -41,7 +42,7 @@ hal::session::SessionMetadata recording_metadata(const acquisition::DeviceSelect
 
 Result<std::string> sim_rig_calibration_yaml(const hal::sim::SimRig& rig) {
   const auto& model = rig.model();
-  const fs::path repo_file = fs::path(PALPATION_SOURCE_DIR) / "data" / "calib" / "sim_rig.yaml";
+  const fs::path repo_file = default_calibration_file();
   std::error_code ec;
   if (fs::exists(repo_file, ec)) {
     auto cal = tracking::load_calibration(repo_file.string());
