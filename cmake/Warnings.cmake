@@ -20,4 +20,12 @@ function(palpation_test name)
     set(PT_LABELS unit)
   endif()
   gtest_discover_tests(${name} PROPERTIES LABELS "${PT_LABELS}" DISCOVERY_TIMEOUT 60)
+  # `cmake --build B --target palpation_unit_tests` builds just what `ctest -L unit` runs
+  # (scripts/test.sh's sanitizer pass).
+  if("unit" IN_LIST PT_LABELS)
+    if(NOT TARGET palpation_unit_tests)
+      add_custom_target(palpation_unit_tests)
+    endif()
+    add_dependencies(palpation_unit_tests ${name})
+  endif()
 endfunction()

@@ -1,24 +1,47 @@
 #!/usr/bin/env bash
 # Install what is missing, build, and run the whole test suite:
 #   1. a RelWithDebInfo build, every test (unit, integration, gui offscreen, realdata);
-#   2. an AddressSanitizer + UndefinedBehaviorSanitizer build, the unit tests again.
-# Set SKIP_SANITIZE=1 to skip step 2 while iterating.
+#   2. the Debian package built from that build, unpacked into a fresh prefix and run from
+#      there with the source tree out of reach (scripts/ci-package.sh);
+#   3. the libFuzzer targets built with clang (their own folder, only those targets) and run
+#      for FUZZ_SECONDS (default 30) each from their seed corpora (scripts/ci-fuzz.sh);
+#   4. an AddressSanitizer + UndefinedBehaviorSanitizer build of the unit tests (only those
+#      targets), the unit tests again.
+# SKIP_SANITIZE=1, SKIP_PACKAGE=1, SKIP_FUZZ=1 skip steps 4, 2, 3 while iterating. Each step
+# prints how long it took.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 JOBS="$(nproc)"
 export QT_QPA_PLATFORM=offscreen
+step_t0=$SECONDS
+step_done() { echo "test.sh: $1 took $((SECONDS - step_t0)) s"; step_t0=$SECONDS; }
 
 BUILD_DIR="${BUILD_DIR:-build}"
 cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
 cmake --build "$BUILD_DIR" -j"$JOBS"
+step_done "build"
 (cd "$BUILD_DIR" && ctest --output-on-failure -j"$JOBS" --timeout 300)
+step_done "tests"
+
+if [ "${SKIP_PACKAGE:-0}" != "1" ]; then
+  BUILD_DIR="$BUILD_DIR" bash scripts/ci-package.sh
+  step_done "package (cpack, dpkg -x, installed programs)"
+fi
+
+if [ "${SKIP_FUZZ:-0}" != "1" ]; then
+  JOBS="$JOBS" bash scripts/ci-fuzz.sh
+  step_done "fuzz (clang build of the fuzz targets, ${FUZZ_SECONDS:-30} s runs)"
+fi
 
 if [ "${SKIP_SANITIZE:-0}" != "1" ]; then
   SAN_DIR="${SAN_BUILD_DIR:-build-asan}"
   cmake -S . -B "$SAN_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DPALPATION_SANITIZE=ON \
         -DPALPATION_BUILD_GUI=OFF -DPALPATION_BUILD_BENCH=OFF >/dev/null
-  cmake --build "$SAN_DIR" -j"$JOBS"
+  # Only what `ctest -L unit` runs (cmake/Warnings.cmake: palpation_unit_tests).
+  cmake --build "$SAN_DIR" -j"$JOBS" --target palpation_unit_tests
+  step_done "sanitizer build (unit tests)"
   export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
   (cd "$SAN_DIR" && ctest --output-on-failure -j"$JOBS" -L unit --timeout 600)
+  step_done "sanitizer unit tests"
 fi

@@ -1,9 +1,12 @@
 # libFuzzer targets for the session parsers (PALPATION_BUILD_FUZZ=ON, clang only):
 #   fuzz_session_json  session.json (json::parse, metadata_from_json, to_json)
 #   fuzz_force_csv     force.csv / frames.csv (whole file and single rows)
+#   fuzz_ros_camera_info  ROS camera_info YAML (tracking::parse_ros_camera_info, yaml-cpp)
 # The parsers (json.cpp, session_format.cpp) are compiled again here with coverage
 # instrumentation; the seed corpora are in corpus/. The normal build runs every corpus file
-# through the same entry functions (fuzz_entries.h) in hal_tests (SessionFuzzCorpus.*).
+# through the same entry functions (fuzz_entries.h) in hal_tests (SessionFuzzCorpus.*), and
+# corpus/ros_camera_info through fuzz_calibration_entry.h in tracking_tests (CalibrationFuzzCorpus.*).
+# scripts/test.sh builds only these targets (build-fuzz/) and runs each for a bounded time.
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(WARNING "PALPATION_BUILD_FUZZ=ON needs clang (libFuzzer); the fuzz targets are not built with "
                   "${CMAKE_CXX_COMPILER_ID}. Configure with CC=clang CXX=clang++.")
@@ -27,3 +30,16 @@ foreach(target fuzz_session_json fuzz_force_csv)
   target_compile_options(${target} PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers} ${palpation_fuzz_warnings})
   target_link_options(${target} PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers})
 endforeach()
+
+# The camera_info reader: calibration_ros.cpp instrumented; yaml-cpp is Debian's shared
+# library (not instrumented: the fuzzer is guided by our code's coverage, ASan/UBSan still
+# watch every call into it).
+add_library(palpation_fuzz_calibration STATIC ${PALPATION_SOURCE_DIR}/src/tracking/src/calibration_ros.cpp)
+target_include_directories(palpation_fuzz_calibration PUBLIC ${PALPATION_SOURCE_DIR}/src/tracking/include)
+target_link_libraries(palpation_fuzz_calibration PUBLIC palpation::core opencv_core PRIVATE yaml-cpp)
+target_compile_options(palpation_fuzz_calibration PUBLIC -fsanitize=fuzzer-no-link ${palpation_fuzz_sanitizers} -g)
+target_compile_options(palpation_fuzz_calibration PRIVATE ${palpation_fuzz_warnings})
+add_executable(fuzz_ros_camera_info fuzz_ros_camera_info.cpp)
+target_link_libraries(fuzz_ros_camera_info PRIVATE palpation_fuzz_calibration)
+target_compile_options(fuzz_ros_camera_info PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers} ${palpation_fuzz_warnings})
+target_link_options(fuzz_ros_camera_info PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers})

@@ -7,9 +7,9 @@
 // hold what the reader promises and that, written back as YAML, reads back bit for bit.
 // Returns "" or what went wrong.
 
+#include <core/numbers.h>
 #include <tracking/calibration_io.h>
 
-#include <charconv>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -17,13 +17,6 @@
 #include <string>
 
 namespace palpation::fuzz {
-
-// Shortest text that reads back to the same double (locale-independent).
-inline std::string ros_number(double v) {
-  char buf[64];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
 
 // A YAML double-quoted scalar holding exactly `s` (bytes >= 0x80 are written as they are).
 inline std::string ros_quoted(const std::string& s) {
@@ -48,7 +41,7 @@ inline std::string ros_quoted(const std::string& s) {
 inline std::string ros_matrix_yaml(const char* name, const cv::Mat& m) {
   std::string s = std::string(name) + ":\n  rows: " + std::to_string(m.rows) + "\n  cols: " + std::to_string(m.cols) +
                   "\n  data: [";
-  for (int i = 0; i < m.rows * m.cols; ++i) s += (i ? ", " : "") + ros_number(m.at<double>(i / m.cols, i % m.cols));
+  for (int i = 0; i < m.rows * m.cols; ++i) s += (i ? ", " : "") + numbers::format_round_trip(m.at<double>(i / m.cols, i % m.cols));
   return s + "]\n";
 }
 

@@ -11,17 +11,18 @@
 //   rectification_matrix: ...   projection_matrix: ... (3x4)
 // Any valid YAML spelling of that is accepted (block or flow style, comments, anchors and
 // aliases, quoted scalars, a leading %YAML / --- ...). Numbers are read from the scalar text
-// with std::from_chars, so the process or C++ global locale cannot change them (yaml-cpp
-// 0.7's as<double>() reads through a stringstream in the global locale).
+// with numbers::parse_double (std::from_chars), so the process or C++ global locale cannot
+// change them (yaml-cpp 0.7's as<double>() reads through a stringstream in the global locale).
 #include "tracking/calibration_io.h"
+
+#include <core/numbers.h>
 
 #include <yaml-cpp/yaml.h>
 
-#include <charconv>
 #include <cmath>
 #include <map>
 #include <optional>
-#include <system_error>
+#include <string_view>
 #include <vector>
 
 namespace palpation::tracking {
@@ -33,11 +34,12 @@ std::string at(const YAML::Mark& mark) {
   return "line " + std::to_string(mark.line + 1) + ": ";
 }
 
-// A value quoted in an error message: one line, at most 40 characters.
-std::string shown(const std::string& s) {
+// Text from the file as it appears in an error message: one line (control characters as
+// \xNN), at most `max` characters.
+std::string printable(const std::string& s, std::size_t max = 40) {
   std::string out;
   for (char ch : s) {
-    if (out.size() >= 40) {
+    if (out.size() >= max) {
       out += "...";
       break;
     }
@@ -51,8 +53,11 @@ std::string shown(const std::string& s) {
       out += ch;
     }
   }
-  return "'" + out + "'";
+  return out;
 }
+
+// A value quoted in an error message.
+std::string shown(const std::string& s) { return "'" + printable(s) + "'"; }
 
 const char* kind(const YAML::Node& n) {
   switch (n.Type()) {
@@ -66,16 +71,12 @@ const char* kind(const YAML::Node& n) {
 
 // A YAML number (decimal, optional sign, exponent) that is finite; anything else is refused.
 std::optional<double> parse_number(const std::string& text) {
-  const char* b = text.data();
-  const char* const e = b + text.size();
-  if (b != e && *b == '+') {  // YAML allows a leading '+'; std::from_chars does not
-    ++b;
-    if (b != e && (*b == '+' || *b == '-')) return std::nullopt;
+  std::string_view s = text;
+  if (!s.empty() && s.front() == '+') {  // YAML allows a leading '+'; numbers::parse_double does not
+    s.remove_prefix(1);
+    if (!s.empty() && (s.front() == '+' || s.front() == '-')) return std::nullopt;
   }
-  double v = 0.0;
-  const auto [end, ec] = std::from_chars(b, e, v, std::chars_format::general);
-  if (ec != std::errc() || end != e || b == e || !std::isfinite(v)) return std::nullopt;
-  return v;
+  return numbers::parse_double(s);
 }
 
 // The map's scalar keys -> (where the key is, value); a key given twice is an error (YAML
@@ -92,7 +93,7 @@ Result<Members> members(const YAML::Node& map, const std::string& name) {
     if (!kv.first.IsScalar()) continue;  // complex keys cannot be ours
     const std::string& key = kv.first.Scalar();
     if (!out.emplace(key, Member{kv.first.Mark(), kv.second}).second)
-      return Result<Members>::failure(at(kv.first.Mark()) + (name.empty() ? "" : name + ".") + key +
+      return Result<Members>::failure(at(kv.first.Mark()) + (name.empty() ? "" : name + ".") + printable(key) +
                                       " is given twice");
   }
   return out;
@@ -173,9 +174,7 @@ std::string syntax_error(const YAML::Exception& e) {
   std::string msg = e.msg;
   if (msg == YAML::ErrorMsg::END_OF_SEQ_FLOW) msg = "list not closed with ']'";
   else if (msg == YAML::ErrorMsg::END_OF_MAP_FLOW) msg = "map not closed with '}'";
-  std::string one_line;
-  for (char ch : msg) one_line += (ch == '\n' || ch == '\r') ? ' ' : ch;
-  return at(e.mark) + "YAML: " + one_line;
+  return at(e.mark) + "YAML: " + printable(msg, 200);
 }
 
 Result<RosCameraInfo> read_camera_info(const YAML::Node& root) {

@@ -7,6 +7,7 @@
 //    the clip's stereo geometry (R, T of calibration.yaml, baseline 4.1435 mm, f 1120.226 px,
 //    rectify.yaml's Q).
 //  - Both real files, valid YAML but not camera_info, are refused with one line naming the file.
+#include <core/numbers.h>
 #include <tracking/calibration_io.h>
 
 #include <gtest/gtest.h>
@@ -14,7 +15,6 @@
 
 #include <unistd.h>
 
-#include <charconv>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -30,9 +30,7 @@ const std::string kRectify = kDir + "/rectified_pairs/rectify.yaml";
 
 double number(const YAML::Node& n) {
   double v = 0;
-  const std::string& s = n.Scalar();
-  const auto r = std::from_chars(s.data(), s.data() + s.size(), v);
-  EXPECT_TRUE(r.ec == std::errc() && r.ptr == s.data() + s.size()) << s;
+  EXPECT_TRUE(numbers::parse_double(n.Scalar(), v)) << n.Scalar();
   return v;
 }
 
@@ -47,17 +45,12 @@ cv::Mat nested_matrix(const YAML::Node& root, const char* name) {
   return m;
 }
 
-std::string shortest(double v) {
-  char buf[64];
-  return std::string(buf, std::to_chars(buf, buf + sizeof buf, v).ptr);
-}
-
 // camera_calibration_parsers' layout (flow lists), or block style (one `- value` a line).
 std::string matrix_yaml(const char* name, const cv::Mat& m, bool block) {
   std::string s = std::string(name) + ":\n  rows: " + std::to_string(m.rows) + "\n  cols: " + std::to_string(m.cols) +
                   "\n  data:" + (block ? "\n" : " [");
   for (int i = 0; i < m.rows * m.cols; ++i) {
-    const std::string v = shortest(m.at<double>(i / m.cols, i % m.cols));
+    const std::string v = numbers::format_round_trip(m.at<double>(i / m.cols, i % m.cols));
     s += block ? "    - " + v + "\n" : (i ? ", " : "") + v;
   }
   return block ? s : s + "]\n";
