@@ -27,14 +27,27 @@ for p in "${PACKAGES[@]}"; do
   fi
 done
 
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+
+# A decimal-comma locale for the locale tests (they also run, with a C++ locale only, where
+# this cannot be done).
+generate_comma_locale() {
+  if locale -a 2>/dev/null | grep -qi '^de_DE\.utf-\?8$'; then return 0; fi
+  if command -v localedef >/dev/null 2>&1; then
+    $SUDO localedef -i de_DE -f UTF-8 de_DE.UTF-8 2>/dev/null ||
+      echo "install-deps: could not generate de_DE.UTF-8 (the locale tests use a C++ locale instead)"
+  fi
+}
+
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#PACKAGES[@]} packages present"
+  generate_comma_locale
   exit 0
 fi
 
 echo "install-deps: installing ${missing[*]}"
-SUDO=""
-if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update -qq
 $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+generate_comma_locale

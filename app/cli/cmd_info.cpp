@@ -128,7 +128,7 @@ int run_info(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
     err << "palpation info: " << reader.error() << "\n";
     return 2;
   }
-  if (args->flag("json")) out << summary_json(**reader).dump(2);
+  if (args->flag("json")) out << hal::json::dump(summary_json(**reader), 2);
   else print_human(**reader, out);
   return 0;
 }

@@ -1,2 +1,3 @@
 # Devices: interfaces, the simulated rig, V4L2 and FBG interrogator backends, replay devices.
-palpation_library(hal DEPS palpation::core ${OpenCV_LIBS} Eigen3::Eigen PkgConfig::LIBUSB Threads::Threads)
+find_package(nlohmann_json 3.10 REQUIRED)
+palpation_library(hal DEPS palpation::core nlohmann_json::nlohmann_json ${OpenCV_LIBS} Eigen3::Eigen PkgConfig::LIBUSB Threads::Threads)

@@ -37,10 +37,10 @@ inline std::string session_json_one_input(const std::uint8_t* data, std::size_t 
     return "";
   }
   for (int indent : {2, 0}) {
-    const std::string dumped = doc->dump(indent);
+    const std::string dumped = json::dump(*doc, indent);
     auto again = json::parse(dumped);
     if (!again) return "dump(" + std::to_string(indent) + ") does not reparse: " + again.error();
-    if (again->dump(indent) != dumped) return "dump(" + std::to_string(indent) + ") changes on reparse";
+    if (json::dump(*again, indent) != dumped) return "dump(" + std::to_string(indent) + ") changes on reparse";
   }
   auto meta = session::metadata_from_json(*doc);
   if (!meta) {
@@ -49,16 +49,16 @@ inline std::string session_json_one_input(const std::uint8_t* data, std::size_t 
     return "";
   }
   const json::Value written = session::to_json(*meta);
-  const std::string text1 = written.dump(2);
+  const std::string text1 = json::dump(written, 2);
   auto meta2 = session::parse_session_json(text1);
   if (!meta2) return "to_json output is refused: " + meta2.error();
-  if (session::to_json(*meta2).dump(2) != text1) return "metadata changes when written and read back";
+  if (json::dump(session::to_json(*meta2), 2) != text1) return "metadata changes when written and read back";
   // Every unknown top-level member is written back as it was.
-  for (const auto& [key, value] : meta->unknown.top.members()) {
-    const json::Value* out = written.find(key);
-    const json::Value* in = doc->find(key);
+  for (const auto& [key, value] : meta->unknown.top.items()) {
+    const json::Value* out = json::find(written, key);
+    const json::Value* in = json::find(*doc, key);
     if (!out || !in) return "unknown member '" + key + "' lost on re-save";
-    if (out->dump(0) != in->dump(0) || value.dump(0) != in->dump(0)) return "unknown member '" + key + "' changed";
+    if (json::dump(*out, 0) != json::dump(*in, 0) || json::dump(value, 0) != json::dump(*in, 0)) return "unknown member '" + key + "' changed";
   }
   return "";
 }

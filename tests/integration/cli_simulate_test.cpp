@@ -115,17 +115,17 @@ TEST_F(SimulatePhantom, InfoJsonReportsTheSession) {
   ASSERT_EQ(info.code, 0) << info.err;
   auto j = hal::json::parse(info.out);
   ASSERT_TRUE(j.ok()) << j.error() << "\n" << info.out;
-  EXPECT_EQ(j->find("frames")->as_int(), 36);
-  EXPECT_NEAR(j->find("duration_s")->as_double(), 1.2, 1e-9);
-  EXPECT_EQ(j->find("force_samples")->as_int(), 1200);
-  EXPECT_EQ(j->find("dropped_left")->as_int(), 0);
-  EXPECT_EQ(j->find("dropped_right")->as_int(), 0);
-  EXPECT_FALSE(j->find("truncated")->as_bool());
-  EXPECT_EQ(j->find("scenario")->as_string(), "phantom");
-  EXPECT_EQ(j->find("tumor")->as_string(), "multi");
-  EXPECT_EQ(j->find("seed")->as_int(), 7);
-  EXPECT_DOUBLE_EQ(j->find("fps")->as_double(), 30.0);
-  EXPECT_DOUBLE_EQ(j->find("force_rate_hz")->as_double(), 1000.0);
+  EXPECT_EQ(j->find("frames")->get<long long>(), 36);
+  EXPECT_NEAR(j->find("duration_s")->get<double>(), 1.2, 1e-9);
+  EXPECT_EQ(j->find("force_samples")->get<long long>(), 1200);
+  EXPECT_EQ(j->find("dropped_left")->get<long long>(), 0);
+  EXPECT_EQ(j->find("dropped_right")->get<long long>(), 0);
+  EXPECT_FALSE(j->find("truncated")->get<bool>());
+  EXPECT_EQ(j->find("scenario")->get<std::string>(), "phantom");
+  EXPECT_EQ(j->find("tumor")->get<std::string>(), "multi");
+  EXPECT_EQ(j->find("seed")->get<long long>(), 7);
+  EXPECT_DOUBLE_EQ(j->find("fps")->get<double>(), 30.0);
+  EXPECT_DOUBLE_EQ(j->find("force_rate_hz")->get<double>(), 1000.0);
 
   CliRun human = run(cli::run_info, {dir_->string()});
   ASSERT_EQ(human.code, 0) << human.err;
@@ -268,9 +268,9 @@ TEST(SimulateScenarios, LungAndStageWriteTheirTruth) {
   ASSERT_EQ(info.code, 0) << info.err;
   auto j = hal::json::parse(info.out);
   ASSERT_TRUE(j.ok());
-  EXPECT_EQ(j->find("scenario")->as_string(), "stage");
+  EXPECT_EQ(j->find("scenario")->get<std::string>(), "stage");
   EXPECT_TRUE(j->find("tumor")->is_null());
-  EXPECT_EQ(j->find("frames")->as_int(), 15);
+  EXPECT_EQ(j->find("frames")->get<long long>(), 15);
   fs::remove_all(lung);
   fs::remove_all(stage);
 }
@@ -418,8 +418,8 @@ TEST(InfoBadInput, MissingNewerAndTruncatedSessions) {
   ASSERT_EQ(r.code, 0) << r.err;
   auto j = hal::json::parse(r.out);
   ASSERT_TRUE(j.ok());
-  EXPECT_TRUE(j->find("truncated")->as_bool());
-  EXPECT_EQ(j->find("frames")->as_int(), 6);
+  EXPECT_TRUE(j->find("truncated")->get<bool>());
+  EXPECT_EQ(j->find("frames")->get<long long>(), 6);
   r = run(cli::run_info, {dir.string()});
   EXPECT_NE(r.out.find("TRUNCATED"), std::string::npos) << r.out;
   // A newer format.

@@ -148,8 +148,8 @@ TEST(ImportCli, PngSequenceRoundTripsPixelExact) {
   ASSERT_EQ(info.code, 0) << info.err;
   auto j = hal::json::parse(info.out);
   ASSERT_TRUE(j.ok()) << info.out;
-  EXPECT_EQ(j->find("frames")->as_int(), 12);
-  EXPECT_EQ(j->find("width")->as_int(), 48);
+  EXPECT_EQ(j->find("frames")->get<long long>(), 12);
+  EXPECT_EQ(j->find("width")->get<long long>(), 48);
 }
 
 TEST(ImportCli, GreyVideoWithItsOwnFpsAndCalibration) {
@@ -429,11 +429,11 @@ TEST_F(ExportCli, RangeHoldsExactlyThePairsAndForceInRangePixelExact) {
   ASSERT_EQ(info.code, 0) << info.err;
   auto j = hal::json::parse(info.out);
   ASSERT_TRUE(j.ok()) << info.out;
-  EXPECT_EQ(j->find("frames")->as_int(), 10);
-  EXPECT_EQ(j->find("force_samples")->as_int(), static_cast<long long>(force_in_range.size()));
-  EXPECT_FALSE(j->find("truncated")->as_bool());
-  EXPECT_EQ(j->find("scenario")->as_string(), "stage");
-  EXPECT_NEAR(j->find("duration_s")->as_double(), 10 / 30.0, 1e-9);
+  EXPECT_EQ(j->find("frames")->get<long long>(), 10);
+  EXPECT_EQ(j->find("force_samples")->get<long long>(), static_cast<long long>(force_in_range.size()));
+  EXPECT_FALSE(j->find("truncated")->get<bool>());
+  EXPECT_EQ(j->find("scenario")->get<std::string>(), "stage");
+  EXPECT_NEAR(j->find("duration_s")->get<double>(), 10 / 30.0, 1e-9);
 }
 
 TEST_F(ExportCli, BadInputIsOneLineAndWritesNothing) {

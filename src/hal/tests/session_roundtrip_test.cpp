@@ -27,16 +27,16 @@ double max_abs_diff(const cv::Mat& a, const cv::Mat& b) { return cv::norm(a, b, 
 TEST(SessionJson, ParsesAndDumpsRoundTrip) {
   auto v = json::parse(R"({"a": 1, "b": [true, false, null, 2.5, -3e2], "c": {"s": "x\"y\u00e9"}, "big": 18446744073709551})");
   ASSERT_TRUE(v.ok()) << v.error();
-  EXPECT_EQ(v->find("a")->as_int(), 1);
-  EXPECT_TRUE(v->find("b")->items()[0].as_bool());
-  EXPECT_TRUE(v->find("b")->items()[2].is_null());
-  EXPECT_DOUBLE_EQ(v->find("b")->items()[4].as_double(), -300.0);
-  EXPECT_EQ(v->find("c")->find("s")->as_string(), "x\"y\xc3\xa9");
-  EXPECT_EQ(v->find("big")->as_int(), 18446744073709551LL);
+  EXPECT_EQ(v->find("a")->get<long long>(), 1);
+  EXPECT_TRUE(v->find("b")->at(0).get<bool>());
+  EXPECT_TRUE(v->find("b")->at(2).is_null());
+  EXPECT_DOUBLE_EQ(v->find("b")->at(4).get<double>(), -300.0);
+  EXPECT_EQ(v->find("c")->find("s")->get<std::string>(), "x\"y\xc3\xa9");
+  EXPECT_EQ(v->find("big")->get<long long>(), 18446744073709551LL);
   auto again = json::parse(v->dump(2));
   ASSERT_TRUE(again.ok()) << again.error();
   EXPECT_EQ(again->dump(0), v->dump(0));
-  EXPECT_DOUBLE_EQ(json::parse(json::Value(0.1 + 0.2).dump(0))->as_double(), 0.1 + 0.2);
+  EXPECT_DOUBLE_EQ(json::parse(json::Value(0.1 + 0.2).dump(0))->get<double>(), 0.1 + 0.2);
 }
 
 TEST(SessionJson, RejectsMalformed) {
@@ -155,8 +155,8 @@ TEST(SessionRoundTrip, VideoPixelExactCsvAndJson) {
   EXPECT_EQ(slurp(s.calibration_path()), small_options().calibration_yaml);
   auto raw = json::parse(slurp(fs::path(dir) / "session.json"));
   ASSERT_TRUE(raw.ok());
-  EXPECT_TRUE(raw->find("format_version")->is_integer());
-  EXPECT_TRUE(raw->find("complete")->as_bool());
+  EXPECT_TRUE(raw->find("format_version")->is_number_integer());
+  EXPECT_TRUE(raw->find("complete")->get<bool>());
 
   // Video, pixel-exact, sequential and by random access (seek backwards, across segments).
   for (SourceId eye : {SourceId::Left, SourceId::Right}) {

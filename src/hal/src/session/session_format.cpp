@@ -32,7 +32,7 @@ class Fields {
     const json::Value* v = get(key);
     if (!v) return;
     if (!v->is_number()) return bad(key, "a number");
-    out = v->as_double();
+    out = v->get<double>();
   }
   template <typename Int>
   void integer(const char* key, Int& out, long long min = std::numeric_limits<long long>::min()) {
@@ -46,36 +46,38 @@ class Fields {
       if constexpr (sizeof(Int) < sizeof(long long)) max = static_cast<long long>(std::numeric_limits<Int>::max());
       min = std::max(min, 0LL);
     }
-    if (!v->is_integer()) return bad(key, "an integer");
-    if (v->as_int() < min || v->as_int() > max)
+    if (!v->is_number_integer()) return bad(key, "an integer");
+    const bool huge = v->is_number_unsigned() && v->get<std::uint64_t>() > static_cast<std::uint64_t>(max);
+    const long long value = huge ? max : v->get<long long>();
+    if (huge || value < min || value > max)
       return bad(key, ("an integer in " + std::to_string(min) + ".." + std::to_string(max)).c_str());
-    out = static_cast<Int>(v->as_int());
+    out = static_cast<Int>(value);
   }
   void string(const char* key, std::string& out) {
     const json::Value* v = get(key);
     if (!v) return;
     if (!v->is_string()) return bad(key, "a string");
-    out = v->as_string();
+    out = v->get<std::string>();
   }
   void boolean(const char* key, bool& out) {
     const json::Value* v = get(key);
     if (!v) return;
-    if (!v->is_bool()) return bad(key, "true or false");
-    out = v->as_bool();
+    if (!v->is_boolean()) return bad(key, "true or false");
+    out = v->get<bool>();
   }
   // A key this build knows but reads elsewhere (or not at all).
   const json::Value* known(const char* key) {
     known_.emplace_back(key);
-    return obj_.find(key);
+    return json::find(obj_, key);
   }
   // A known member that must be an object (or array); nullptr when missing or null.
-  const json::Value* object(const char* key) { return container(key, json::Value::Type::Object, "an object"); }
-  const json::Value* array(const char* key) { return container(key, json::Value::Type::Array, "an array"); }
+  const json::Value* object(const char* key) { return container(key, json::Value::value_t::object, "an object"); }
+  const json::Value* array(const char* key) { return container(key, json::Value::value_t::array, "an array"); }
 
   // The members whose keys were never looked up, in file order; null when none.
   json::Value unknown() const {
     json::Value out;
-    for (const auto& [key, value] : obj_.members()) {
+    for (const auto& [key, value] : obj_.items()) {
       bool is_known = false;
       for (const auto& k : known_) is_known = is_known || k == key;
       if (!is_known) out[key] = value;
@@ -84,7 +86,7 @@ class Fields {
   }
 
  private:
-  const json::Value* container(const char* key, json::Value::Type type, const char* what) {
+  const json::Value* container(const char* key, json::Value::value_t type, const char* what) {
     const json::Value* v = get(key);
     if (!v) return nullptr;
     if (v->type() != type) {
@@ -109,14 +111,14 @@ class Fields {
 // Appends the members of `extra` (an object, or null) whose keys `obj` does not have yet.
 void append_unknown(json::Value& obj, const json::Value& extra) {
   if (!extra.is_object()) return;
-  for (const auto& [key, value] : extra.members())
-    if (!obj.find(key)) obj[key] = value;
+  for (const auto& [key, value] : extra.items())
+    if (!json::find(obj, key)) obj[key] = value;
 }
 
 }  // namespace
 
 bool UnknownMembers::empty() const {
-  auto none = [](const json::Value& v) { return !v.is_object() || v.members().empty(); };
+  auto none = [](const json::Value& v) { return !v.is_object() || v.empty(); };
   for (const json::Value* v : {&top, &devices, &calibration, &video, &counts, &scenario, &annotations})
     if (!none(*v)) return false;
   for (const auto& v : templates)
@@ -214,17 +216,18 @@ json::Value to_json(const SessionMetadata& m) {
 Result<SessionMetadata> metadata_from_json(const json::Value& j) {
   using R = Result<SessionMetadata>;
   if (!j.is_object()) return R::failure("session.json: not a JSON object");
-  const json::Value* ver = j.find("format_version");
-  if (!ver || !ver->is_integer()) return R::failure("session.json: missing integer format_version");
-  if (ver->as_int() > kFormatVersion)
-    return R::failure("session.json: format_version " + std::to_string(ver->as_int()) +
-                      " is newer than this build supports (" + std::to_string(kFormatVersion) +
-                      "); use a newer palpation");
-  if (ver->as_int() < 1) return R::failure("session.json: invalid format_version " + std::to_string(ver->as_int()));
+  const json::Value* ver = json::find(j, "format_version");
+  if (!ver || !ver->is_number_integer()) return R::failure("session.json: missing integer format_version");
+  const std::string version_text = json::dump(*ver, 0);
+  if (ver->is_number_unsigned() ? ver->get<std::uint64_t>() > static_cast<std::uint64_t>(kFormatVersion)
+                                : ver->get<long long>() > kFormatVersion)
+    return R::failure("session.json: format_version " + version_text + " is newer than this build supports (" +
+                      std::to_string(kFormatVersion) + "); use a newer palpation");
+  if (ver->get<long long>() < 1) return R::failure("session.json: invalid format_version " + version_text);
 
   SessionMetadata m;
   UnknownMembers& u = m.unknown;
-  m.format_version = static_cast<int>(ver->as_int());
+  m.format_version = static_cast<int>(ver->get<long long>());
   Fields top(j, "");
   top.known("format_version");
   top.boolean("complete", m.complete);
@@ -287,9 +290,9 @@ Result<SessionMetadata> metadata_from_json(const json::Value& j) {
     f.number("seconds", rec.seconds);
     if (!f.ok()) return R::failure(f.error());
     if (const json::Value* tf = f.array("truth_files"))
-      for (const auto& e : tf->items()) {
+      for (const auto& e : *tf) {
         if (!e.is_string()) return R::failure("session.json: scenario.truth_files must be an array of strings");
-        rec.truth_files.push_back(e.as_string());
+        rec.truth_files.push_back(e.get<std::string>());
       }
     if (!f.ok()) return R::failure(f.error());
     u.scenario = f.unknown();
@@ -298,7 +301,7 @@ Result<SessionMetadata> metadata_from_json(const json::Value& j) {
   if (const json::Value* a = top.object("annotations")) {
     Fields af(*a, "annotations.");
     if (const json::Value* t = af.array("templates")) {
-      for (const auto& e : t->items()) {
+      for (const auto& e : *t) {
         if (!e.is_object()) return R::failure("session.json: annotations.templates[] entries must be objects");
         TemplateAnnotation ta;
         Fields f(e, "annotations.templates[].");
@@ -315,7 +318,7 @@ Result<SessionMetadata> metadata_from_json(const json::Value& j) {
       }
     }
     if (const json::Value* p = af.array("palpated_points")) {
-      for (const auto& e : p->items()) {
+      for (const auto& e : *p) {
         if (!e.is_object()) return R::failure("session.json: annotations.palpated_points[] entries must be objects");
         PalpatedPointAnnotation pa;
         Fields f(e, "annotations.palpated_points[].");
@@ -373,7 +376,7 @@ std::vector<std::string> split_csv(const std::string& line) {
 
 // A field quoted for an error message: at most 32 bytes, printable ASCII only, so the
 // message stays one readable line whatever the file holds.
-std::string quoted(const std::string& field) {
+std::string quote_field(const std::string& field) {
   std::string out = "'";
   for (std::size_t i = 0; i < field.size() && i < 32; ++i) {
     const unsigned char c = static_cast<unsigned char>(field[i]);
@@ -412,12 +415,12 @@ Result<FrameRecord> frames_row(const std::string& line) {
   auto f = split_csv(line);
   if (f.size() != 4) return R::failure("expected 4 fields, got " + std::to_string(f.size()));
   FrameRecord r;
-  if (!parse_i64(f[0], r.frame)) return R::failure("bad frame " + quoted(f[0]));
-  if (!parse_double(f[1], r.t_left_s)) return R::failure("bad t_left_s " + quoted(f[1]));
-  if (!parse_double(f[2], r.t_right_s)) return R::failure("bad t_right_s " + quoted(f[2]));
+  if (!parse_i64(f[0], r.frame)) return R::failure("bad frame " + quote_field(f[0]));
+  if (!parse_double(f[1], r.t_left_s)) return R::failure("bad t_left_s " + quote_field(f[1]));
+  if (!parse_double(f[2], r.t_right_s)) return R::failure("bad t_right_s " + quote_field(f[2]));
   if (!f[3].empty()) {
     std::uint64_t serial = 0;
-    if (!parse_u64(f[3], serial)) return R::failure("bad force_serial " + quoted(f[3]));
+    if (!parse_u64(f[3], serial)) return R::failure("bad force_serial " + quote_field(f[3]));
     r.force_serial = serial;
   }
   return r;
@@ -428,14 +431,14 @@ Result<ForceSample> force_row(const std::string& line) {
   auto f = split_csv(line);
   if (f.size() != 9) return R::failure("expected 9 fields, got " + std::to_string(f.size()));
   ForceSample s;
-  if (!parse_double(f[0], s.time_s)) return R::failure("bad time_s " + quoted(f[0]));
-  if (!parse_u64(f[1], s.serial)) return R::failure("bad serial " + quoted(f[1]));
+  if (!parse_double(f[0], s.time_s)) return R::failure("bad time_s " + quote_field(f[0]));
+  if (!parse_u64(f[1], s.serial)) return R::failure("bad serial " + quote_field(f[1]));
   static const char* wl_names[] = {"wl1_nm", "wl2_nm", "wl3_nm", "wl4_nm"};
   for (int i = 0; i < 4; ++i) {
     const std::string& field = f[static_cast<std::size_t>(2 + i)];
     double& wl = s.wavelength_nm[static_cast<std::size_t>(i)];
     if (field.empty()) wl = std::numeric_limits<double>::quiet_NaN();  // peak lost
-    else if (!parse_double(field, wl)) return R::failure(std::string("bad ") + wl_names[i] + " " + quoted(field));
+    else if (!parse_double(field, wl)) return R::failure(std::string("bad ") + wl_names[i] + " " + quote_field(field));
   }
   const double nan = std::numeric_limits<double>::quiet_NaN();
   if (f[6].empty() && f[7].empty() && f[8].empty()) {
@@ -443,9 +446,9 @@ Result<ForceSample> force_row(const std::string& line) {
     s.force_valid = false;
     return s;
   }
-  if (!parse_double(f[6], s.fx_n)) return R::failure("bad fx_n " + quoted(f[6]));
-  if (!parse_double(f[7], s.fy_n)) return R::failure("bad fy_n " + quoted(f[7]));
-  if (!parse_double(f[8], s.f_n)) return R::failure("bad f_n " + quoted(f[8]));
+  if (!parse_double(f[6], s.fx_n)) return R::failure("bad fx_n " + quote_field(f[6]));
+  if (!parse_double(f[7], s.fy_n)) return R::failure("bad fy_n " + quote_field(f[7]));
+  if (!parse_double(f[8], s.f_n)) return R::failure("bad f_n " + quote_field(f[8]));
   s.force_valid = true;
   return s;
 }
@@ -481,7 +484,7 @@ Result<CsvScan> scan_table(std::istream& in, const char* file, const char* heade
     if (!pending_error.empty()) return R::failure(pending_error);
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line_no == 1) {
-      if (line != header) return R::failure(name + " line 1: header is " + quoted(line) + ", expected '" + header + "'");
+      if (line != header) return R::failure(name + " line 1: header is " + quote_field(line) + ", expected '" + header + "'");
       scan.end_offset = offset;
       continue;
     }

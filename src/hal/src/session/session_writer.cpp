@@ -38,7 +38,7 @@ Status write_file_atomically(const std::string& path, const std::string& text) {
 Status write_session_metadata(const std::string& dir, const SessionMetadata& meta) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) return Status::failure(dir + ": not a session folder (no such folder)");
-  return write_file_atomically((fs::path(dir) / kSessionJson).string(), to_json(meta).dump(2));
+  return write_file_atomically((fs::path(dir) / kSessionJson).string(), json::dump(to_json(meta), 2));
 }
 
 namespace {
@@ -164,7 +164,7 @@ struct SessionWriter::Impl {
   bool closed = false;
   std::string failed;  // first write error; the session stops growing after it
 
-  Status write_json() { return write_file_atomically((fs::path(dir) / kSessionJson).string(), to_json(meta).dump(2)); }
+  Status write_json() { return write_file_atomically((fs::path(dir) / kSessionJson).string(), json::dump(to_json(meta), 2)); }
 
   Status maybe_flush() {
     const double now = clock->now_s();

@@ -1,76 +1,33 @@
 #pragma once
-// A small JSON value with a strict parser and a pretty printer: enough for session.json
-// (objects keep their insertion order so the file reads top-down as written).
-// Numbers keep an exact 64-bit integer when they were written as one (seeds, serials).
+// JSON for every file the project reads or writes (session.json, summary.json, `info --json`,
+// calibration reports): nlohmann-json's ordered_json (Debian nlohmann-json3-dev), so objects
+// keep the order they were written in and the file reads top-down. Integers stay exact
+// 64-bit integers (signed or unsigned; seeds, serials), doubles are written in their
+// shortest round-trip form, both independent of the process locale.
+//
+// Only parse() and dump() wrap the library: errors become one-line Results (no exception
+// leaves here) and text that is not valid UTF-8 is written with U+FFFD instead of throwing.
 
 #include <core/result.h>
 
-#include <cstdint>
+#include <nlohmann/json.hpp>
+
 #include <string>
-#include <utility>
-#include <vector>
 
 namespace palpation::hal::json {
 
-class Value {
- public:
-  enum class Type { Null, Bool, Number, String, Array, Object };
+using Value = nlohmann::ordered_json;
 
-  Value() = default;
-  Value(std::nullptr_t) {}                                         // NOLINT
-  Value(bool b) : type_(Type::Bool), bool_(b) {}                   // NOLINT
-  Value(double d);                                                 // NOLINT; NaN/inf -> null
-  Value(int i) : Value(static_cast<long long>(i)) {}               // NOLINT
-  Value(long i) : Value(static_cast<long long>(i)) {}              // NOLINT
-  Value(long long i);                                              // NOLINT
-  Value(unsigned long long u);                                     // NOLINT
-  Value(unsigned long u) : Value(static_cast<unsigned long long>(u)) {}  // NOLINT
-  Value(const char* s) : type_(Type::String), string_(s) {}        // NOLINT
-  Value(std::string s) : type_(Type::String), string_(std::move(s)) {}  // NOLINT
+inline constexpr int kMaxDepth = 64;  // nesting a session file never needs; bounds the recursion
 
-  static Value array() { Value v; v.type_ = Type::Array; return v; }
-  static Value object() { Value v; v.type_ = Type::Object; return v; }
-
-  Type type() const { return type_; }
-  bool is_null() const { return type_ == Type::Null; }
-  bool is_bool() const { return type_ == Type::Bool; }
-  bool is_number() const { return type_ == Type::Number; }
-  bool is_integer() const { return type_ == Type::Number && is_integer_; }
-  bool is_string() const { return type_ == Type::String; }
-  bool is_array() const { return type_ == Type::Array; }
-  bool is_object() const { return type_ == Type::Object; }
-
-  bool as_bool() const { return bool_; }
-  double as_double() const { return number_; }
-  long long as_int() const { return integer_; }
-  const std::string& as_string() const { return string_; }
-
-  // Object access. operator[] inserts a null member when missing (object or null only).
-  Value& operator[](const std::string& key);
-  const Value* find(const std::string& key) const;
-  const std::vector<std::pair<std::string, Value>>& members() const { return members_; }
-
-  // Array access.
-  void push_back(Value v);
-  const std::vector<Value>& items() const { return items_; }
-
-  // Pretty-printed with `indent` spaces (0: one line).
-  std::string dump(int indent = 2) const;
-
- private:
-  void dump_to(std::string& out, int indent, int depth) const;
-
-  Type type_ = Type::Null;
-  bool bool_ = false;
-  bool is_integer_ = false;
-  double number_ = 0.0;
-  long long integer_ = 0;
-  std::string string_;
-  std::vector<Value> items_;
-  std::vector<std::pair<std::string, Value>> members_;
-};
-
-// Strict RFC 8259 parse of a whole document; the error names the byte offset.
+// Strict RFC 8259 parse of a whole document (no comments, no trailing commas, numbers in the
+// range of a double). Errors are one line starting "JSON: " and name the line and column.
 Result<Value> parse(const std::string& text);
+
+// Pretty-printed with `indent` spaces and a final newline; indent 0: one line, no newline.
+std::string dump(const Value& v, int indent = 2);
+
+// The member `key` of an object, or nullptr (missing, or v is not an object).
+const Value* find(const Value& v, const std::string& key);
 
 }  // namespace palpation::hal::json
