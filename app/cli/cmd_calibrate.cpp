@@ -4,6 +4,9 @@
 #include <pipeline/command_line.h>
 #include "cli/commands.h"
 
+#include <core/numbers.h>
+#include <hal/session/json.h>
+
 #include <tracking/calibration.h>
 #include <tracking/calibration_images.h>
 #include <tracking/calibration_io.h>
@@ -45,76 +48,52 @@ const std::vector<OptionSpec> kSpecs = {
     {"ros-right", "FILE", "... and the right camera", false},
 };
 
-std::string num(double v) {
-  if (!std::isfinite(v)) return "null";
-  std::ostringstream s;
-  s.imbue(std::locale::classic());
-  s << std::setprecision(10) << v;
-  return s.str();
-}
-
-std::string str(const std::string& v) {
-  std::string o = "\"";
-  for (char ch : v) {
-    if (ch == '"' || ch == '\\') o += '\\';
-    if (static_cast<unsigned char>(ch) < 0x20) {
-      o += ' ';
-      continue;
-    }
-    o += ch;
-  }
-  return o + "\"";
-}
-
 Result<cv::Size> parse_size(const std::string& text) {
   const auto x = text.find_first_of("xX");
-  if (x == std::string::npos) return Result<cv::Size>::failure("--image-size '" + text + "' is not WxH");
-  try {
-    std::size_t used1 = 0, used2 = 0;
-    const int w = std::stoi(text.substr(0, x), &used1);
-    const int h = std::stoi(text.substr(x + 1), &used2);
-    if (used1 != x || used2 != text.size() - x - 1 || w <= 0 || h <= 0) throw std::invalid_argument("size");
-    return cv::Size(w, h);
-  } catch (const std::exception&) {
+  std::int64_t w = 0, h = 0;
+  if (x == std::string::npos || !numbers::parse_int64(std::string_view(text).substr(0, x), w) ||
+      !numbers::parse_int64(std::string_view(text).substr(x + 1), h) || w <= 0 || h <= 0 || w > 65535 || h > 65535)
     return Result<cv::Size>::failure("--image-size '" + text + "' is not WxH");
-  }
+  return cv::Size(static_cast<int>(w), static_cast<int>(h));
 }
 
 void print_summary(std::ostream& out, const StereoCalibration& c, const CalibrationReport* rep, const std::string& path) {
-  out << "{\n";
+  using hal::json::Value;  // NaN (unknown, e.g. an import's RMS) is written null, never 0
+  Value j = Value::object();
+  j["pairs_found"] = rep ? Value(rep->pairs_found) : Value();
+  j["pairs_used"] = rep ? Value(rep->pairs_used) : Value();
+  j["rms_left"] = c.rms_left_px;
+  j["rms_right"] = c.rms_right_px;
+  j["rms_stereo"] = c.rms_stereo_px;
+  j["epipolar_mean_px"] = rep ? rep->epipolar.mean_px : kNaN;
+  j["epipolar_rms_px"] = rep ? rep->epipolar.rms_px : kNaN;
+  j["epipolar_max_px"] = rep ? rep->epipolar.max_px : kNaN;
+  j["baseline"] = c.baseline();
+  j["unit"] = c.unit;
+  j["T"] = Value::array({c.T.at<double>(0), c.T.at<double>(1), c.T.at<double>(2)});
+  j["fx"] = c.K1.at<double>(0, 0);
+  j["fy"] = c.K1.at<double>(1, 1);
+  j["fx_right"] = c.K2.at<double>(0, 0);
+  j["fy_right"] = c.K2.at<double>(1, 1);
+  j["f_rectified_px"] = c.rectified_focal_px();
+  j["image_size"] = Value::array({c.image_size.width, c.image_size.height});
+  j["focus"] = c.focus ? Value(*c.focus) : Value();
   if (rep) {
-    out << "  \"pairs_found\": " << rep->pairs_found << ",\n  \"pairs_used\": " << rep->pairs_used << ",\n";
-  } else {
-    out << "  \"pairs_found\": null,\n  \"pairs_used\": null,\n";
+    j["coverage_left"] = rep->coverage_left_fraction;
+    j["coverage_right"] = rep->coverage_right_fraction;
+    Value views = Value::array();
+    for (const auto& p : rep->pairs)
+      views.push_back(Value{{"pair", p.name},
+                            {"status", to_string(p.verdict)},
+                            {"rms_left", p.rms_left_px},
+                            {"rms_right", p.rms_right_px},
+                            {"rms_stereo", p.rms_stereo_px},
+                            {"edge_width_left_px", p.edge_width_left_px},
+                            {"edge_width_right_px", p.edge_width_right_px}});
+    j["views"] = std::move(views);
   }
-  out << "  \"rms_left\": " << num(c.rms_left_px) << ",\n  \"rms_right\": " << num(c.rms_right_px)
-      << ",\n  \"rms_stereo\": " << num(c.rms_stereo_px) << ",\n";
-  out << "  \"epipolar_mean_px\": " << num(rep ? rep->epipolar.mean_px : kNaN)
-      << ",\n  \"epipolar_rms_px\": " << num(rep ? rep->epipolar.rms_px : kNaN)
-      << ",\n  \"epipolar_max_px\": " << num(rep ? rep->epipolar.max_px : kNaN) << ",\n";
-  out << "  \"baseline\": " << num(c.baseline()) << ",\n  \"unit\": " << str(c.unit) << ",\n";
-  out << "  \"T\": [" << num(c.T.at<double>(0)) << ", " << num(c.T.at<double>(1)) << ", " << num(c.T.at<double>(2))
-      << "],\n";
-  out << "  \"fx\": " << num(c.K1.at<double>(0, 0)) << ",\n  \"fy\": " << num(c.K1.at<double>(1, 1))
-      << ",\n  \"fx_right\": " << num(c.K2.at<double>(0, 0)) << ",\n  \"fy_right\": " << num(c.K2.at<double>(1, 1))
-      << ",\n  \"f_rectified_px\": " << num(c.rectified_focal_px()) << ",\n";
-  out << "  \"image_size\": [" << c.image_size.width << ", " << c.image_size.height << "],\n";
-  out << "  \"focus\": " << (c.focus ? std::to_string(*c.focus) : "null") << ",\n";
-  if (rep) {
-    out << "  \"coverage_left\": " << num(rep->coverage_left_fraction) << ",\n  \"coverage_right\": "
-        << num(rep->coverage_right_fraction) << ",\n";
-    out << "  \"views\": [";
-    bool first = true;
-    for (const auto& p : rep->pairs) {
-      out << (first ? "\n" : ",\n") << "    {\"pair\": " << str(p.name) << ", \"status\": " << str(to_string(p.verdict))
-          << ", \"rms_left\": " << num(p.rms_left_px) << ", \"rms_right\": " << num(p.rms_right_px)
-          << ", \"rms_stereo\": " << num(p.rms_stereo_px) << ", \"edge_width_left_px\": " << num(p.edge_width_left_px)
-          << ", \"edge_width_right_px\": " << num(p.edge_width_right_px) << "}";
-      first = false;
-    }
-    out << "\n  ],\n";
-  }
-  out << "  \"out\": " << str(path) << "\n}\n";
+  j["out"] = path;
+  out << hal::json::dump(j, 2);
 }
 
 }  // namespace

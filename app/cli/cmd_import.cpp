@@ -8,6 +8,8 @@
 #include "cli/commands.h"
 #include "cli/import_export_common.h"
 
+#include <core/csv.h>
+
 #include <pipeline/track_csv.h>
 
 #include <hal/session/session_writer.h>
@@ -194,13 +196,6 @@ class EyeSource {
   std::int64_t position_ = 0;
 };
 
-// Trims spaces and tabs around a CSV field.
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
-  return s;
-}
-
 // Reads and checks a force.csv (header, 9 fields per row, numbers parsed with
 // std::from_chars, serials increasing, times non-decreasing). Errors name FILE:LINE.
 Result<std::vector<hal::ForceSample>> read_force_csv(const std::string& path) {
@@ -220,24 +215,17 @@ Result<std::vector<hal::ForceSample>> read_force_csv(const std::string& path) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
     const std::string where = path + ":" + std::to_string(line_no);
     if (line_no == 1) {
-      if (line.size() >= 3 && line.compare(0, 3, "\xEF\xBB\xBF") == 0) line.erase(0, 3);  // UTF-8 BOM
+      line = std::string(csv::without_bom(line));  // spreadsheet exports start with a BOM
       if (line != hal::session::kForceCsvHeader)
         return R::failure(where + ": header is '" + line + "', expected '" + hal::session::kForceCsvHeader + "'");
       continue;
     }
-    if (trim(line).empty()) {
+    if (csv::trim(line).empty()) {
       if (blank_line == 0) blank_line = line_no;
       continue;
     }
     if (blank_line != 0) return R::failure(path + ":" + std::to_string(blank_line) + ": empty line before more rows");
-    std::vector<std::string_view> f;
-    std::string_view rest(line);
-    for (;;) {
-      const std::size_t comma = rest.find(',');
-      f.push_back(trim(rest.substr(0, comma)));
-      if (comma == std::string_view::npos) break;
-      rest.remove_prefix(comma + 1);
-    }
+    const std::vector<std::string_view> f = csv::split(line, /*trim_fields=*/true);
     if (f.size() != 9)
       return R::failure(where + ": expected 9 fields (" + hal::session::kForceCsvHeader + "), got " +
                         std::to_string(f.size()));

@@ -10,6 +10,7 @@
 #include <core/numbers.h>
 #include <hal/session/session_writer.h>
 #include <hal/sim/sim_rig.h>
+#include <pipeline/device_options.h>
 #include <pipeline/recording.h>
 #include <tracking/calibration_io.h>
 
@@ -154,7 +155,7 @@ Result<SimulateOptions> parse_options(const Args& args) {
     if (!err) return R::failure(err.error());
     o.rig.operator_error_n = *err;
   }
-  auto seed = args.get_int("seed", 1, 0, std::numeric_limits<long long>::max());
+  auto seed = args.get_int("seed", 1, 0, pipeline::kMaxSeed);
   if (!seed) return R::failure(seed.error());
   o.rig.seed = static_cast<std::uint64_t>(*seed);
   auto seconds = args.get_double("seconds", 30.0, 0.0, kMaxSeconds);

@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <cmath>
 #include <exception>
+#include <locale>
 #include <sstream>
 
 namespace palpation::gui {
@@ -40,6 +41,7 @@ PalpationOutcome run_analysis(const std::string& dir, const st::AnalysisOptions&
     out.contrast = a.contrast();
     out.regions = static_cast<int>(a.regions.regions.size());
     std::ostringstream s;
+    s.imbue(std::locale::classic());  // the same text as the CLI's, whatever the C++ global locale
     s.precision(3);
     s << out.points << " points (" << out.grouped << " grouped); contrast: " << (out.contrast ? "yes" : "no");
     if (!a.grouping.groups.empty()) {

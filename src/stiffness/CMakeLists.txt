@@ -1,2 +1,3 @@
 # OpenCV / Eigen only: no Qt, no device headers.
-palpation_library(stiffness DEPS palpation::core ${OpenCV_LIBS} Eigen3::Eigen)
+find_package(nlohmann_json 3.10 REQUIRED)
+palpation_library(stiffness DEPS palpation::core nlohmann_json::nlohmann_json ${OpenCV_LIBS} Eigen3::Eigen)

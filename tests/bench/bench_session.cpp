@@ -16,7 +16,7 @@
 //       writes a session M minutes long with 1 kHz force and one 320x240 pair every 10 s:
 //       an hour's force table for the replay's memory figure without an hour of video.
 //   bench_session replay  DIR --fast-only    (as above, without the 1x run)
-//       --spin-ms X (default 1), --decoder-nice N (default 5): SessionPlayerOptions.
+//       --spin-ms X (default 3), --decoder-nice N (default 5): SessionPlayerOptions.
 //       Both also print the RSS with the whole force table loaded, as the reader held it
 //       before force.csv was streamed.
 #include <acquisition/capture_session.h>
@@ -248,7 +248,7 @@ int run_replay(int argc, char** argv) {
     acquisition::SessionPlayerOptions o;
     o.as_fast = fast;
     o.start_paused = true;
-    o.spin_before_due_s = std::atof(arg(argc, argv, "--spin-ms", "1")) / 1000.0;
+    o.spin_before_due_s = std::atof(arg(argc, argv, "--spin-ms", "3")) / 1000.0;
     o.decoder_nice = std::atoi(arg(argc, argv, "--decoder-nice", "5"));
     o.last_position = last;
     acquisition::SessionPlayer player(*session, o, clock);

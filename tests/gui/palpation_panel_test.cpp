@@ -24,7 +24,9 @@
 #include <QTemporaryDir>
 #include <QtTest>
 
+#include <clocale>
 #include <cmath>
+#include <locale>
 #include <sstream>
 
 namespace {
@@ -101,6 +103,51 @@ class PalpationPanelTest : public QObject {
     QVERIFY(n > 0);
     QVERIFY2(std::abs(panel->published_map()->mean_disparity_px - sum / n) < 2.0,
              qPrintable(QString("%1 vs truth %2").arg(panel->published_map()->mean_disparity_px).arg(sum / n)));
+  }
+
+  // The workstation analyses the same session to the same numbers under a decimal-comma
+  // locale (issue 12: under de_DE.UTF-8 it used to refuse frames.csv): the C library's
+  // (de_DE.UTF-8 where installed) and a ',' C++ global locale, as a German desktop gives.
+  void analysisIsTheSameUnderADecimalCommaLocale() {
+    auto* panel = window_->palpation_panel();
+    QVERIFY(panel->last_outcome().has_value());
+    const palpation::gui::PalpationOutcome c = *panel->last_outcome();
+    const cv::Mat c_index = c.map.stiffness_index.clone();
+    struct CommaNumpunct : std::numpunct<char> {
+      char do_decimal_point() const override { return ','; }
+      char do_thousands_sep() const override { return '.'; }
+      std::string do_grouping() const override { return "\3"; }
+    };
+    const std::string c_before = std::setlocale(LC_ALL, nullptr);
+    const std::locale cpp_before;
+    for (const char* name : {"de_DE.UTF-8", "de_DE.utf8", "fr_FR.UTF-8"})
+      if (std::setlocale(LC_ALL, name)) break;
+    std::locale::global(std::locale(std::locale::classic(), new CommaNumpunct));
+    QSignalSpy done(panel, &palpation::gui::PalpationPanel::analysisFinished);
+    panel->analyzeSession(session_);
+    const bool finished = QTest::qWaitFor([&] { return done.count() == 1; }, 90000);
+    std::locale::global(cpp_before);
+    std::setlocale(LC_ALL, c_before.c_str());
+    QVERIFY(finished);
+    const auto& o = panel->last_outcome();
+    QVERIFY(o.has_value());
+    QVERIFY2(o->error.empty(), o->error.c_str());
+    QCOMPARE(o->points, c.points);
+    QCOMPARE(o->grouped, c.grouped);
+    QCOMPARE(o->contrast, c.contrast);
+    QCOMPARE(o->regions, c.regions);
+    QCOMPARE(o->summary, c.summary);
+    QVERIFY(o->mean_disparity_px == c.mean_disparity_px ||
+            (std::isnan(o->mean_disparity_px) && std::isnan(c.mean_disparity_px)));
+    QCOMPARE(o->map.points.size(), c.map.points.size());
+    for (std::size_t i = 0; i < c.map.points.size(); ++i) {
+      QCOMPARE(o->map.points[i].px.x, c.map.points[i].px.x);
+      QCOMPARE(o->map.points[i].px.y, c.map.points[i].px.y);
+      QCOMPARE(static_cast<int>(o->map.points[i].cls), static_cast<int>(c.map.points[i].cls));
+    }
+    QCOMPARE(o->map.legend_title, c.map.legend_title);  // "... at 8.0 N", not "8,0"
+    QCOMPARE(o->map.stiffness_index.size(), c_index.size());
+    if (!c_index.empty()) QCOMPARE(cv::norm(o->map.stiffness_index, c_index, cv::NORM_INF), 0.0);
   }
 
   // Captures a few pairs and returns the last frame the live pipeline composed for the right

@@ -3,6 +3,8 @@
 
 #include "cli/commands.h"
 
+#include <hal/session/json.h>
+
 #include <opencv2/imgcodecs.hpp>
 
 #include <gtest/gtest.h>
@@ -99,7 +101,13 @@ TEST(AnalyzeLog, OvalPhantomWritesAllFilesWithTheStiffPointsAndOneRegion) {
 
   const std::string summary = read(dir / "out" / "summary.json");
   EXPECT_NE(summary.find("\"contrast\": true"), std::string::npos) << summary;
-  EXPECT_NE(summary.find("\"polygon\": [["), std::string::npos);
+  const auto doc = palpation::hal::json::parse(summary);
+  ASSERT_TRUE(doc.ok()) << doc.error();
+  ASSERT_FALSE(doc->at("regions").empty());
+  const auto& polygon = doc->at("regions").at(0).at("polygon");
+  ASSERT_GE(polygon.size(), 3u);
+  EXPECT_EQ(polygon.at(0).size(), 2u);  // [x, y] pixel pairs
+  EXPECT_TRUE(polygon.at(0).at(0).is_number());
   EXPECT_NE(summary.find("\"rectangle\": {"), std::string::npos);
   EXPECT_NE(summary.find("\"label\": \"stiff\""), std::string::npos);
   const cv::Mat map = cv::imread((dir / "out" / "map.png").string());

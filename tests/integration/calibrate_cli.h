@@ -3,6 +3,8 @@
 // calibration_cli_realdata_test.cpp: the real chessboard set and the SurgT import).
 #include "cli/commands.h"
 
+#include <hal/session/json.h>
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -25,10 +27,12 @@ inline CliRun calibrate(const CommandArgs& args) {
   return {code, out.str(), err.str()};
 }
 
+// A top-level number of the printed summary (NaN when it is missing, null or not JSON).
 inline double json_number(const std::string& json, const std::string& key) {
-  const auto at = json.find("\"" + key + "\": ");
-  if (at == std::string::npos) return std::nan("");
-  return std::stod(json.substr(at + key.size() + 4));
+  const auto doc = hal::json::parse(json);
+  if (!doc) return std::nan("");
+  const hal::json::Value* v = hal::json::find(*doc, key);
+  return v && v->is_number() ? v->get<double>() : std::nan("");
 }
 
 class CalibrateCli : public ::testing::Test {

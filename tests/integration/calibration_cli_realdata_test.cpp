@@ -24,7 +24,7 @@ TEST_F(CalibrateCli, CalibratesTheRealSetAndMergesFocusSettings) {
   EXPECT_NEAR(json_number(r.out, "fx"), 533.1, 5.3);
   EXPECT_LT(json_number(r.out, "rms_stereo"), 0.3);
   EXPECT_LT(json_number(r.out, "epipolar_rms_px"), 0.3);
-  EXPECT_NE(r.out.find("\"image_size\": [640, 480]"), std::string::npos) << r.out;
+  EXPECT_EQ(hal::json::parse(r.out).value().at("image_size"), hal::json::Value::array({640, 480})) << r.out;
   // A second focus setting goes into the same file; --focus picks it back.
   CliRun r2 = calibrate({"--left", kSet + "/left*.jpg", "--right", kSet + "/right*.jpg", "--board", "9x6", "--square", "30",
                       "--focus", "5", "--out", out});

@@ -9,7 +9,7 @@ std::vector<OptionSpec> device_option_specs(const std::string& left, const std::
       {"force", "NAME", "force sensor: sim (default), sm130://HOST[:PORT], usb:VID:PID, a session folder, or none"},
       {"scenario", "NAME", "simulated rig scenario: phantom (default), lung, stage"},
       {"tumor", "SHAPE", "phantom inclusion: oval (default), arbitrary, multi, none"},
-      {"seed", "N", "simulated rig seed (default 1)"},
+      {"seed", "N", "simulated rig seed, 0 .. 2^63-1 (default 1)"},
       {"sim-seconds", "S", "length of the simulated run before it loops (default 30)"},
       {"target-force", "N", "target force in N (default 8): the operator's aim and the cue"},
   };
@@ -28,7 +28,7 @@ Result<acquisition::DeviceSelection> parse_device_selection(const Args& args, co
   auto tumor = hal::sim::parse_tumor(args.get_or("tumor", "oval"));
   if (!tumor) return R::failure("--tumor: " + tumor.error());
   d.sim.tumor = *tumor;
-  auto seed = args.get_int("seed", 1, 0, 1LL << 53);
+  auto seed = args.get_int("seed", 1, 0, kMaxSeed);
   if (!seed) return R::failure(seed.error());
   d.sim.seed = static_cast<std::uint64_t>(*seed);
   auto seconds = args.get_double("sim-seconds", 30.0, 1.0, 3600.0);

@@ -4,6 +4,7 @@
 
 #include "pipeline/force_track_join.h"
 
+#include <core/csv.h>
 #include <core/numbers.h>
 #include <hal/session/session_format.h>
 #include <hal/session/session_reader.h>
@@ -45,13 +46,7 @@ Result<CsvTable> read_table(const fs::path& p) {
   std::string line;
   auto split = [](const std::string& l) {
     std::vector<std::string> f;
-    std::string cell;
-    std::istringstream ss(l);
-    while (std::getline(ss, cell, ',')) {
-      if (!cell.empty() && cell.back() == '\r') cell.pop_back();
-      f.push_back(cell);
-    }
-    if (!l.empty() && l.back() == ',') f.emplace_back();
+    for (std::string_view cell : csv::split(l)) f.emplace_back(cell);
     return f;
   };
   if (!std::getline(in, line)) return Result<CsvTable>::failure(p.string() + ": empty file");

@@ -1,5 +1,6 @@
 #include "stiffness/palpation_log.h"
 
+#include <core/csv.h>
 #include <core/numbers.h>
 
 #include <algorithm>
@@ -18,24 +19,8 @@ namespace {
 bool finite_point(const cv::Point3d& p) { return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z); }
 bool finite_point(const cv::Point2d& p) { return std::isfinite(p.x) && std::isfinite(p.y); }
 
-std::string trim(const std::string& s) {
-  std::size_t b = 0, e = s.size();
-  while (b < e && (s[b] == ' ' || s[b] == '\t' || s[b] == '\r')) ++b;
-  while (e > b && (s[e - 1] == ' ' || s[e - 1] == '\t' || s[e - 1] == '\r')) --e;
-  return s.substr(b, e - b);
-}
-
-std::vector<std::string> split_csv(const std::string& line) {
-  std::vector<std::string> out;
-  std::string cur;
-  std::istringstream ss(line);
-  while (std::getline(ss, cur, ',')) out.push_back(trim(cur));
-  if (!line.empty() && line.back() == ',') out.emplace_back();
-  return out;
-}
-
 // Not a number is data here (a lost FBG peak, a lost track), so it is kept as NaN.
-double parse_number(const std::string& s) {
+double parse_number(std::string_view s) {
   double v = 0.0;
   return numbers::parse_double(s, v) ? v : std::nan("");
 }
@@ -131,10 +116,9 @@ Result<PalpationLog> read_palpation_log_csv(std::istream& in, const std::string&
   static const char* kColumns[] = {"time_s", "force_N", "tool_x_mm", "tool_y_mm", "tool_z_mm", "u_px", "v_px"};
   std::string line;
   if (!std::getline(in, line)) return Result<PalpationLog>::failure(name + ": empty file, no header");
-  if (line.size() >= 3 && static_cast<unsigned char>(line[0]) == 0xEF) line = line.substr(3);  // UTF-8 BOM
-  const auto header = split_csv(line);
-  std::map<std::string, std::size_t> col;
-  for (std::size_t i = 0; i < header.size(); ++i) col[header[i]] = i;
+  const auto header = csv::split(csv::without_bom(line), /*trim_fields=*/true);
+  std::map<std::string, std::size_t, std::less<>> col;
+  for (std::size_t i = 0; i < header.size(); ++i) col[std::string(header[i])] = i;
   std::size_t at[7];
   for (int c = 0; c < 7; ++c) {
     auto it = col.find(kColumns[c]);
@@ -146,8 +130,8 @@ Result<PalpationLog> read_palpation_log_csv(std::istream& in, const std::string&
   std::size_t row = 1;
   while (std::getline(in, line)) {
     ++row;
-    if (trim(line).empty()) continue;
-    const auto f = split_csv(line);
+    if (csv::trim(line).empty()) continue;
+    const auto f = csv::split(line, /*trim_fields=*/true);
     if (f.size() < needed)
       return Result<PalpationLog>::failure(name + ": line " + std::to_string(row) + " has " + std::to_string(f.size()) +
                                            " fields, the header needs " + std::to_string(needed));

@@ -2,6 +2,8 @@
 
 #include <core/numbers.h>
 
+#include <nlohmann/json.hpp>
+
 #include <cmath>
 #include <cstdio>
 #include <locale>
@@ -12,32 +14,6 @@ namespace {
 
 // %.*g of the C locale ("" for no value), whatever the process locale.
 std::string num(double v, int precision = 6) { return numbers::format_general(v, precision); }
-
-std::string jnum(double v, int precision = 6) {
-  const std::string s = num(v, precision);
-  return s.empty() ? "null" : s;
-}
-
-std::string jstr(const std::string& s) {
-  std::string o = "\"";
-  for (char c : s) {
-    switch (c) {
-      case '"': o += "\\\""; break;
-      case '\\': o += "\\\\"; break;
-      case '\n': o += "\\n"; break;
-      case '\t': o += "\\t"; break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          char b[8];
-          std::snprintf(b, sizeof b, "\\u%04x", c);
-          o += b;
-        } else {
-          o += c;
-        }
-    }
-  }
-  return o + "\"";
-}
 
 double mean_of(const std::vector<double>& v) {
   double s = 0;
@@ -77,22 +53,22 @@ std::string points_csv(const PalpationAnalysis& a) {
 }
 
 std::string summary_json(const PalpationAnalysis& a, const std::vector<std::string>& extra_warnings) {
-  std::ostringstream o;
-  o.imbue(std::locale::classic());  // integers without a locale's grouping
+  using Json = nlohmann::ordered_json;  // keys in the documented order; NaN is written null
+  const double nan = std::nan("");
   int grouped = 0;
   for (const auto& p : a.points) grouped += p.used() ? 1 : 0;
-  o << "{\n";
-  o << "  \"points\": " << a.points.size() << ",\n";
-  o << "  \"points_grouped\": " << grouped << ",\n";
-  o << "  \"status\": " << jstr(to_string(a.status)) << ",\n";
-  o << "  \"message\": " << jstr(a.message) << ",\n";
-  o << "  \"contrast\": " << (a.contrast() ? "true" : "false") << ",\n";
-  o << "  \"feature\": " << jstr(to_string(a.feature)) << ",\n";
-  o << "  \"target_force_n\": " << jnum(a.target_force_n) << ",\n";
+  Json j = Json::object();
+  j["points"] = a.points.size();
+  j["points_grouped"] = grouped;
+  j["status"] = to_string(a.status);
+  j["message"] = a.message;
+  j["contrast"] = a.contrast();
+  j["feature"] = to_string(a.feature);
+  j["target_force_n"] = a.target_force_n;
 
   // groups: the clusters when there is contrast, else one group "none" of every grouped point.
-  o << "  \"groups\": [";
-  auto group = [&](const std::string& label, int cluster, bool first) {
+  Json groups = Json::array();
+  auto group = [&](const std::string& label, int cluster) {
     std::vector<double> depth, dmax, feat;
     for (const auto& p : a.points) {
       if (!p.used() || (cluster >= 0 && p.cluster != cluster)) continue;
@@ -100,54 +76,58 @@ std::string summary_json(const PalpationAnalysis& a, const std::vector<std::stri
       dmax.push_back(p.d_max_mm);
       feat.push_back(p.feature);
     }
-    o << (first ? "\n" : ",\n") << "    {\"label\": " << jstr(label) << ", \"size\": " << feat.size()
-      << ", \"mean_depth_mm\": " << jnum(mean_of(depth)) << ", \"mean_d_max_mm\": " << jnum(mean_of(dmax))
-      << ", \"mean_feature\": " << jnum(mean_of(feat)) << "}";
+    Json g = Json::object();
+    g["label"] = label;
+    g["size"] = feat.size();
+    g["mean_depth_mm"] = mean_of(depth);
+    g["mean_d_max_mm"] = mean_of(dmax);
+    g["mean_feature"] = mean_of(feat);
+    groups.push_back(std::move(g));
   };
   if (a.contrast()) {
-    bool first = true;
-    for (const auto& g : a.grouping.groups) {
-      group(to_string(g.cls), g.cluster, first);
-      first = false;
-    }
+    for (const auto& g : a.grouping.groups) group(to_string(g.cls), g.cluster);
   } else if (grouped > 0) {
-    group("none", -1, true);
+    group("none", -1);
   }
-  o << (grouped > 0 ? "\n  ],\n" : "],\n");
+  j["groups"] = std::move(groups);
 
-  o << "  \"test\": {\"ratio\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.ratio : std::nan(""))
-    << ", \"p_value\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.p_value : std::nan(""))
-    << ", \"bimodality_p\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.bimodality_p : std::nan(""))
-    << ", \"explained\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.explained : std::nan(""))
-    << ", \"gap_sd\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.gap : std::nan(""))
-    << ", \"gap_p\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.gap_p : std::nan(""))
-    << ", \"wide_p_value\": " << jnum(a.grouping.groups.size() >= 2 ? a.grouping.wide_p_value : std::nan("")) << "},\n";
+  const bool two = a.grouping.groups.size() >= 2;
+  Json test = Json::object();
+  test["ratio"] = two ? a.grouping.ratio : nan;
+  test["p_value"] = two ? a.grouping.p_value : nan;
+  test["bimodality_p"] = two ? a.grouping.bimodality_p : nan;
+  test["explained"] = two ? a.grouping.explained : nan;
+  test["gap_sd"] = two ? a.grouping.gap : nan;
+  test["gap_p"] = two ? a.grouping.gap_p : nan;
+  test["wide_p_value"] = two ? a.grouping.wide_p_value : nan;
+  j["test"] = std::move(test);
 
-  o << "  \"regions\": [";
-  for (std::size_t r = 0; r < a.regions.regions.size(); ++r) {
-    const auto& reg = a.regions.regions[r];
-    o << (r ? ",\n" : "\n") << "    {\"polygon\": [";
-    for (std::size_t i = 0; i < reg.polygon.size(); ++i)
-      o << (i ? ", " : "") << '[' << reg.polygon[i].x << ", " << reg.polygon[i].y << ']';
-    o << "], \"area_px\": " << jnum(reg.area_px) << ", \"centroid\": [" << jnum(reg.centroid.x) << ", "
-      << jnum(reg.centroid.y) << "], \"supporting_points\": " << reg.supporting_points << "}";
+  Json regions = Json::array();
+  for (const auto& reg : a.regions.regions) {
+    Json polygon = Json::array();
+    for (const auto& pt : reg.polygon) polygon.push_back(Json::array({pt.x, pt.y}));
+    Json r = Json::object();
+    r["polygon"] = std::move(polygon);
+    r["area_px"] = reg.area_px;
+    r["centroid"] = Json::array({reg.centroid.x, reg.centroid.y});
+    r["supporting_points"] = reg.supporting_points;
+    regions.push_back(std::move(r));
   }
-  o << (a.regions.regions.empty() ? "],\n" : "\n  ],\n");
+  j["regions"] = std::move(regions);
 
   if (a.rectangle) {
     const auto& r = *a.rectangle;
-    o << "  \"rectangle\": {\"x\": " << jnum(r.x) << ", \"y\": " << jnum(r.y) << ", \"width\": " << jnum(r.width)
-      << ", \"height\": " << jnum(r.height) << "},\n";
+    j["rectangle"] = Json{{"x", r.x}, {"y", r.y}, {"width", r.width}, {"height", r.height}};
   } else {
-    o << "  \"rectangle\": null,\n";
+    j["rectangle"] = nullptr;
   }
-  o << "  \"image\": {\"width\": " << a.regions.image_size.width << ", \"height\": " << a.regions.image_size.height << "},\n";
-  o << "  \"warnings\": [";
-  std::vector<std::string> w = extra_warnings;
-  w.insert(w.end(), a.warnings.begin(), a.warnings.end());
-  for (std::size_t i = 0; i < w.size(); ++i) o << (i ? ", " : "") << jstr(w[i]);
-  o << "]\n}\n";
-  return o.str();
+  j["image"] = Json{{"width", a.regions.image_size.width}, {"height", a.regions.image_size.height}};
+  Json warnings = Json::array();
+  for (const auto& w : extra_warnings) warnings.push_back(w);
+  for (const auto& w : a.warnings) warnings.push_back(w);
+  j["warnings"] = std::move(warnings);
+  // Text that is not UTF-8 (a file name) is written with U+FFFD rather than refused.
+  return j.dump(2, ' ', false, Json::error_handler_t::replace) + "\n";
 }
 
 }  // namespace palpation::stiffness

@@ -46,7 +46,7 @@ struct SessionPlayerOptions {
   double resync_after_s = 0.1;       // further behind than this: the timeline restarts from the pair (no burst)
   // The pacer sleeps until this long before a pair is due, then yield-spins: a sleep on this
   // (virtual) machine now and then wakes milliseconds late (docs/session-format.md).
-  double spin_before_due_s = 0.001;
+  double spin_before_due_s = 0.003;  // 3 ms: fewer late pairs than 1 ms here (docs/session-format.md); ~9 % of a core at 1x
   int decoder_nice = 5;              // the decoder threads' niceness above the process's: the pacer wins a busy core
 };
 

@@ -1,5 +1,8 @@
 #include <hal/session/session_format.h>
 
+#include <core/csv.h>
+#include <core/numbers.h>
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -358,69 +361,24 @@ std::string fmt(double d) {
   return std::string(buf, r.ptr);
 }
 
-std::vector<std::string> split_csv(const std::string& line) {
-  std::vector<std::string> out;
-  std::size_t start = 0;
-  for (;;) {
-    std::size_t comma = line.find(',', start);
-    if (comma == std::string::npos) {
-      std::string last = line.substr(start);
-      if (!last.empty() && last.back() == '\r') last.pop_back();
-      out.push_back(last);
-      return out;
-    }
-    out.push_back(line.substr(start, comma - start));
-    start = comma + 1;
-  }
-}
-
-// A field quoted for an error message: at most 32 bytes, printable ASCII only, so the
-// message stays one readable line whatever the file holds.
-std::string quote_field(const std::string& field) {
-  std::string out = "'";
-  for (std::size_t i = 0; i < field.size() && i < 32; ++i) {
-    const unsigned char c = static_cast<unsigned char>(field[i]);
-    out += (c >= 0x20 && c < 0x7F) ? static_cast<char>(c) : '?';
-  }
-  if (field.size() > 32) out += "...";
-  return out + "'";
-}
-
-// Whole field, finite, locale-independent (std::from_chars: no leading blanks or '+').
-bool parse_double(const std::string& s, double& out) {
-  if (s.empty()) return false;
-  const char* end = s.data() + s.size();
-  auto r = std::from_chars(s.data(), end, out);
-  return r.ec == std::errc() && r.ptr == end && std::isfinite(out);
-}
-
-bool parse_i64(const std::string& s, std::int64_t& out) {
-  if (s.empty()) return false;
-  const char* end = s.data() + s.size();
-  auto r = std::from_chars(s.data(), end, out);
-  return r.ec == std::errc() && r.ptr == end;
-}
-
-bool parse_u64(const std::string& s, std::uint64_t& out) {
-  if (s.empty()) return false;
-  const char* end = s.data() + s.size();
-  auto r = std::from_chars(s.data(), end, out);
-  return r.ec == std::errc() && r.ptr == end;
-}
+using csv::quote;
+using numbers::parse_double;
+bool parse_i64(std::string_view s, std::int64_t& out) { return numbers::parse_int64(s, out); }
+bool parse_u64(std::string_view s, std::uint64_t& out) { return numbers::parse_uint64(s, out); }
 
 // Row parsers; errors without the file name (the callers add "frames.csv: " or
 // "frames.csv line N: ").
 Result<FrameRecord> frames_row(const std::string& line) {
   using R = Result<FrameRecord>;
-  auto f = split_csv(line);
+  const auto f = csv::split(line);
   if (f.size() != 4) return R::failure("expected 4 fields, got " + std::to_string(f.size()));
   FrameRecord r;
-  if (!parse_i64(f[0], r.frame)) return R::failure("bad frame " + quote_field(f[0]));
-  if (!parse_double(f[1], r.t_left_s)) return R::failure("bad t_left_s " + quote_field(f[1]));
-  if (!parse_double(f[2], r.t_right_s)) return R::failure("bad t_right_s " + quote_field(f[2]));
+  if (!parse_i64(f[0], r.frame)) return R::failure("bad frame " + quote(f[0]));
+  if (!parse_double(f[1], r.t_left_s)) return R::failure("bad t_left_s " + quote(f[1]));
+  if (!parse_double(f[2], r.t_right_s)) return R::failure("bad t_right_s " + quote(f[2]));
   if (!f[3].empty()) {
     std::uint64_t serial = 0;
-    if (!parse_u64(f[3], serial)) return R::failure("bad force_serial " + quote_field(f[3]));
+    if (!parse_u64(f[3], serial)) return R::failure("bad force_serial " + quote(f[3]));
     r.force_serial = serial;
   }
   return r;
@@ -428,17 +386,17 @@ Result<FrameRecord> frames_row(const std::string& line) {
 
 Result<ForceSample> force_row(const std::string& line) {
   using R = Result<ForceSample>;
-  auto f = split_csv(line);
+  const auto f = csv::split(line);
   if (f.size() != 9) return R::failure("expected 9 fields, got " + std::to_string(f.size()));
   ForceSample s;
-  if (!parse_double(f[0], s.time_s)) return R::failure("bad time_s " + quote_field(f[0]));
-  if (!parse_u64(f[1], s.serial)) return R::failure("bad serial " + quote_field(f[1]));
+  if (!parse_double(f[0], s.time_s)) return R::failure("bad time_s " + quote(f[0]));
+  if (!parse_u64(f[1], s.serial)) return R::failure("bad serial " + quote(f[1]));
   static const char* wl_names[] = {"wl1_nm", "wl2_nm", "wl3_nm", "wl4_nm"};
   for (int i = 0; i < 4; ++i) {
-    const std::string& field = f[static_cast<std::size_t>(2 + i)];
+    const std::string_view field = f[static_cast<std::size_t>(2 + i)];
     double& wl = s.wavelength_nm[static_cast<std::size_t>(i)];
     if (field.empty()) wl = std::numeric_limits<double>::quiet_NaN();  // peak lost
-    else if (!parse_double(field, wl)) return R::failure(std::string("bad ") + wl_names[i] + " " + quote_field(field));
+    else if (!parse_double(field, wl)) return R::failure(std::string("bad ") + wl_names[i] + " " + quote(field));
   }
   const double nan = std::numeric_limits<double>::quiet_NaN();
   if (f[6].empty() && f[7].empty() && f[8].empty()) {
@@ -446,9 +404,9 @@ Result<ForceSample> force_row(const std::string& line) {
     s.force_valid = false;
     return s;
   }
-  if (!parse_double(f[6], s.fx_n)) return R::failure("bad fx_n " + quote_field(f[6]));
-  if (!parse_double(f[7], s.fy_n)) return R::failure("bad fy_n " + quote_field(f[7]));
-  if (!parse_double(f[8], s.f_n)) return R::failure("bad f_n " + quote_field(f[8]));
+  if (!parse_double(f[6], s.fx_n)) return R::failure("bad fx_n " + quote(f[6]));
+  if (!parse_double(f[7], s.fy_n)) return R::failure("bad fy_n " + quote(f[7]));
+  if (!parse_double(f[8], s.f_n)) return R::failure("bad f_n " + quote(f[8]));
   s.force_valid = true;
   return s;
 }
@@ -484,7 +442,7 @@ Result<CsvScan> scan_table(std::istream& in, const char* file, const char* heade
     if (!pending_error.empty()) return R::failure(pending_error);
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line_no == 1) {
-      if (line != header) return R::failure(name + " line 1: header is " + quote_field(line) + ", expected '" + header + "'");
+      if (line != header) return R::failure(name + " line 1: header is " + quote(line) + ", expected '" + header + "'");
       scan.end_offset = offset;
       continue;
     }

@@ -7,10 +7,14 @@
 #include <core/result.h>
 #include <pipeline/command_line.h>
 
+#include <limits>
 #include <string>
 #include <vector>
 
 namespace palpation::pipeline {
+
+// The simulated rig's seed, the same range for every program and in session.json: 0 .. 2^63-1.
+inline constexpr long long kMaxSeed = std::numeric_limits<long long>::max();
 
 // camera_left_option / camera_right_option: the names of the two camera options
 // ("camera-left" in the workstation, "left" in `palpation live`).
