@@ -362,14 +362,14 @@ Grouping group_points(const std::vector<double>& values, Feature feature, const 
   g.message = msg.str();
   const double softest_mean = g.groups.back().mean;
   std::vector<StiffnessClass> cls_of(static_cast<std::size_t>(k), StiffnessClass::Soft);
-  bool first_soft = true;
+  bool first_stiff = true;
   for (std::size_t j = g.groups.size(); j-- > 0;) {  // from the softest towards the stiffest
     auto& s = g.groups[j];
     const double r = std::max(s.mean, softest_mean) / std::min(s.mean, softest_mean);
     s.cls = (j + 1 == g.groups.size() || r < co.min_ratio) ? StiffnessClass::Soft : StiffnessClass::Stiff;
     cls_of[static_cast<std::size_t>(s.cluster)] = s.cls;
     if (s.cls == StiffnessClass::Soft) g.soft_level = s.mean;
-    if (s.cls == StiffnessClass::Stiff && first_soft) { g.stiff_level = s.mean; first_soft = false; }
+    if (s.cls == StiffnessClass::Stiff && first_stiff) { g.stiff_level = s.mean; first_stiff = false; }
   }
   for (std::size_t i = 0; i < values.size(); ++i)
     if (g.cluster_of[i] >= 0) g.cls[i] = cls_of[static_cast<std::size_t>(g.cluster_of[i])];

@@ -76,7 +76,7 @@ void ToolTipTracker::configure(int n) {
   disparity_correlator_ = PhaseCorrelator(cv::Size(n, n), options_.disparity_correlation);
   for (Side* side : {&left_, &right_}) {
     side->log_polar = LogPolarRegistration(options_.log_polar);
-    side->aligner = SimilarityAligner(options_.alignment);
+    side->aligner = TemplateAligner(options_.alignment);
     side->template_gradient.create(n, n, CV_32F);
     side->template_mask.create(n, n, CV_32F);
     const int w = n + 2 * std::max(options_.search_margin_px, options_.reacquire_margin_px);
@@ -323,7 +323,7 @@ Result<cv::Point2d> ToolTipTracker::match_right(const cv::Mat& left, const cv::M
   }
   // 3. Robust affine alignment of the left reference (an oblique surface is foreshortened
   // differently in each view), from the better of the two matches.
-  SimilarityAligner stereo(options_.stereo_alignment);
+  TemplateAligner stereo(options_.stereo_alignment);
   stereo.set_reference(left_.reference_grey, left_.mask_patch);
   const cv::Point2d start = z.found ? zc : (g.found ? c : coarse);
   const AlignmentResult a = stereo.align(right, Similarity{start, 1.0, 0.0});
@@ -483,7 +483,7 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
   if (options_.refine_stereo_reference && initial_match_.method != InitialMatchMethod::affine_alignment) {
     // The right reference's centre decides every later disparity: align the left reference
     // (masked) to the right image, affine and robust (options_.stereo_alignment).
-    SimilarityAligner stereo(options_.stereo_alignment);
+    TemplateAligner stereo(options_.stereo_alignment);
     stereo.set_reference(left_.reference_grey, left_.mask_patch);
     const AlignmentResult a = stereo.align(right, Similarity{right_centre, 1.0, 0.0});
     if (a.usable() && std::abs(a.transform.centre.y - click.y) <= options_.row_tolerance_px)

@@ -342,9 +342,13 @@ Status ForceCursor::load(std::size_t block, std::vector<ForceSample>& rows) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (!line.empty()) {
       auto row = parse_force_csv_row(line);
-      if (!row)
-        return Status::failure(std::string(kForceCsv) + " line " + std::to_string(line_no) + ": " + row.error() +
+      if (!row) {
+        std::string what = row.error();  // "force.csv: bad fx_n '...'"
+        const std::string prefix = std::string(kForceCsv) + ": ";
+        if (what.rfind(prefix, 0) == 0) what.erase(0, prefix.size());
+        return Status::failure(std::string(kForceCsv) + " line " + std::to_string(line_no) + ": " + what +
                                " (changed since the session was opened?)");
+      }
       rows.push_back(*row);
     }
     ++line_no;

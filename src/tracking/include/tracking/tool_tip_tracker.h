@@ -17,7 +17,7 @@
 #include "tracking/gradient_ncc.h"
 #include "tracking/log_polar.h"
 #include "tracking/phase_correlation.h"
-#include "tracking/similarity_alignment.h"
+#include "tracking/template_alignment.h"
 #include "tracking/triangulation.h"
 
 #include <core/clock.h>
@@ -139,7 +139,7 @@ struct ToolTipTrackerOptions {
   ToolColourMaskOptions colour;
   ForegroundMaskOptions mask;
   // Refine each side's match and (s, theta) by aligning its masked reference to the view
-  // (similarity_alignment.h, warp model in `alignment`), from the Kalman prediction and the
+  // (template_alignment.h, warp model in `alignment`), from the Kalman prediction and the
   // last accepted shape, else from the NCC match; kept only when both sides converge.
   bool refine_alignment = true;
   // Refine the right reference's position at initialisation by aligning the left reference
@@ -151,8 +151,8 @@ struct ToolTipTrackerOptions {
   // Per frame: a homography (affine + perspective), since the jaw is a plane seen in
   // perspective, foreshortened differently in each pose (a similarity fit is pulled up to
   // ~3 px along the jaw there, an affine one's Jacobian sits at the mask's centroid).
-  SimilarityAlignmentOptions alignment = [] {
-    SimilarityAlignmentOptions o;
+  TemplateAlignmentOptions alignment = [] {
+    TemplateAlignmentOptions o;
     o.affine = true;
     o.perspective = true;
     // Only pixels well inside the instrument: the soft mask's grown, blurred border band mixes
@@ -163,8 +163,8 @@ struct ToolTipTrackerOptions {
   // At initialisation, left reference -> right image: affine, since a tilted jaw's disparity
   // varies across the template (the similarity would return its gradient-weighted mean).
   // Robust: without a colour mask the template can hold a background at another depth.
-  SimilarityAlignmentOptions stereo_alignment = [] {
-    SimilarityAlignmentOptions o;
+  TemplateAlignmentOptions stereo_alignment = [] {
+    TemplateAlignmentOptions o;
     o.affine = true;
     o.robust = true;
     return o;
@@ -240,7 +240,7 @@ class ToolTipTracker {
     cv::Mat reference_grey;      // CV_32F, 2n x 2n, centred on the tracked point at initialisation
     cv::Mat reference_gradient;  // CV_32F, 2n x 2n, Ori of eq. 2.12
     LogPolarRegistration log_polar;
-    SimilarityAligner aligner;   // masked reference, for the refinement
+    TemplateAligner aligner;   // masked reference, for the refinement
     cv::Matx22d shape = cv::Matx22d::eye();            // last accepted warp's linear part
     cv::Matx22d candidate_shape = cv::Matx22d::eye();  // this frame's, until the frame is accepted
     cv::Vec2d perspective{0.0, 0.0}, candidate_perspective{0.0, 0.0};  // the homography's, likewise

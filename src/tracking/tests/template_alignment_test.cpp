@@ -1,5 +1,5 @@
 // Similarity alignment against known transforms of real texture (Middlebury cones).
-#include "tracking/similarity_alignment.h"
+#include "tracking/template_alignment.h"
 #include "tracking_test_texture.h"
 
 #include <gtest/gtest.h>
@@ -20,10 +20,10 @@ cv::Mat reference_at(const cv::Mat& img, cv::Point2d c) {
   return p;
 }
 
-TEST(SimilarityAlignment, RecoversKnownSimilaritiesOfRealTexture) {
+TEST(TemplateAlignment, RecoversKnownSimilaritiesOfRealTexture) {
   PALPATION_REQUIRE_IMAGE(img, "middlebury2003_cones/im2.png");
   const cv::Point2d c(225.0, 190.0);
-  SimilarityAligner aligner;
+  TemplateAligner aligner;
   aligner.set_reference(reference_at(img, c));
   ASSERT_TRUE(aligner.has_reference());
   const struct {
@@ -43,10 +43,10 @@ TEST(SimilarityAlignment, RecoversKnownSimilaritiesOfRealTexture) {
   }
 }
 
-TEST(SimilarityAlignment, GainOffsetAndNoiseDoNotBiasTheShift) {
+TEST(TemplateAlignment, GainOffsetAndNoiseDoNotBiasTheShift) {
   PALPATION_REQUIRE_IMAGE(img, "middlebury2003_cones/im2.png");
   const cv::Point2d c(300.0, 250.0);
-  SimilarityAligner aligner;
+  TemplateAligner aligner;
   aligner.set_reference(reference_at(img, c));
   std::mt19937 rng(7);
   std::normal_distribution<double> noise(0.0, 2.0);
@@ -67,7 +67,7 @@ TEST(SimilarityAlignment, GainOffsetAndNoiseDoNotBiasTheShift) {
 
 // A foreground disc that moves over a background that does not: with the disc's mask the
 // alignment follows the disc, without it the static background pulls it back.
-TEST(SimilarityAlignment, MaskMakesItFollowTheForegroundNotTheBackground) {
+TEST(TemplateAlignment, MaskMakesItFollowTheForegroundNotTheBackground) {
   PALPATION_REQUIRE_IMAGE(img, "middlebury2003_cones/im2.png");
   const cv::Point2d c(225.0, 190.0);
   const cv::Point2d fg_src(330.0, 120.0);  // the foreground's texture comes from elsewhere
@@ -97,7 +97,7 @@ TEST(SimilarityAlignment, MaskMakesItFollowTheForegroundNotTheBackground) {
   cv::circle(mask, {64, 64}, 20, cv::Scalar(1.0), -1);  // well inside the disc (radius 24)
   const cv::Point2d move(2.3, -1.4);
   const cv::Mat second = compose(c + move);
-  SimilarityAligner masked, plain;
+  TemplateAligner masked, plain;
   masked.set_reference(reference_at(first, c), mask);
   plain.set_reference(reference_at(first, c));
   const AlignmentResult rm = masked.align(second, Similarity{c + cv::Point2d(2, -1), 1.0, 0.0});
@@ -111,9 +111,9 @@ TEST(SimilarityAlignment, MaskMakesItFollowTheForegroundNotTheBackground) {
   }
 }
 
-TEST(SimilarityAlignment, RefusesWhatItCannotAlign) {
+TEST(TemplateAlignment, RefusesWhatItCannotAlign) {
   PALPATION_REQUIRE_IMAGE(img, "middlebury2003_cones/im2.png");
-  SimilarityAligner aligner;
+  TemplateAligner aligner;
   // Flat reference: no gradients, no reference.
   aligner.set_reference(cv::Mat(128, 128, CV_32F, cv::Scalar(100)));
   EXPECT_FALSE(aligner.has_reference());
@@ -134,7 +134,7 @@ TEST(SimilarityAlignment, RefusesWhatItCannotAlign) {
 
 
 // Foreshortening (a surface tilting out of the image plane) is affine, not a similarity.
-TEST(SimilarityAlignment, AffineModelFollowsForeshortening) {
+TEST(TemplateAlignment, AffineModelFollowsForeshortening) {
   PALPATION_REQUIRE_IMAGE(img, "middlebury2003_cones/im2.png");
   const cv::Point2d c(225.0, 190.0);
   // 12 % shorter along a direction at 30 degrees, turned 5 degrees, shifted.
@@ -149,11 +149,11 @@ TEST(SimilarityAlignment, AffineModelFollowsForeshortening) {
   cv::Mat moved;
   cv::warpAffine(img, moved, m, img.size(), cv::INTER_LANCZOS4, cv::BORDER_REFLECT);
   const cv::Mat ref = reference_at(img, c);
-  SimilarityAlignmentOptions o;
+  TemplateAlignmentOptions o;
   o.affine = true;
-  SimilarityAlignmentOptions os;
+  TemplateAlignmentOptions os;
   os.affine = false;
-  SimilarityAligner affine(o), similarity(os);
+  TemplateAligner affine(o), similarity(os);
   affine.set_reference(ref);
   similarity.set_reference(ref);
   const Similarity start{c + shift + cv::Point2d(0.5, 0.3), 0.95, 4.0};
@@ -174,7 +174,7 @@ TEST(SimilarityAlignment, AffineModelFollowsForeshortening) {
 
 // A foreground square covering most of the template moves over a static background: without
 // a mask, the Tukey-weighted fit follows the majority (the foreground), the plain fit is pulled.
-TEST(SimilarityAlignment, RobustFitFollowsTheMajorityMotionWithoutAMask) {
+TEST(TemplateAlignment, RobustFitFollowsTheMajorityMotionWithoutAMask) {
   PALPATION_REQUIRE_IMAGE(img, "middlebury2003_cones/im2.png");
   const cv::Point2d c(225.0, 190.0);
   const cv::Point2d fg_src(330.0, 120.0);
@@ -193,9 +193,9 @@ TEST(SimilarityAlignment, RobustFitFollowsTheMajorityMotionWithoutAMask) {
   const cv::Point2d move(1.4, -0.6);
   const cv::Mat second = compose(move);
   const cv::Mat ref = reference_at(first, c);
-  SimilarityAlignmentOptions ro;
+  TemplateAlignmentOptions ro;
   ro.robust = true;
-  SimilarityAligner robust(ro), plain;
+  TemplateAligner robust(ro), plain;
   robust.set_reference(ref);
   plain.set_reference(ref);
   const Similarity start{c + cv::Point2d(1.0, -0.3), 1.0, 0.0};

@@ -1,5 +1,5 @@
 #pragma once
-// Final refinement of a tracked template (beyond the thesis): inverse-compositional
+// TemplateAligner: final refinement of a tracked template (beyond the thesis): inverse-compositional
 // Gauss-Newton alignment (Baker & Matthews 2004) of the masked reference patch to the current
 // image, under a similarity warp x = t + s R(theta) u (4 parameters), an affine one (6) or a
 // homography (8; options), with the intensities normalised to the reference's mean and spread
@@ -18,7 +18,7 @@
 
 namespace palpation::tracking {
 
-struct SimilarityAlignmentOptions {
+struct TemplateAlignmentOptions {
   int template_size = 64;          // side of the central square of the reference that is aligned, px
   int stride_px = 2;               // use every stride-th pixel in x and y (2: a quarter of the cost, same accuracy on the rig)
   double min_mask = 0.5;           // reference pixels with a lower mask weight are left out
@@ -78,11 +78,11 @@ struct AlignmentResult {
   bool usable() const { return status == AlignmentStatus::converged || status == AlignmentStatus::not_converged; }
 };
 
-class SimilarityAligner {
+class TemplateAligner {
  public:
-  SimilarityAligner() = default;
-  explicit SimilarityAligner(const SimilarityAlignmentOptions& options) : options_(options) {}
-  const SimilarityAlignmentOptions& options() const { return options_; }
+  TemplateAligner() = default;
+  explicit TemplateAligner(const TemplateAlignmentOptions& options) : options_(options) {}
+  const TemplateAlignmentOptions& options() const { return options_; }
   // reference_patch: CV_32F or CV_8U square, centred on the tracked point (centre at
   // ((size - 1) / 2, (size - 1) / 2)); mask: CV_32F weights in [0, 1] of the same size, or
   // empty for all ones. Precomputes the steepest-descent images and the Gauss-Newton matrix.
@@ -105,7 +105,7 @@ class SimilarityAligner {
   double axis_rotation_deg(const cv::Matx22d& linear) const;
   // The similarity reported for a warp with this centre and Jacobian.
   Similarity describe(cv::Point2d centre, const cv::Matx22d& linear) const;
-  SimilarityAlignmentOptions options_;
+  TemplateAlignmentOptions options_;
   std::vector<Point> points_;
   double reference_mean_ = 0.0, reference_std_ = 0.0;
   int parameters_ = 4;

@@ -1,4 +1,4 @@
-#include "tracking/similarity_alignment.h"
+#include "tracking/template_alignment.h"
 
 #include <opencv2/imgproc.hpp>
 
@@ -18,7 +18,7 @@ const char* to_string(AlignmentStatus s) {
   return "no_reference";
 }
 
-void SimilarityAligner::set_reference(const cv::Mat& reference_patch, const cv::Mat& mask) {
+void TemplateAligner::set_reference(const cv::Mat& reference_patch, const cv::Mat& mask) {
   points_.clear();
   CV_Assert(reference_patch.rows == reference_patch.cols && reference_patch.channels() == 1);
   CV_Assert(mask.empty() || (mask.size() == reference_patch.size() && mask.type() == CV_32F));
@@ -137,13 +137,13 @@ void similarity_of(const cv::Matx22d& m, double& scale, double& rotation_deg) {
   rotation_deg = -std::atan2(m(1, 0) - m(0, 1), m(0, 0) + m(1, 1)) * 180.0 / CV_PI;
 }
 
-double SimilarityAligner::axis_rotation_deg(const cv::Matx22d& m) const {
+double TemplateAligner::axis_rotation_deg(const cv::Matx22d& m) const {
   // Rotation of the instrument's axis: the angle from the reference axis to its image.
   const double ax = m(0, 0) * axis_x_ + m(0, 1) * axis_y_, ay = m(1, 0) * axis_x_ + m(1, 1) * axis_y_;
   return -std::atan2(axis_x_ * ay - axis_y_ * ax, axis_x_ * ax + axis_y_ * ay) * 180.0 / CV_PI;
 }
 
-Similarity SimilarityAligner::describe(cv::Point2d centre, const cv::Matx22d& linear) const {
+Similarity TemplateAligner::describe(cv::Point2d centre, const cv::Matx22d& linear) const {
   // Scale sqrt(det A); rotation of the instrument's axis when there is one (affine models),
   // else of A's polar decomposition (exact for a similarity).
   Similarity t;
@@ -153,11 +153,11 @@ Similarity SimilarityAligner::describe(cv::Point2d centre, const cv::Matx22d& li
   return t;
 }
 
-AlignmentResult SimilarityAligner::align(const cv::Mat& image, const Similarity& start) const {
+AlignmentResult TemplateAligner::align(const cv::Mat& image, const Similarity& start) const {
   return align(image, start.centre, linear_of(start.scale, start.rotation_deg));
 }
 
-AlignmentResult SimilarityAligner::align(const cv::Mat& image, cv::Point2d centre, const cv::Matx22d& linear,
+AlignmentResult TemplateAligner::align(const cv::Mat& image, cv::Point2d centre, const cv::Matx22d& linear,
                                          const cv::Vec2d& perspective) const {
   AlignmentResult r;
   const Similarity start = describe(centre, linear);
