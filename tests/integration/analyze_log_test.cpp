@@ -1,5 +1,6 @@
 // palpation analyze --log on synthetic logs with known truth, and on bad input.
 #include "../../src/stiffness/tests/synthetic_palpation.h"
+#include "file_text.h"
 
 #include "cli/commands.h"
 
@@ -14,6 +15,7 @@
 #include <sstream>
 
 namespace fs = std::filesystem;
+using palpation::test::slurp;
 namespace syn = palpation::stiffness::synthetic;
 using palpation::cli::run_analyze;
 
@@ -38,13 +40,6 @@ fs::path temp_dir(const std::string& name) {
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
-}
-
-std::string read(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
 }
 
 fs::path write_log(const fs::path& dir, const syn::Session& s) {
@@ -83,7 +78,7 @@ TEST(AnalyzeLog, OvalPhantomWritesAllFilesWithTheStiffPointsAndOneRegion) {
   ASSERT_EQ(r.code, 0) << r.err;
   for (const char* f : {"points.csv", "summary.json", "map.png", "force_depth.png"}) EXPECT_TRUE(fs::exists(dir / "out" / f)) << f;
 
-  const auto rows = csv_rows(read(dir / "out" / "points.csv"));
+  const auto rows = csv_rows(slurp(dir / "out" / "points.csv"));
   ASSERT_EQ(rows.size(), s.presses.size() + 1);
   EXPECT_EQ(rows[0].size(), 16u);
   EXPECT_EQ(rows[0][0], "point");
@@ -99,7 +94,7 @@ TEST(AnalyzeLog, OvalPhantomWritesAllFilesWithTheStiffPointsAndOneRegion) {
   }
   EXPECT_GE(correct, static_cast<int>(s.presses.size()) - 1);
 
-  const std::string summary = read(dir / "out" / "summary.json");
+  const std::string summary = slurp(dir / "out" / "summary.json");
   EXPECT_NE(summary.find("\"contrast\": true"), std::string::npos) << summary;
   const auto doc = palpation::hal::json::parse(summary);
   ASSERT_TRUE(doc.ok()) << doc.error();
@@ -123,11 +118,11 @@ TEST(AnalyzeLog, HomogeneousPhantomSaysNoContrastAndDrawsNoRegion) {
   o.seed = 4;
   const auto r = analyze({"--log", write_log(dir, syn::generate(o)).string(), "--out", (dir / "out").string()});
   ASSERT_EQ(r.code, 0) << r.err;
-  const std::string summary = read(dir / "out" / "summary.json");
+  const std::string summary = slurp(dir / "out" / "summary.json");
   EXPECT_NE(summary.find("\"contrast\": false"), std::string::npos) << summary;
   EXPECT_NE(summary.find("\"regions\": []"), std::string::npos);
   EXPECT_NE(summary.find("\"rectangle\": null"), std::string::npos);
-  const auto rows = csv_rows(read(dir / "out" / "points.csv"));
+  const auto rows = csv_rows(slurp(dir / "out" / "points.csv"));
   for (std::size_t i = 1; i < rows.size(); ++i) EXPECT_EQ(rows[i][13], "none");
   fs::remove_all(dir);
 }
@@ -140,7 +135,7 @@ TEST(AnalyzeLog, WeakAndDoublePressesAreFlagged) {
   o.double_press_index = 4;
   const auto r = analyze({"--log", write_log(dir, syn::generate(o)).string(), "--out", (dir / "out").string()});
   ASSERT_EQ(r.code, 0) << r.err;
-  const auto rows = csv_rows(read(dir / "out" / "points.csv"));
+  const auto rows = csv_rows(slurp(dir / "out" / "points.csv"));
   ASSERT_GE(rows.size(), 6u);
   EXPECT_NE(rows[2][14].find("weak"), std::string::npos) << rows[2][14];
   EXPECT_EQ(rows[2][13], "none");
@@ -160,7 +155,7 @@ TEST(AnalyzeLog, NoPressesGivesSensibleEmptyOutput) {
   }
   const auto r = analyze({"--log", (dir / "LOG.csv").string(), "--out", (dir / "out").string()});
   ASSERT_EQ(r.code, 0) << r.err;
-  const std::string summary = read(dir / "out" / "summary.json");
+  const std::string summary = slurp(dir / "out" / "summary.json");
   EXPECT_NE(summary.find("\"points\": 0"), std::string::npos) << summary;
   EXPECT_NE(summary.find("\"status\": \"no_presses\""), std::string::npos);
   EXPECT_NE(summary.find("\"regions\": []"), std::string::npos);
@@ -176,7 +171,7 @@ TEST(AnalyzeLog, OnePointSaysNoGrouping) {
   const auto r = analyze({"--log", write_log(dir, syn::generate(o)).string(), "--out", (dir / "out").string()});
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("1 point: no grouping"), std::string::npos) << r.out;
-  const std::string summary = read(dir / "out" / "summary.json");
+  const std::string summary = slurp(dir / "out" / "summary.json");
   EXPECT_NE(summary.find("\"contrast\": false"), std::string::npos);
   EXPECT_NE(summary.find("\"regions\": []"), std::string::npos);
   fs::remove_all(dir);
@@ -213,7 +208,7 @@ TEST(AnalyzeLog, NaNAndUnsortedDuplicateRowsAreRepairedWithWarnings) {
   EXPECT_NE(r.err.find("sorted by time"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("duplicate time_s"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("interpolated"), std::string::npos) << r.err;
-  EXPECT_NE(read(dir / "out" / "summary.json").find("\"contrast\": true"), std::string::npos);
+  EXPECT_NE(slurp(dir / "out" / "summary.json").find("\"contrast\": true"), std::string::npos);
   fs::remove_all(dir);
 }
 
@@ -256,7 +251,7 @@ TEST(AnalyzeLog, IdenticalPressesGiveNoContrast) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("5 presses"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("no contrast"), std::string::npos) << r.out;
-  const std::string summary = read(dir / "out" / "summary.json");
+  const std::string summary = slurp(dir / "out" / "summary.json");
   EXPECT_NE(summary.find("\"contrast\": false"), std::string::npos);
   EXPECT_NE(summary.find("\"regions\": []"), std::string::npos);
   fs::remove_all(dir);

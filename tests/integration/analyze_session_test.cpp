@@ -1,6 +1,7 @@
 // palpation analyze --session: force from force.csv, tool positions from the session's
 // track.csv (tracker) or truth_tool.csv (simulator), joined at the force sample times.
 #include "../../src/stiffness/tests/synthetic_palpation.h"
+#include "file_text.h"
 
 #include "cli/commands.h"
 
@@ -14,16 +15,10 @@
 #include <sstream>
 
 namespace fs = std::filesystem;
+using palpation::test::slurp;
 namespace syn = palpation::stiffness::synthetic;
 
 namespace {
-
-std::string read(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
 
 // A session folder without video: session.json, frames.csv (no rows), force.csv at the
 // synthetic rate and, unless `tool_file` is empty, tool positions at 30 Hz.
@@ -79,7 +74,7 @@ int analyze(const fs::path& session, const fs::path& out, std::string& stdout_te
 }
 
 int stiff_points_correct(const fs::path& points_csv, const syn::Session& s) {
-  std::istringstream in(read(points_csv));
+  std::istringstream in(slurp(points_csv));
   std::string line;
   std::getline(in, line);
   int correct = 0;
@@ -103,7 +98,7 @@ TEST(AnalyzeSession, SimulatorTruthPositionsAt30HzJoinedWithTheForce) {
   std::string out, err;
   ASSERT_EQ(analyze(d, d / "out", out, err), 0) << err;
   EXPECT_NE(err.find("truth_tool.csv (simulator ground truth"), std::string::npos) << err;
-  const std::string summary = read(d / "out" / "summary.json");
+  const std::string summary = slurp(d / "out" / "summary.json");
   EXPECT_NE(summary.find("\"points\": 20"), std::string::npos) << summary;
   EXPECT_NE(summary.find("\"contrast\": true"), std::string::npos) << summary;
   EXPECT_GE(stiff_points_correct(d / "out" / "points.csv", s), 19);
@@ -120,7 +115,7 @@ TEST(AnalyzeSession, TrackerOutputWithLostFramesIsUsedFirst) {
   std::string out, err;
   ASSERT_EQ(analyze(d, d / "out", out, err), 0) << err;
   EXPECT_NE(err.find("tool positions from track.csv"), std::string::npos) << err;
-  EXPECT_NE(read(d / "out" / "summary.json").find("\"contrast\": true"), std::string::npos);
+  EXPECT_NE(slurp(d / "out" / "summary.json").find("\"contrast\": true"), std::string::npos);
   EXPECT_GE(stiff_points_correct(d / "out" / "points.csv", s), 19);
   fs::remove_all(d);
 }

@@ -1,6 +1,7 @@
 // `palpation simulate` and `palpation info`, run in-process: the session they write is
 // read back against the rig's own truth; bad input fails with one line and leaves nothing.
 #include "cli/commands.h"
+#include "file_text.h"
 
 #include <hal/replay.h>
 #include <hal/session/json.h>
@@ -37,12 +38,7 @@ CliRun run(int (*cmd)(const cli::CommandArgs&, std::ostream&, std::ostream&), co
   return r;
 }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using palpation::test::slurp;
 
 fs::path scratch(const std::string& name) {
   fs::path p = fs::temp_directory_path() / ("palpation_cli_" + std::to_string(::getpid())) / name;

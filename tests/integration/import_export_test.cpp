@@ -3,6 +3,7 @@
 // range holds exactly the pairs and force samples in range, pixel-exact; bad input is one
 // line naming the file (and line) and leaves nothing behind.
 #include "cli/commands.h"
+#include "file_text.h"
 
 #include <hal/session/json.h>
 #include <hal/session/session_reader.h>
@@ -46,12 +47,7 @@ fs::path scratch(const std::string& name) {
   return p;
 }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using palpation::test::slurp;
 
 void write_text(const fs::path& p, const std::string& text) {
   std::ofstream o(p, std::ios::binary);

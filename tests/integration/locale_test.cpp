@@ -4,6 +4,7 @@
 // workstation's Qt adopts it with setlocale(LC_ALL, "")) and the C++ global locale (a numpunct
 // with ',' and '.' grouping, set in any case, so the test bites where no locale is installed).
 #include "cli/commands.h"
+#include "file_text.h"
 #include "cli/qt_app.h"
 
 #include <gtest/gtest.h>
@@ -22,12 +23,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using palpation::test::slurp;
 
 // What a German C++ locale does to numbers: 1234.5 -> "1.234,5".
 struct CommaNumpunct : std::numpunct<char> {

@@ -2,6 +2,7 @@
 // with the same options write byte-identical files, every pair is processed, the track
 // follows the rig's truth; a range replays only its pairs; bad input is one line, exit 2.
 #include "cli/commands.h"
+#include "file_text.h"
 
 #include <gtest/gtest.h>
 
@@ -17,12 +18,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using palpation::test::slurp;
 
 std::vector<std::string> lines(const std::string& text) {
   std::vector<std::string> v;

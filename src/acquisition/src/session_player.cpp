@@ -190,8 +190,7 @@ class SessionPlayer::Impl {
   void read_force(hs::ForceCursor& cursor, std::int64_t& cursor_pos, Decoded& d) const {
     const std::int64_t pos = d.position;
     Status st;
-    if (pos != cursor_pos + 1)  // continue after the pair before this one (as hal::ReplayForceSensor does)
-      st = cursor.seek_after(pos > 0 ? session_time(pos - 1) : -std::numeric_limits<double>::infinity());
+    if (pos != cursor_pos + 1) st = cursor.seek_to_pair(pos);  // a seek (as hal::ReplayForceSensor's)
     cursor_pos = pos;
     const bool tail = pos == static_cast<std::int64_t>(session_->frames().size()) - 1;  // after the last pair: the rest
     const double t = session_time(pos);

@@ -234,15 +234,12 @@ Result<std::vector<ForceSample>> ReplayForceSensor::read(double timeout_s) {
   // At most one block per read, so an as-fast replay never holds the whole table.
   constexpr auto kMaxBatch = static_cast<std::size_t>(session::kForceBlockRows);
   if (!open_) return R::failure("replay force sensor: not open");
-  const auto& frames = timeline_->session().frames();
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(std::max(0.0, timeout_s));
   for (;;) {
     ReplayTimeline::View v = timeline_->view();
     if (v.generation != generation_) {  // a seek: continue after the frame before the target
       generation_ = v.generation;
-      const double after = v.reset_to > 0 ? frames[static_cast<std::size_t>(v.reset_to - 1)].time_s()
-                                          : -std::numeric_limits<double>::infinity();
-      if (Status st = force_.seek_after(after); !st) return R::failure(st.error());
+      if (Status st = force_.seek_to_pair(v.reset_to); !st) return R::failure(st.error());
     }
     if (force_.at_end())
       return R::failure(std::string(kEndOfSession) + " (" + std::to_string(timeline_->session().force_count()) +

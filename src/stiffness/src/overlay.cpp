@@ -22,14 +22,11 @@ cv::Scalar class_colour(StiffnessClass c) {
   return kNone;
 }
 
-// printf for the one "%.Nf" in f, with the C locale's '.' whatever the process locale.
-std::string fmt(const char* f, double v) {
-  const std::string s(f);
-  const auto at = s.find("%.");
-  if (at == std::string::npos || at + 3 >= s.size() || s[at + 3] != 'f') return s;
-  const std::string number = std::isnan(v) ? "nan" : std::isinf(v) ? (v < 0 ? "-inf" : "inf")
-                                                                   : numbers::format_fixed(v, s[at + 2] - '0');
-  return s.substr(0, at) + number + s.substr(at + 4);
+// printf("%.*f") text with the C locale's '.', whatever the process locale ("nan", "inf" as printf).
+std::string fixed(double v, int digits) {
+  if (std::isnan(v)) return "nan";
+  if (std::isinf(v)) return v < 0 ? "-inf" : "inf";
+  return numbers::format_fixed(v, digits);
 }
 
 void outlined_text(cv::Mat& img, const std::string& s, cv::Point at, double scale, const cv::Scalar& colour, int thick = 1) {
@@ -47,9 +44,9 @@ void draw_legend(cv::Mat& img, const StiffnessMap& m, const OverlayOptions& o) {
   const cv::Rect dst = cv::Rect(tl.x, tl.y, w, h) & cv::Rect(0, 0, img.cols, img.rows);
   if (dst.area() == w * h) bar.copyTo(img(dst));
   cv::rectangle(img, cv::Rect(tl.x, tl.y, w + 1, h), kWhite, 1);
-  outlined_text(img, fmt("%.2f", m.stiff_value), {tl.x + w + 4, tl.y + 10}, 0.4, kWhite);
+  outlined_text(img, fixed(m.stiff_value, 2), {tl.x + w + 4, tl.y + 10}, 0.4, kWhite);
   outlined_text(img, "stiff", {tl.x + w + 4, tl.y + 26}, 0.4, kWhite);
-  outlined_text(img, fmt("%.2f", m.soft_value), {tl.x + w + 4, tl.y + h}, 0.4, kWhite);
+  outlined_text(img, fixed(m.soft_value, 2), {tl.x + w + 4, tl.y + h}, 0.4, kWhite);
   outlined_text(img, "soft", {tl.x + w + 4, tl.y + h - 14}, 0.4, kWhite);
   int base = 0;
   const cv::Size ts = cv::getTextSize(m.legend_title, cv::FONT_HERSHEY_SIMPLEX, 0.4, 1, &base);
@@ -73,11 +70,11 @@ StiffnessMap make_stiffness_map(const PalpationAnalysis& a) {
   for (const auto& p : a.points)
     m.points.push_back({p.press.contact_px, p.cls, !p.used(), p.press.index});
   switch (a.feature) {
-    case Feature::DepthAtTarget: m.legend_title = fmt("depth at %.1f N [mm]", a.target_force_n); break;
+    case Feature::DepthAtTarget: m.legend_title = "depth at " + fixed(a.target_force_n, 1) + " N [mm]"; break;
     case Feature::DMax: m.legend_title = "max depth [mm]"; break;
     case Feature::HcK: m.legend_title = "HC K [N/mm^n]"; break;
-    case Feature::ElasticDepth: m.legend_title = fmt("elastic depth at %.1f N [mm]", a.target_force_n); break;
-    case Feature::HcDepth: m.legend_title = fmt("HC depth at %.1f N [mm]", a.target_force_n); break;
+    case Feature::ElasticDepth: m.legend_title = "elastic depth at " + fixed(a.target_force_n, 1) + " N [mm]"; break;
+    case Feature::HcDepth: m.legend_title = "HC depth at " + fixed(a.target_force_n, 1) + " N [mm]"; break;
   }
   const int used = static_cast<int>(std::count_if(a.points.begin(), a.points.end(), [](const PointAnalysis& p) { return p.used(); }));
   switch (a.status) {
@@ -177,7 +174,7 @@ void draw_force_cue(cv::Mat& bgr, double force_n, double target_n, bool valid, c
   cv::Scalar colour = kNone;
   std::string text = "force: --";
   if (valid) {
-    text = fmt("force: %.1f N", force_n);
+    text = "force: " + fixed(force_n, 1) + " N";
     if (std::isfinite(target_n)) {
       const double err = force_n - target_n;
       colour = std::abs(err) <= o.tolerance_n ? cv::Scalar(60, 220, 60) : (err > 0 ? kStiff : cv::Scalar(0, 200, 255));
@@ -189,10 +186,10 @@ void draw_force_cue(cv::Mat& bgr, double force_n, double target_n, bool valid, c
   if (over_max) {
     colour = cv::Scalar(0, 0, 255);
     cv::rectangle(bgr, box, colour, 3);  // a frame the surgeon cannot miss
-    outlined_text(bgr, fmt("OVER MAX %.0f N", o.safety_max_n), {box.x + 8, box.y + box.height + 18}, 0.6, colour, 2);
+    outlined_text(bgr, "OVER MAX " + fixed(o.safety_max_n, 0) + " N", {box.x + 8, box.y + box.height + 18}, 0.6, colour, 2);
   }
   outlined_text(bgr, text, {box.x + 8, box.y + 20}, 0.55, colour, 1);
-  if (std::isfinite(target_n)) outlined_text(bgr, fmt("target %.1f N", target_n), {box.x + 148, box.y + 20}, 0.42, kWhite);
+  if (std::isfinite(target_n)) outlined_text(bgr, "target " + fixed(target_n, 1) + " N", {box.x + 148, box.y + 20}, 0.42, kWhite);
   const cv::Rect bar(box.x + 8, box.y + 30, box.width - 16, 14);
   cv::rectangle(bgr, bar, kWhite, 1);
   double full = std::isfinite(target_n) && target_n > 0 ? o.full_scale_fraction * target_n : 12.0;
@@ -260,13 +257,13 @@ cv::Mat render_force_depth_plot(const PalpationAnalysis& a, cv::Size size) {
   for (double x = 0; x <= xmax + 1e-9; x += xs) {
     cv::line(img, to_px(x, 0), to_px(x, ymax), cv::Scalar(230, 230, 230), 1);
     cv::line(img, to_px(x, 0), to_px(x, 0) + cv::Point(0, 5), kBlack, 1);
-    const std::string s = fmt(xs < 1 ? "%.1f" : "%.0f", x);
+    const std::string s = fixed(x, xs < 1 ? 1 : 0);
     cv::putText(img, s, to_px(x, 0) + cv::Point(-8, 20), cv::FONT_HERSHEY_SIMPLEX, 0.45, kBlack, 1, cv::LINE_AA);
   }
   for (double y = 0; y <= ymax + 1e-9; y += ys) {
     cv::line(img, to_px(0, y), to_px(xmax, y), cv::Scalar(230, 230, 230), 1);
     cv::line(img, to_px(0, y), to_px(0, y) - cv::Point(5, 0), kBlack, 1);
-    const std::string s = fmt(ys < 1 ? "%.1f" : "%.0f", y);
+    const std::string s = fixed(y, ys < 1 ? 1 : 0);
     cv::putText(img, s, to_px(0, y) + cv::Point(-40, 5), cv::FONT_HERSHEY_SIMPLEX, 0.45, kBlack, 1, cv::LINE_AA);
   }
   cv::rectangle(img, plot, kBlack, 1);
@@ -282,7 +279,7 @@ cv::Mat render_force_depth_plot(const PalpationAnalysis& a, cv::Size size) {
   if (a.target_force_n > 0 && a.target_force_n <= ymax) {
     double phase = 0;
     dashed_line(img, to_px(0, a.target_force_n), to_px(xmax, a.target_force_n), cv::Scalar(0, 150, 0), 1, phase);
-    cv::putText(img, fmt("target %.1f N", a.target_force_n), to_px(0, a.target_force_n) + cv::Point(6, -6),
+    cv::putText(img, "target " + fixed(a.target_force_n, 1) + " N", to_px(0, a.target_force_n) + cv::Point(6, -6),
                 cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 150, 0), 1, cv::LINE_AA);
   }
   // curves

@@ -363,8 +363,8 @@ std::string fmt(double d) {
 
 using csv::quote;
 using numbers::parse_double;
-bool parse_i64(std::string_view s, std::int64_t& out) { return numbers::parse_int64(s, out); }
-bool parse_u64(std::string_view s, std::uint64_t& out) { return numbers::parse_uint64(s, out); }
+using numbers::parse_int64;
+using numbers::parse_uint64;
 
 // Row parsers; errors without the file name (the callers add "frames.csv: " or
 // "frames.csv line N: ").
@@ -373,12 +373,12 @@ Result<FrameRecord> frames_row(const std::string& line) {
   const auto f = csv::split(line);
   if (f.size() != 4) return R::failure("expected 4 fields, got " + std::to_string(f.size()));
   FrameRecord r;
-  if (!parse_i64(f[0], r.frame)) return R::failure("bad frame " + quote(f[0]));
+  if (!parse_int64(f[0], r.frame)) return R::failure("bad frame " + quote(f[0]));
   if (!parse_double(f[1], r.t_left_s)) return R::failure("bad t_left_s " + quote(f[1]));
   if (!parse_double(f[2], r.t_right_s)) return R::failure("bad t_right_s " + quote(f[2]));
   if (!f[3].empty()) {
     std::uint64_t serial = 0;
-    if (!parse_u64(f[3], serial)) return R::failure("bad force_serial " + quote(f[3]));
+    if (!parse_uint64(f[3], serial)) return R::failure("bad force_serial " + quote(f[3]));
     r.force_serial = serial;
   }
   return r;
@@ -390,7 +390,7 @@ Result<ForceSample> force_row(const std::string& line) {
   if (f.size() != 9) return R::failure("expected 9 fields, got " + std::to_string(f.size()));
   ForceSample s;
   if (!parse_double(f[0], s.time_s)) return R::failure("bad time_s " + quote(f[0]));
-  if (!parse_u64(f[1], s.serial)) return R::failure("bad serial " + quote(f[1]));
+  if (!parse_uint64(f[1], s.serial)) return R::failure("bad serial " + quote(f[1]));
   static const char* wl_names[] = {"wl1_nm", "wl2_nm", "wl3_nm", "wl4_nm"};
   for (int i = 0; i < 4; ++i) {
     const std::string_view field = f[static_cast<std::size_t>(2 + i)];

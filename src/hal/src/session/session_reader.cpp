@@ -378,6 +378,13 @@ Status ForceCursor::seek_after(double t_s) {
   return Status::success();
 }
 
+Status ForceCursor::seek_to_pair(std::int64_t position) {
+  const auto& frames = session_->frames();
+  if (position <= 0 || frames.empty()) return seek_after(-std::numeric_limits<double>::infinity());
+  const auto before = static_cast<std::size_t>(std::min<std::int64_t>(position, static_cast<std::int64_t>(frames.size())) - 1);
+  return seek_after(frames[before].time_s());
+}
+
 Status ForceCursor::read_until(double t_s, std::vector<ForceSample>& out, std::size_t max_samples) {
   const auto& blocks = session_->force_blocks();
   std::size_t taken = 0;

@@ -98,6 +98,9 @@ class ForceCursor {
   explicit ForceCursor(std::shared_ptr<const SessionReader> session);
   // The next sample read is the first with time_s > t_s (-infinity: the first of the file).
   Status seek_after(double t_s);
+  // Where replay from video position `position` takes the force up: after the time of the
+  // pair before it (the whole file from position 0).
+  Status seek_to_pair(std::int64_t position);
   // Appends the next samples with time_s <= t_s, at most max_samples of them.
   Status read_until(double t_s, std::vector<ForceSample>& out,
                     std::size_t max_samples = std::numeric_limits<std::size_t>::max());
