@@ -14,6 +14,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include <locale>
+#include <optional>
 #include <cmath>
 #include <iomanip>
 #include <ostream>
@@ -96,6 +97,70 @@ void print_summary(std::ostream& out, const StereoCalibration& c, const Calibrat
   out << hal::json::dump(j, 2);
 }
 
+// --opencv-intrinsics (with --image-size) or --ros-left/--ros-right: the imported calibration;
+// nullopt when neither was asked for. Errors are bad input (exit 2).
+std::optional<Result<StereoCalibration>> imported_calibration(const Args& args) {
+  using R = Result<StereoCalibration>;
+  if (args.has("opencv-intrinsics")) {
+    if (!args.has("image-size")) return R::failure("--opencv-intrinsics needs --image-size WxH");
+    auto size = parse_size(*args.get("image-size"));
+    if (!size) return R::failure(size.error());
+    const std::string intr = *args.get("opencv-intrinsics");
+    return import_opencv_stereo(intr, args.get_or("opencv-extrinsics", intr), *size);
+  }
+  if (args.has("ros-left") || args.has("ros-right")) {
+    if (!args.has("ros-left") || !args.has("ros-right")) return R::failure("--ros-left and --ros-right go together");
+    return import_ros_camera_info(*args.get("ros-left"), *args.get("ros-right"));
+  }
+  return std::nullopt;
+}
+
+// The options of a calibration from images (--left, --right and --square required).
+Result<CalibrationOptions> image_calibration_options(const Args& args) {
+  using R = Result<CalibrationOptions>;
+  for (const char* req : {"left", "right", "square"})
+    if (!args.has(req)) return R::failure(std::string("missing required option --") + req);
+  CalibrationOptions opt;
+  auto board = parse_board_size(args.get_or("board", "7x5"));
+  if (!board) return R::failure("--board: " + board.error());
+  opt.board = *board;
+  auto square = args.get_double("square", 1.0, 1e-9, 1e9);
+  auto min_pairs = args.get_int("min-pairs", 5, 1, 10000);
+  auto max_blur = args.get_double("max-blur", 4.0, 0.1, 1000.0);
+  auto alpha = args.get_double("alpha", 0.0, -1.0, 1.0);
+  auto window = args.get_int("subpix-window", 11, 3, 101);
+  for (const std::string* e : {square ? nullptr : &square.error(), min_pairs ? nullptr : &min_pairs.error(),
+                               max_blur ? nullptr : &max_blur.error(), alpha ? nullptr : &alpha.error(),
+                               window ? nullptr : &window.error()})
+    if (e) return R::failure(*e);
+  opt.board.square_size = *square;
+  opt.board.unit = args.get_or("unit", "mm");
+  opt.min_pairs = static_cast<int>(*min_pairs);
+  opt.detection.max_edge_width_px = *max_blur;
+  opt.rectify_alpha = *alpha;
+  opt.detection.subpixel_window_px = static_cast<int>(*window);
+  opt.refine_intrinsics_in_stereo = args.flag("refine-intrinsics");
+  opt.fix_aspect_ratio = args.flag("fix-aspect");
+  opt.zero_tangential = args.flag("zero-tangent");
+  opt.fix_k3 = args.flag("fix-k3");
+  return opt;
+}
+
+// PREFIX_left.png and PREFIX_right.png: where the boards' corners fell in each view.
+Status write_coverage(const std::string& prefix, const CalibrationReport& report) {
+  for (const auto& [side, img] : {std::pair<const char*, const cv::Mat*>{"left", &report.coverage_left},
+                                  {"right", &report.coverage_right}}) {
+    const std::string file = prefix + "_" + side + ".png";
+    bool ok = false;
+    try {
+      ok = cv::imwrite(file, *img);
+    } catch (const cv::Exception&) {
+    }
+    if (!ok) return Status::failure(file + ": cannot write the coverage picture");
+  }
+  return Status::success();
+}
+
 }  // namespace
 
 int run_calibrate(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
@@ -114,129 +179,39 @@ int run_calibrate(const CommandArgs& argv, std::ostream& out, std::ostream& err)
                  kSpecs);
     return 0;
   }
-  if (!args.positional().empty()) {
-    err << "palpation calibrate: unexpected argument '" << args.positional().front()
-        << "' (quote the globs so the shell does not expand them)\n";
-    return 2;
-  }
+  const auto fail = [&](const std::string& message, int code) {
+    err << "palpation calibrate: " << message << "\n";
+    return code;
+  };
+  if (!args.positional().empty())
+    return fail("unexpected argument '" + args.positional().front() +
+                    "' (quote the globs so the shell does not expand them)",
+                2);
   const std::string out_path = *args.get("out");
   auto focus = args.get_int("focus", -1, 0, 99);
-  if (!focus) {
-    err << "palpation calibrate: " << focus.error() << "\n";
-    return 2;
-  }
+  if (!focus) return fail(focus.error(), 2);
   const std::optional<int> focus_setting = args.has("focus") ? std::optional<int>(static_cast<int>(*focus)) : std::nullopt;
-
   auto write = [&](StereoCalibration calib, const CalibrationReport* rep) {
     calib.focus = focus_setting;
-    if (auto st = store_calibration(out_path, calib); !st) {
-      err << "palpation calibrate: " << st.error() << "\n";
-      return 1;
-    }
+    if (auto st = store_calibration(out_path, calib); !st) return fail(st.error(), 1);
     print_summary(out, calib, rep, out_path);
     return 0;
   };
 
-  // Imports.
-  if (args.has("opencv-intrinsics")) {
-    if (!args.has("image-size")) {
-      err << "palpation calibrate: --opencv-intrinsics needs --image-size WxH\n";
-      return 2;
-    }
-    auto size = parse_size(*args.get("image-size"));
-    if (!size) {
-      err << "palpation calibrate: " << size.error() << "\n";
-      return 2;
-    }
-    const std::string intr = *args.get("opencv-intrinsics");
-    auto calib = import_opencv_stereo(intr, args.get_or("opencv-extrinsics", intr), *size);
-    if (!calib) {
-      err << "palpation calibrate: " << calib.error() << "\n";
-      return 2;
-    }
-    return write(*calib, nullptr);
+  if (auto imported = imported_calibration(args)) {
+    if (!imported->ok()) return fail(imported->error(), 2);
+    return write(**imported, nullptr);
   }
-  if (args.has("ros-left") || args.has("ros-right")) {
-    if (!args.has("ros-left") || !args.has("ros-right")) {
-      err << "palpation calibrate: --ros-left and --ros-right go together\n";
-      return 2;
-    }
-    auto calib = import_ros_camera_info(*args.get("ros-left"), *args.get("ros-right"));
-    if (!calib) {
-      err << "palpation calibrate: " << calib.error() << "\n";
-      return 2;
-    }
-    return write(*calib, nullptr);
-  }
-
-  // Calibration from images.
-  for (const char* req : {"left", "right", "square"}) {
-    if (!args.has(req)) {
-      err << "palpation calibrate: missing required option --" << req << "\n";
-      return 2;
-    }
-  }
-  CalibrationOptions opt;
-  auto board = parse_board_size(args.get_or("board", "7x5"));
-  if (!board) {
-    err << "palpation calibrate: --board: " << board.error() << "\n";
-    return 2;
-  }
-  opt.board = *board;
-  auto square = args.get_double("square", 1.0, 1e-9, 1e9);
-  auto min_pairs = args.get_int("min-pairs", 5, 1, 10000);
-  auto max_blur = args.get_double("max-blur", 4.0, 0.1, 1000.0);
-  auto alpha = args.get_double("alpha", 0.0, -1.0, 1.0);
-  auto window = args.get_int("subpix-window", 11, 3, 101);
-  for (const std::string* e : {square ? nullptr : &square.error(), min_pairs ? nullptr : &min_pairs.error(),
-                               max_blur ? nullptr : &max_blur.error(), alpha ? nullptr : &alpha.error(),
-                               window ? nullptr : &window.error()}) {
-    if (e) {
-      err << "palpation calibrate: " << *e << "\n";
-      return 2;
-    }
-  }
-  opt.board.square_size = *square;
-  opt.board.unit = args.get_or("unit", "mm");
-  opt.min_pairs = static_cast<int>(*min_pairs);
-  opt.detection.max_edge_width_px = *max_blur;
-  opt.rectify_alpha = *alpha;
-  opt.detection.subpixel_window_px = static_cast<int>(*window);
-  opt.refine_intrinsics_in_stereo = args.flag("refine-intrinsics");
-  opt.fix_aspect_ratio = args.flag("fix-aspect");
-  opt.zero_tangential = args.flag("zero-tangent");
-  opt.fix_k3 = args.flag("fix-k3");
-
+  auto opt = image_calibration_options(args);
+  if (!opt) return fail(opt.error(), 2);
   auto paths = pair_image_globs(*args.get("left"), *args.get("right"));
-  if (!paths) {
-    err << "palpation calibrate: " << paths.error() << "\n";
-    return 2;
-  }
+  if (!paths) return fail(paths.error(), 2);
   auto pairs = load_image_pairs(*paths);
-  if (!pairs) {
-    err << "palpation calibrate: " << pairs.error() << "\n";
-    return 2;
-  }
-  auto outcome = calibrate_stereo(*pairs, opt);
-  if (!outcome) {
-    err << "palpation calibrate: " << outcome.error() << "\n";
-    return 1;
-  }
-  if (auto prefix = args.get("coverage")) {
-    for (const auto& [side, img] : {std::pair<const char*, const cv::Mat*>{"left", &outcome->report.coverage_left},
-                                    {"right", &outcome->report.coverage_right}}) {
-      const std::string file = *prefix + "_" + side + ".png";
-      bool ok = false;
-      try {
-        ok = cv::imwrite(file, *img);
-      } catch (const cv::Exception&) {
-      }
-      if (!ok) {
-        err << "palpation calibrate: " << file << ": cannot write the coverage picture\n";
-        return 1;
-      }
-    }
-  }
+  if (!pairs) return fail(pairs.error(), 2);
+  auto outcome = calibrate_stereo(*pairs, *opt);
+  if (!outcome) return fail(outcome.error(), 1);
+  if (auto prefix = args.get("coverage"))
+    if (auto st = write_coverage(*prefix, outcome->report); !st) return fail(st.error(), 1);
   return write(outcome->calibration, &outcome->report);
 }
 

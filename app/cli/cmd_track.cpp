@@ -21,6 +21,7 @@
 #include <cstdio>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <ostream>
 #include <sstream>
 
@@ -178,6 +179,171 @@ void to_grey(const cv::Mat& in, cv::Mat& out) {
     out = in;
 }
 
+// What the options ask for (after their checks).
+struct TrackRequest {
+  cv::Point2d click;
+  long long click_frame = 0;
+  double fps = 30.0;
+  int template_px = 64;
+  bool rectified = false;
+  std::string out_path;
+};
+
+// A failure and the exit code it gives (2 bad input, 1 a run-time error).
+struct TrackFailure {
+  std::string message;
+  int code = 2;
+};
+
+std::optional<TrackFailure> parse_request(const Args& args, TrackRequest& req) {
+  const bool use_session = args.has("session");
+  if (use_session && (args.has("left") || args.has("right")))
+    return TrackFailure{"give either --session or --left/--right, not both"};
+  if (!use_session && (!args.has("left") || !args.has("right") || !args.has("calib")))
+    return TrackFailure{"needs --session DIR, or --left, --right and --calib"};
+  const auto click = parse_click(*args.get("click"));
+  if (!click.ok()) return TrackFailure{click.error()};
+  const auto click_frame = args.get_int("frame", 0, 0, 1LL << 40);
+  if (!click_frame.ok()) return TrackFailure{click_frame.error()};
+  const auto fps = args.get_double("fps", 30.0, 1e-3, 1e5);
+  if (!fps.ok()) return TrackFailure{fps.error()};
+  const auto tsize = args.get_int("template", 64, 16, 256);
+  if (!tsize.ok()) return TrackFailure{tsize.error()};
+  if (*tsize % 2 != 0) return TrackFailure{"--template must be even"};
+  req.click = *click;
+  req.click_frame = *click_frame;
+  req.fps = *fps;
+  req.template_px = static_cast<int>(*tsize);
+  req.rectified = args.flag("rectified");
+  req.out_path = *args.get("out");
+  return std::nullopt;
+}
+
+// The two eyes' frame sources and the calibration file they are read with.
+struct TrackInputs {
+  std::unique_ptr<FrameSource> left, right;
+  std::string calib_path;
+};
+
+std::optional<TrackFailure> open_inputs(const Args& args, double fps, TrackInputs& in) {
+  if (args.has("session")) {
+    auto session = hal::session::SessionReader::open(*args.get("session"));
+    if (!session.ok()) return TrackFailure{session.error()};
+    in.calib_path = args.has("calib") ? *args.get("calib") : (*session)->calibration_path();
+    if (in.calib_path.empty()) return TrackFailure{*args.get("session") + ": session has no calibration; give --calib"};
+    in.left = std::make_unique<SessionSource>(*session, hal::SourceId::Left);
+    in.right = std::make_unique<SessionSource>(*session, hal::SourceId::Right);
+    return std::nullopt;
+  }
+  in.calib_path = *args.get("calib");
+  auto l = open_source("left", *args.get("left"), fps, args.has("fps"));
+  if (!l.ok()) return TrackFailure{l.error()};
+  auto r = open_source("right", *args.get("right"), fps, args.has("fps"));
+  if (!r.ok()) return TrackFailure{r.error()};
+  in.left = std::move(*l);
+  in.right = std::move(*r);
+  return std::nullopt;
+}
+
+// The rectified geometry, and the calibration to rectify with unless the inputs are rectified.
+struct TrackGeometry {
+  RectifiedGeometry geometry;
+  std::optional<StereoCalibration> calib;
+};
+
+Result<TrackGeometry> load_geometry(const std::string& calib_path, bool rectified) {
+  TrackGeometry out;
+  if (rectified) {
+    auto g = geometry_from_file(calib_path);
+    if (!g.ok()) return Result<TrackGeometry>::failure(g.error());
+    out.geometry = *g;
+    return out;
+  }
+  auto c = load_calibration(calib_path);
+  if (!c.ok()) return Result<TrackGeometry>::failure(calib_path + ": " + c.error());
+  auto g = geometry_from_projections(c->P1, c->P2);
+  if (!g.ok()) return Result<TrackGeometry>::failure(calib_path + ": " + g.error());
+  out.geometry = *g;
+  out.calib = *c;
+  return out;
+}
+
+// Rectifies a raw pair when there is a calibration (the rectifier is made at the first
+// frame's size) and turns both into grey; `colour_left` is the left image the tracker may
+// mask the instrument by (rectified, any type).
+class GreyPairMaker {
+ public:
+  GreyPairMaker(const std::optional<StereoCalibration>& calib, std::string calib_path)
+      : calib_(calib), calib_path_(std::move(calib_path)) {}
+  std::optional<TrackFailure> make(const cv::Mat& raw_l, const cv::Mat& raw_r, long long frame) {
+    if (!calib_) {
+      colour_left = raw_l;
+      to_grey(raw_l, grey_l);
+      to_grey(raw_r, grey_r);
+      return std::nullopt;
+    }
+    if (!rectifier_.ready()) {
+      auto r = StereoRectifier::create(*calib_, raw_l.size());
+      if (!r.ok()) return TrackFailure{calib_path_ + ": " + r.error()};
+      rectifier_ = std::move(*r);
+    }
+    const Status s = rectifier_.rectify(raw_l, raw_r, rect_l_, rect_r_);
+    if (!s.ok()) return TrackFailure{"frame " + std::to_string(frame) + ": " + s.error(), 1};
+    colour_left = rect_l_;
+    to_grey(rect_l_, grey_l);
+    to_grey(rect_r_, grey_r);
+    return std::nullopt;
+  }
+  cv::Mat grey_l, grey_r, colour_left;
+
+ private:
+  const std::optional<StereoCalibration>& calib_;
+  std::string calib_path_;
+  StereoRectifier rectifier_;
+  cv::Mat rect_l_, rect_r_;
+};
+
+struct TrackCounts {
+  long long frames = 0, ok = 0, lost = 0, reacquired = 0;
+};
+
+// Tracks every input pair (lost rows before the click frame) and writes its row.
+std::optional<TrackFailure> track_frames(TrackInputs& in, const TrackGeometry& g, const TrackRequest& req,
+                                         ToolTipTracker& tracker, std::ostream& csv, TrackCounts& counts) {
+  GreyPairMaker grey(g.calib, in.calib_path);
+  cv::Mat raw_l, raw_r;
+  double last_t = 0.0;
+  std::string error;
+  for (long long& frame = counts.frames;; ++frame) {
+    double tl = 0, tr = 0;
+    const bool have_l = in.left->next(raw_l, tl, error);
+    if (!error.empty()) return TrackFailure{error, 1};
+    const bool have_r = have_l && in.right->next(raw_r, tr, error);
+    if (!error.empty()) return TrackFailure{error, 1};
+    if (!have_l || !have_r) break;
+    if (raw_l.size() != raw_r.size()) return TrackFailure{"frame " + std::to_string(frame) + ": left and right sizes differ"};
+    if (auto f = grey.make(raw_l, raw_r, frame)) return f;
+    TrackSample s;  // lost, no numbers: frames before the click frame
+    if (frame == req.click_frame) {
+      // The colour left image lets the tracker mask the instrument by chroma (grey input: ignored).
+      auto init = tracker.initialize(grey.grey_l, grey.grey_r, req.click, g.geometry, grey.colour_left);
+      if (!init.ok()) return TrackFailure{"frame " + std::to_string(frame) + ": " + init.error()};
+      s = *init;
+    } else if (frame > req.click_frame) {
+      s = tracker.track(grey.grey_l, grey.grey_r, tl - last_t);
+    }
+    last_t = tl;
+    counts.ok += s.status == TrackStatus::ok;
+    counts.lost += s.status == TrackStatus::lost;
+    counts.reacquired += s.status == TrackStatus::reacquired;
+    csv << pipeline::track_csv_row(frame, tl, s) << "\n";
+  }
+  if (counts.frames <= req.click_frame)
+    return TrackFailure{"--frame " + std::to_string(req.click_frame) + " is beyond the " +
+                        std::to_string(counts.frames) + " input frames"};
+  return std::nullopt;
+}
+
 }  // namespace
 
 int run_track(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
@@ -198,121 +364,32 @@ int run_track(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
                  kSpecs);
     return 0;
   }
-  const auto fail = [&](const std::string& msg, int code) {
-    err << "palpation track: " << msg << "\n";
-    return code;
+  const auto fail = [&](const TrackFailure& f) {
+    err << "palpation track: " << f.message << "\n";
+    return f.code;
   };
-  const bool use_session = args->has("session");
-  if (use_session && (args->has("left") || args->has("right")))
-    return fail("give either --session or --left/--right, not both", 2);
-  if (!use_session && (!args->has("left") || !args->has("right") || !args->has("calib")))
-    return fail("needs --session DIR, or --left, --right and --calib", 2);
-  const auto click = parse_click(*args->get("click"));
-  if (!click.ok()) return fail(click.error(), 2);
-  const auto click_frame = args->get_int("frame", 0, 0, 1LL << 40);
-  if (!click_frame.ok()) return fail(click_frame.error(), 2);
-  const auto fps = args->get_double("fps", 30.0, 1e-3, 1e5);
-  if (!fps.ok()) return fail(fps.error(), 2);
-  const auto tsize = args->get_int("template", 64, 16, 256);
-  if (!tsize.ok()) return fail(tsize.error(), 2);
-  if (*tsize % 2 != 0) return fail("--template must be even", 2);
-  const bool rectified = args->flag("rectified");
+  TrackRequest req;
+  if (auto f = parse_request(*args, req)) return fail(*f);
+  TrackInputs in;
+  if (auto f = open_inputs(*args, req.fps, in)) return fail(*f);
+  const Result<TrackGeometry> geometry = load_geometry(in.calib_path, req.rectified);
+  if (!geometry.ok()) return fail(TrackFailure{geometry.error()});
 
-  // Inputs and calibration.
-  std::unique_ptr<FrameSource> left_src, right_src;
-  std::string calib_path;
-  if (use_session) {
-    auto session = hal::session::SessionReader::open(*args->get("session"));
-    if (!session.ok()) return fail(session.error(), 2);
-    calib_path = args->has("calib") ? *args->get("calib") : (*session)->calibration_path();
-    if (calib_path.empty()) return fail(*args->get("session") + ": session has no calibration; give --calib", 2);
-    left_src = std::make_unique<SessionSource>(*session, hal::SourceId::Left);
-    right_src = std::make_unique<SessionSource>(*session, hal::SourceId::Right);
-  } else {
-    calib_path = *args->get("calib");
-    auto l = open_source("left", *args->get("left"), *fps, args->has("fps"));
-    if (!l.ok()) return fail(l.error(), 2);
-    auto r = open_source("right", *args->get("right"), *fps, args->has("fps"));
-    if (!r.ok()) return fail(r.error(), 2);
-    left_src = std::move(*l);
-    right_src = std::move(*r);
-  }
-  RectifiedGeometry geometry;
-  std::optional<StereoCalibration> calib;
-  if (rectified) {
-    auto g = geometry_from_file(calib_path);
-    if (!g.ok()) return fail(g.error(), 2);
-    geometry = *g;
-  } else {
-    auto c = load_calibration(calib_path);
-    if (!c.ok()) return fail(calib_path + ": " + c.error(), 2);
-    auto g = geometry_from_projections(c->P1, c->P2);
-    if (!g.ok()) return fail(calib_path + ": " + g.error(), 2);
-    geometry = *g;
-    calib = *c;
-  }
-
-  std::ofstream csv(*args->get("out"));
+  std::ofstream csv(req.out_path);
   csv.imbue(std::locale::classic());
-  if (!csv) return fail(*args->get("out") + ": cannot write", 2);
+  if (!csv) return fail(TrackFailure{req.out_path + ": cannot write"});
   csv << kHeader << "\n";
-
   ToolTipTrackerOptions topt;
-  topt.template_size = static_cast<int>(*tsize);
+  topt.template_size = req.template_px;
   ToolTipTracker tracker(topt);
-  StereoRectifier rectifier;
-  cv::Mat raw_l, raw_r, rect_l, rect_r, grey_l, grey_r;
-  long long frame = 0, ok_rows = 0, lost_rows = 0, reacquired_rows = 0;
-  double last_t = 0.0;
-  std::string error;
-  for (;; ++frame) {
-    double tl = 0, tr = 0;
-    const bool have_l = left_src->next(raw_l, tl, error);
-    if (!error.empty()) return fail(error, 1);
-    const bool have_r = have_l && right_src->next(raw_r, tr, error);
-    if (!error.empty()) return fail(error, 1);
-    if (!have_l || !have_r) break;
-    if (raw_l.size() != raw_r.size()) return fail("frame " + std::to_string(frame) + ": left and right sizes differ", 2);
-    if (calib && !rectifier.ready()) {
-      auto r = StereoRectifier::create(*calib, raw_l.size());
-      if (!r.ok()) return fail(calib_path + ": " + r.error(), 2);
-      rectifier = std::move(*r);
-    }
-    if (calib) {
-      const Status s = rectifier.rectify(raw_l, raw_r, rect_l, rect_r);
-      if (!s.ok()) return fail("frame " + std::to_string(frame) + ": " + s.error(), 1);
-      to_grey(rect_l, grey_l);
-      to_grey(rect_r, grey_r);
-    } else {
-      to_grey(raw_l, grey_l);
-      to_grey(raw_r, grey_r);
-    }
-    TrackSample s;  // lost, no numbers: frames before the click frame
-    if (frame == *click_frame) {
-      // The colour left image lets the tracker mask the instrument by chroma (grey input: ignored).
-      auto init = tracker.initialize(grey_l, grey_r, *click, geometry, calib ? rect_l : raw_l);
-      if (!init.ok()) return fail("frame " + std::to_string(frame) + ": " + init.error(), 2);
-      s = *init;
-    } else if (frame > *click_frame) {
-      s = tracker.track(grey_l, grey_r, tl - last_t);
-    }
-    last_t = tl;
-    const bool ok = s.status == TrackStatus::ok;
-    ok_rows += ok;
-    lost_rows += s.status == TrackStatus::lost;
-    reacquired_rows += s.status == TrackStatus::reacquired;
-    csv << pipeline::track_csv_row(frame, tl, s) << "\n";
-  }
-  if (frame <= *click_frame)
-    return fail("--frame " + std::to_string(*click_frame) + " is beyond the " + std::to_string(frame) +
-                    " input frames",
-                2);
+  TrackCounts counts;
+  if (auto f = track_frames(in, *geometry, req, tracker, csv, counts)) return fail(*f);
   csv.flush();
-  if (!csv) return fail(*args->get("out") + ": write failed", 1);
+  if (!csv) return fail(TrackFailure{req.out_path + ": write failed", 1});
   const tracking::InitialMatch& im = tracker.initial_match();
   out << "initial right match: " << tracking::to_string(im.method) << ", " << im.template_size << " px template\n";
-  out << "tracked " << frame << " frames: " << ok_rows << " ok, " << lost_rows << " lost, " << reacquired_rows
-      << " reacquired -> " << *args->get("out") << "\n";
+  out << "tracked " << counts.frames << " frames: " << counts.ok << " ok, " << counts.lost << " lost, "
+      << counts.reacquired << " reacquired -> " << req.out_path << "\n";
   return 0;
 }
 

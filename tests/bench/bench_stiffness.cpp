@@ -390,7 +390,7 @@ void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s, const c
   std::vector<double> values;
   std::vector<cv::Point2d> px;
   for (const auto& p : a->points) { values.push_back(p.feature); px.push_back(p.press.contact_px); }
-  const auto one_field = st::estimate_regions(px, values, a->grouping, a->feature, c.image, one);
+  const auto one_field = st::estimate_regions(px, values, a->grouping, c.image, one);
   const bool one_ok = static_cast<int>(one_field.regions.size()) == c.lumps;
   s.lumps_right_one_field += one_ok ? 1 : 0;
   if (cv::countNonZero(c.mask) > 0) {
@@ -399,7 +399,7 @@ void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s, const c
     if (!c.rig_truth.empty()) {
       std::vector<cv::Point2d> true_px = px;
       for (auto& q : true_px) q = c.contact_px[nearest_press(c, q)];
-      const auto at_truth = st::estimate_regions(true_px, values, a->grouping, a->feature, c.image, opt.region);
+      const auto at_truth = st::estimate_regions(true_px, values, a->grouping, c.image, opt.region);
       s.dice_true_px.push_back(st::dice(at_truth.stiff_mask, c.mask));
     }
   }
@@ -735,7 +735,7 @@ int main(int argc, char** argv) {
       auto g = st::group_points(values, st::Feature::DepthAtTarget);
       double t3 = thread_cpu_ms();
       c_group.push_back(t3 - t2);
-      auto reg = st::estimate_regions(px, values, g, st::Feature::DepthAtTarget, cv::Size(640, 480));
+      auto reg = st::estimate_regions(px, values, g, cv::Size(640, 480));
       double t4 = thread_cpu_ms();
       c_region.push_back(t4 - t3);
       c_total.push_back(t4 - t);

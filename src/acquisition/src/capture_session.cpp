@@ -122,8 +122,10 @@ class CaptureSession::Impl {
 
 namespace {
 
-// Base of the three device threads: runs the body, turns any escaping exception into a
-// status message, always ends Terminated.
+// Base of the three device threads: opens the device, then on every round reads it and stores
+// what it read; a failed read is reported (once per distinct message) and the thread stays
+// Blocked until a read succeeds again; a device that closed itself (unplugged) ends the
+// thread. Any escaping exception becomes a status message; the thread always ends Terminated.
 class CaptureWorker : public QThread {
  public:
   CaptureWorker(CaptureSession::Impl& session, CaptureThread which) : session_(session), which_(which) {}
@@ -131,7 +133,7 @@ class CaptureWorker : public QThread {
  protected:
   void run() final {
     try {
-      body();
+      capture_rounds();
     } catch (const std::exception& e) {
       session_.report(which_, std::string("internal error: ") + e.what());
     } catch (...) {
@@ -139,10 +141,50 @@ class CaptureWorker : public QThread {
     }
     session_.set_state(which_, ThreadState::Terminated);
   }
-  virtual void body() = 0;
+  virtual Status open_device() = 0;
+  virtual bool device_open() const = 0;
+  virtual void close_device() = 0;
+  // Reads the device once (blocking up to its timeout) and keeps what it read.
+  virtual Status read_device() = 0;
+  // What was read is usable (a read that succeeded can still deliver nothing usable).
+  virtual Status check_read() { return Status::success(); }
+  virtual void store_read(std::int64_t round) = 0;
 
   CaptureSession::Impl& session_;
   CaptureThread which_;
+
+ private:
+  void capture_rounds() {
+    if (Status st = open_device(); !st) {
+      session_.report(which_, "cannot open: " + st.error());
+      return;
+    }
+    session_.set_state(which_, ThreadState::Ready);
+    std::int64_t round = 0;
+    bool failing = false;
+    while (true) {
+      // After a transient failure the thread stays Blocked until a read succeeds again.
+      session_.set_state(which_, failing ? ThreadState::Blocked : ThreadState::Waiting);
+      if (!session_.wait_for_round(round)) break;
+      session_.set_state(which_, failing ? ThreadState::Blocked : ThreadState::Running);
+      if (Status st = read_device(); !st) {
+        session_.report(which_, st.error());
+        if (!device_open()) break;  // unplugged: the device says it stays closed
+        failing = true;
+        continue;
+      }
+      if (failing) session_.clear_report(which_);
+      failing = false;
+      if (Status st = check_read(); !st) {
+        session_.report(which_, st.error());
+        failing = true;
+        continue;
+      }
+      session_.set_state(which_, ThreadState::Running);
+      store_read(round);
+    }
+    close_device();
+  }
 };
 
 // One frame grabber (thesis fig. 2.10): wait for the round, grab, store under the mutex.
@@ -152,42 +194,27 @@ class FrameGrabberThread final : public CaptureWorker {
       : CaptureWorker(s, which), camera_(std::move(camera)) {}
 
  private:
-  void body() override {
+  Status open_device() override { return camera_->open(); }
+  bool device_open() const override { return camera_->is_open(); }
+  void close_device() override { camera_->close(); }
+  Status read_device() override {
+    Result<hal::Frame> frame = camera_->grab(session_.options().grab_timeout_s);
+    if (!frame) return Status::failure(frame.error());
+    frame_ = std::move(*frame);
+    return Status::success();
+  }
+  Status check_read() override {
+    return frame_.empty() ? Status::failure("device delivered an empty frame") : Status::success();
+  }
+  void store_read(std::int64_t round) override {
     const hal::SourceId eye = which_ == CaptureThread::Left ? hal::SourceId::Left : hal::SourceId::Right;
-    if (Status st = camera_->open(); !st) {
-      session_.report(which_, "cannot open: " + st.error());
-      return;
-    }
-    session_.set_state(which_, ThreadState::Ready);
-    std::int64_t round = 0;
-    bool failing = false;
-    while (true) {
-      // After a transient failure the thread stays Blocked until a grab succeeds again.
-      session_.set_state(which_, failing ? ThreadState::Blocked : ThreadState::Waiting);
-      if (!session_.wait_for_round(round)) break;
-      session_.set_state(which_, failing ? ThreadState::Blocked : ThreadState::Running);
-      Result<hal::Frame> frame = camera_->grab(session_.options().grab_timeout_s);
-      if (!frame) {
-        session_.report(which_, frame.error());
-        if (!camera_->is_open()) break;  // unplugged: the device says it stays closed
-        failing = true;
-        continue;
-      }
-      if (failing) session_.clear_report(which_);
-      failing = false;
-      if (frame->empty()) {
-        session_.report(which_, "device delivered an empty frame");
-        failing = true;
-        continue;
-      }
-      frame->source = eye;
-      session_.set_state(which_, ThreadState::Running);
-      session_.store_frame(eye, round, std::move(*frame));
-    }
-    camera_->close();
+    frame_.source = eye;
+    session_.store_frame(eye, round, std::move(frame_));
+    frame_ = hal::Frame{};
   }
 
   std::unique_ptr<hal::CameraDevice> camera_;
+  hal::Frame frame_;
 };
 
 // The interrogator reader: on every round it takes all samples that arrived since the last
@@ -198,34 +225,22 @@ class ForceReaderThread final : public CaptureWorker {
       : CaptureWorker(s, CaptureThread::Force), sensor_(std::move(sensor)) {}
 
  private:
-  void body() override {
-    if (Status st = sensor_->open(); !st) {
-      session_.report(which_, "cannot open: " + st.error());
-      return;
-    }
-    session_.set_state(which_, ThreadState::Ready);
-    std::int64_t round = 0;
-    bool failing = false;
-    while (true) {
-      session_.set_state(which_, failing ? ThreadState::Blocked : ThreadState::Waiting);
-      if (!session_.wait_for_round(round)) break;
-      session_.set_state(which_, failing ? ThreadState::Blocked : ThreadState::Running);
-      auto samples = sensor_->read(session_.options().force_read_timeout_s);
-      if (!samples) {
-        session_.report(which_, samples.error());
-        if (!sensor_->is_open()) break;
-        failing = true;
-        continue;
-      }
-      if (failing) session_.clear_report(which_);
-      failing = false;
-      session_.set_state(which_, ThreadState::Running);
-      session_.store_force(std::move(*samples));
-    }
-    sensor_->close();
+  Status open_device() override { return sensor_->open(); }
+  bool device_open() const override { return sensor_->is_open(); }
+  void close_device() override { sensor_->close(); }
+  Status read_device() override {
+    auto samples = sensor_->read(session_.options().force_read_timeout_s);
+    if (!samples) return Status::failure(samples.error());
+    samples_ = std::move(*samples);
+    return Status::success();
+  }
+  void store_read(std::int64_t) override {
+    session_.store_force(std::move(samples_));
+    samples_.clear();
   }
 
   std::unique_ptr<hal::ForceSensor> sensor_;
+  std::vector<hal::ForceSample> samples_;
 };
 
 // The 30 ms timer on its own event loop (thesis: the timer interrupts every 30 ms to

@@ -176,7 +176,7 @@ void group_and_map_points(PalpationAnalysis& out, cv::Size image_size, const Ana
     out.regions = RegionEstimate{};
     out.regions.image_size = image_size;
   } else {
-    out.regions = estimate_regions(px, values, out.grouping, o.feature, image_size, o.region);
+    out.regions = estimate_regions(px, values, out.grouping, image_size, o.region);
   }
   if (out.contrast()) out.rectangle = thesis_rectangle(px, out.grouping.cls);
 }

@@ -172,23 +172,56 @@ std::vector<Contact> find_contacts(const std::vector<double>& time_s, const std:
   return merge_close(hysteresis_contacts(tared, s.contact_threshold_n, s.release_level_n), time_s, o.merge_gap_s);
 }
 
+namespace {
+
+// Local tare from the quiet window before the press (FBG baselines drift with temperature).
+double local_tare_n(const PalpationLog& log, std::size_t begin, std::size_t prev_end, const ForceStatistics& s,
+                    const SegmentationOptions& o) {
+  std::vector<double> quiet;
+  for (std::size_t i = begin; i-- > prev_end;) {
+    if (log.time_s[begin] - log.time_s[i] > o.tare_window_s) break;
+    if (log.force_n[i] - s.baseline_n < s.release_level_n) quiet.push_back(log.force_n[i]);
+  }
+  return quiet.size() >= 5 ? median(quiet) : s.baseline_n;
+}
+
+// Pressing direction: principal axis of the motion while loaded (samples i0..ir), pointing
+// into the tissue (towards the position at the force peak); the event's depth along it.
+void fill_depth(const PalpationLog& log, std::size_t i0, std::size_t ir, std::size_t a, std::size_t b,
+                const SegmentationOptions& o, PressEvent& ev) {
+  std::vector<cv::Point3d> loaded(log.tool_mm.begin() + static_cast<long>(i0), log.tool_mm.begin() + static_cast<long>(ir) + 1);
+  ev.direction = principal_direction(loaded, &ev.direction_spread);
+  const cv::Point3d d = log.tool_mm[a + ev.peak] - log.tool_mm[i0];
+  if (ev.direction.dot(cv::Vec3d(d.x, d.y, d.z)) < 0) ev.direction = -ev.direction;
+  for (std::size_t i = a; i <= b; ++i) {
+    const cv::Point3d r = log.tool_mm[i] - log.tool_mm[i0];
+    ev.depth_mm.push_back(ev.direction.dot(cv::Vec3d(r.x, r.y, r.z)));
+  }
+  auto sm = smooth_local_polynomial(ev.time_s, ev.depth_mm, o.depth_smoothing);
+  ev.depth_smooth_mm = std::move(sm.value);
+  ev.velocity_mm_s = std::move(sm.derivative);
+}
+
+// The operator's peak against the target force.
+unsigned peak_force_flags(double peak_force_n, const SegmentationOptions& o) {
+  if (peak_force_n < o.min_peak_fraction * o.target_force_n) return kPressWeak;
+  if (peak_force_n > o.target_force_n + o.target_tolerance_n) return kPressTooHard;
+  if (peak_force_n < o.target_force_n - o.target_tolerance_n) return kPressTooSoft;
+  return 0;
+}
+
+}  // namespace
+
 BuiltPress build_press(const PalpationLog& log, const Contact& c, const PressLimits& limits, const ForceStatistics& s,
                        const SegmentationOptions& o) {
   const std::size_t n = log.size();
   const std::size_t prev_end = limits.first, next_begin = limits.next_begin;
-  const double off = s.release_level_n, onset_level = s.onset_level_n;
+  const double onset_level = s.onset_level_n;
   BuiltPress out;
   PressEvent& ev = out.event;
   // The log cut the press: it was already in contact at the first sample, or still at the last.
   if ((c.begin == 0 && !limits.rest_before_log) || c.end >= n) ev.flags |= kPressTruncated;
-
-  // Local tare from the quiet window before the press (FBG baselines drift with temperature).
-  std::vector<double> quiet;
-  for (std::size_t i = c.begin; i-- > prev_end;) {
-    if (log.time_s[c.begin] - log.time_s[i] > o.tare_window_s) break;
-    if (log.force_n[i] - s.baseline_n < off) quiet.push_back(log.force_n[i]);
-  }
-  ev.tare_n = quiet.size() >= 5 ? median(quiet) : s.baseline_n;
+  ev.tare_n = local_tare_n(log, c.begin, prev_end, s, o);
 
   // Onset: back from where the force left the release level to where it is within the noise.
   std::size_t i0 = c.begin;
@@ -229,23 +262,8 @@ BuiltPress build_press(const PalpationLog& log, const Contact& c, const PressLim
   if (count_prominent_peaks(ev.force_smooth_n, ev.onset, ev.release + 1,
                             std::max(o.double_press_prominence * ev.peak_force_n, 10.0 * s.noise_sigma_n)) >= 2)
     ev.flags |= kPressDouble;
-
-  // Pressing direction: principal axis of the motion while loaded, pointing into the tissue.
-  std::vector<cv::Point3d> loaded(log.tool_mm.begin() + static_cast<long>(i0), log.tool_mm.begin() + static_cast<long>(ir) + 1);
-  ev.direction = principal_direction(loaded, &ev.direction_spread);
-  const cv::Point3d d = log.tool_mm[a + ev.peak] - log.tool_mm[i0];
-  if (ev.direction.dot(cv::Vec3d(d.x, d.y, d.z)) < 0) ev.direction = -ev.direction;
-  for (std::size_t i = a; i <= b; ++i) {
-    const cv::Point3d r = log.tool_mm[i] - log.tool_mm[i0];
-    ev.depth_mm.push_back(ev.direction.dot(cv::Vec3d(r.x, r.y, r.z)));
-  }
-  auto sm = smooth_local_polynomial(ev.time_s, ev.depth_mm, o.depth_smoothing);
-  ev.depth_smooth_mm = std::move(sm.value);
-  ev.velocity_mm_s = std::move(sm.derivative);
-
-  if (ev.peak_force_n < o.min_peak_fraction * o.target_force_n) ev.flags |= kPressWeak;
-  else if (ev.peak_force_n > o.target_force_n + o.target_tolerance_n) ev.flags |= kPressTooHard;
-  else if (ev.peak_force_n < o.target_force_n - o.target_tolerance_n) ev.flags |= kPressTooSoft;
+  fill_depth(log, i0, ir, a, b, o, ev);
+  ev.flags |= peak_force_flags(ev.peak_force_n, o);
   return out;
 }
 

@@ -219,70 +219,66 @@ std::vector<int> stiff_point_components(const std::vector<cv::Point2d>& p, const
   return comp;
 }
 
-RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const std::vector<double>& values,
-                                const Grouping& grouping, Feature feature, cv::Size size, const RegionOptions& o) {
-  RegionEstimate est;
-  est.image_size = size;
-  std::vector<cv::Point2d> p;
-  std::vector<double> v;
+namespace {
+
+// The points with a finite value, their values and classes.
+struct RegionPoints {
+  std::vector<cv::Point2d> px;
+  std::vector<double> value;
   std::vector<StiffnessClass> cls;
+};
+
+RegionPoints finite_points(const std::vector<cv::Point2d>& points_px, const std::vector<double>& values,
+                           const Grouping& grouping) {
+  RegionPoints r;
   for (std::size_t i = 0; i < points_px.size() && i < values.size(); ++i) {
     if (!std::isfinite(values[i])) continue;
-    p.push_back(points_px[i]);
-    v.push_back(values[i]);
-    cls.push_back(i < grouping.cls.size() ? grouping.cls[i] : StiffnessClass::None);
+    r.px.push_back(points_px[i]);
+    r.value.push_back(values[i]);
+    r.cls.push_back(i < grouping.cls.size() ? grouping.cls[i] : StiffnessClass::None);
   }
-  est.palpated_mask = palpated_area_mask(p, size, o);
-  est.stiff_mask = cv::Mat::zeros(size, CV_8U);
-  if (!grouping.contrast() || grouping.groups.size() < 2 || p.size() < 2) return est;
-  (void)feature;
+  return r;
+}
 
-  // Iso-contour half-way between the soft tissue and the nearest stiff group.
-  const double soft_mean = grouping.soft_level;
-  const double stiff_mean = grouping.stiff_level;
-  est.threshold_value = soft_mean + o.level * (stiff_mean - soft_mean);
-
-  // Lumps: stiff points joined unless a soft point lies between them (stiff_point_components).
-  std::vector<int> comp(p.size(), -1);
+// Lumps: stiff points joined unless a soft point lies between them (stiff_point_components);
+// the lump of each point, -1 for non-stiff ones.
+std::vector<int> lump_of_points(const RegionPoints& q, double soft_mean, double stiff_mean, const RegionOptions& o) {
+  std::vector<int> comp(q.px.size(), -1);
   if (o.separate_by_soft_points) {
-    std::vector<bool> separates(p.size());
-    for (std::size_t i = 0; i < p.size(); ++i)
-      separates[i] = (v[i] - soft_mean) / (stiff_mean - soft_mean) <= o.separating_index_max;
-    comp = stiff_point_components(p, cls, separates);
+    std::vector<bool> separates(q.px.size());
+    for (std::size_t i = 0; i < q.px.size(); ++i)
+      separates[i] = (q.value[i] - soft_mean) / (stiff_mean - soft_mean) <= o.separating_index_max;
+    comp = stiff_point_components(q.px, q.cls, separates);
   } else
-    for (std::size_t i = 0; i < p.size(); ++i) comp[i] = cls[i] == StiffnessClass::Stiff ? 0 : -1;
-  const int lumps = comp.empty() ? 0 : std::max(0, *std::max_element(comp.begin(), comp.end()) + 1);
-  if (lumps == 0) return est;
+    for (std::size_t i = 0; i < q.px.size(); ++i) comp[i] = q.cls[i] == StiffnessClass::Stiff ? 0 : -1;
+  return comp;
+}
 
-  // Column 0: the field through all points. With several lumps, column 1 + l: the same points
-  // with the stiff points of the other lumps set to the soft level (one factorisation and one
-  // kernel evaluation for all: the spline is linear in the values).
+// Column 0: the field's values at all points. With several lumps, column 1 + l: the same points
+// with the stiff points of the other lumps set to the soft level (one factorisation and one
+// kernel evaluation for all: the spline is linear in the values).
+Eigen::MatrixXd values_by_lump(const RegionPoints& q, const std::vector<int>& comp, int lumps, double soft_mean) {
   const int columns = lumps > 1 ? lumps + 1 : 1;
-  Eigen::MatrixXd values_by_column(static_cast<Eigen::Index>(p.size()), columns);
-  for (std::size_t i = 0; i < p.size(); ++i) {
-    values_by_column(static_cast<Eigen::Index>(i), 0) = v[i];
+  Eigen::MatrixXd values(static_cast<Eigen::Index>(q.px.size()), columns);
+  for (std::size_t i = 0; i < q.px.size(); ++i) {
+    values(static_cast<Eigen::Index>(i), 0) = q.value[i];
     for (int l = 0; l + 1 < columns; ++l)
-      values_by_column(static_cast<Eigen::Index>(i), l + 1) = (comp[i] >= 0 && comp[i] != l) ? soft_mean : v[i];
+      values(static_cast<Eigen::Index>(i), l + 1) = (comp[i] >= 0 && comp[i] != l) ? soft_mean : q.value[i];
   }
-  const std::vector<cv::Mat> fields = interpolate_fields(p, values_by_column, size, o);
-  // Index: 0 at the soft mean, 1 at the stiff mean, whichever direction the feature runs.
-  auto index_of = [&](const cv::Mat& field) -> cv::Mat { return (field - soft_mean) / (stiff_mean - soft_mean); };
-  est.stiffness_index = index_of(fields.front());
-  cv::Mat above = est.stiffness_index > o.level;
-  above.setTo(0, est.palpated_mask == 0);
+  return values;
+}
 
-  // Each connected component of the plain field above the level belongs to the lump of the
-  // stiff points inside it. A component holding stiff points of several lumps bridges a gap
-  // that a soft press measured: only there the per-lump fields decide. Each of its pixels
-  // goes to the lump whose index is largest, if that index is above the level; pixels that two
-  // lumps' fields both put above it are left out (the presses do not say which lump they
-  // belong to). The shown index there is the largest per-lump one.
-  cv::Mat component;
-  const int components = cv::connectedComponents(above, component, 8, CV_32S);
+// Each connected component of the plain field above the level belongs to the lump of the
+// stiff points inside it: the owning lump per pixel (-1 none), or -2 for a component that holds
+// stiff points of several lumps (it bridges a gap that a soft press measured).
+cv::Mat component_owners(const cv::Mat& above, const std::vector<cv::Point2d>& px, const std::vector<int>& comp,
+                         cv::Mat& component, int& components) {
+  const cv::Size size = above.size();
+  components = cv::connectedComponents(above, component, 8, CV_32S);
   std::vector<int> lump_of_component(static_cast<std::size_t>(components), -1);  // -1 none, -2 several
-  for (std::size_t i = 0; i < p.size(); ++i) {
+  for (std::size_t i = 0; i < px.size(); ++i) {
     if (comp[i] < 0) continue;
-    const int x = cvRound(p[i].x), y = cvRound(p[i].y);
+    const int x = cvRound(px[i].x), y = cvRound(px[i].y);
     if (x < 0 || y < 0 || x >= size.width || y >= size.height) continue;
     const int c = component.at<int>(y, x);
     if (c == 0) continue;
@@ -291,45 +287,90 @@ RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const
   }
   cv::Mat owner(size, CV_32S, cv::Scalar(-1));
   for (int c = 1; c < components; ++c)
-    if (lump_of_component[static_cast<std::size_t>(c)] >= 0) owner.setTo(lump_of_component[static_cast<std::size_t>(c)], component == c);
-  if (std::find(lump_of_component.begin(), lump_of_component.end(), -2) != lump_of_component.end()) {
-    cv::Mat bridged = cv::Mat::zeros(size, CV_8U);
-    for (int c = 1; c < components; ++c)
-      if (lump_of_component[static_cast<std::size_t>(c)] == -2) bridged.setTo(255, component == c);
-    cv::Mat best(size, CV_32F, cv::Scalar(-HUGE_VALF)), second(size, CV_32F, cv::Scalar(-HUGE_VALF));
-    cv::Mat best_lump(size, CV_32S, cv::Scalar(-1));
-    for (int l = 0; l < lumps; ++l) {
-      const cv::Mat index = index_of(fields[static_cast<std::size_t>(l + 1)]);
-      cv::max(second, cv::min(index, best), second);
-      best_lump.setTo(l, index > best);
-      cv::max(best, index, best);
-    }
-    cv::Mat split = best_lump.clone();
-    split.setTo(-1, best <= o.level);
-    split.setTo(-1, second > o.level);
-    split.copyTo(owner, bridged);
-    best.copyTo(est.stiffness_index, bridged);
-  }
+    if (lump_of_component[static_cast<std::size_t>(c)] != -1) owner.setTo(lump_of_component[static_cast<std::size_t>(c)], component == c);
+  return owner;
+}
 
-  for (int l = 0; l < lumps; ++l) {
-    cv::Mat mine = owner == l;
-    std::vector<std::vector<cv::Point>> contours;
-    cv::findContours(mine, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
-    for (auto& c : contours) {
-      const double area = cv::contourArea(c);
-      if (area < o.min_area_px) continue;
-      StiffRegion r;
-      for (std::size_t i = 0; i < p.size(); ++i)
-        if (comp[i] == l && cv::pointPolygonTest(c, cv::Point2f(p[i]), false) >= 0) ++r.supporting_points;
-      if (r.supporting_points == 0) continue;  // an interpolation overshoot, not supported by any point
-      const cv::Moments m = cv::moments(c);
-      r.centroid = m.m00 > 0 ? cv::Point2d(m.m10 / m.m00, m.m01 / m.m00) : cv::Point2d(c[0]);
-      r.area_px = area;
-      r.polygon = std::move(c);
-      cv::fillPoly(est.stiff_mask, std::vector<std::vector<cv::Point>>{r.polygon}, 255);
-      est.regions.push_back(std::move(r));
-    }
+// Inside the bridging components (owner -2) only the per-lump fields decide: each pixel goes
+// to the lump whose index is largest, if that index is above the level; pixels that two lumps'
+// fields both put above it are left out (the presses do not say which lump they belong to).
+// The shown index there is the largest per-lump one.
+void split_bridged_pixels(const std::vector<cv::Mat>& lump_indices, double level, cv::Mat& owner,
+                          cv::Mat& stiffness_index) {
+  const cv::Mat bridged = owner == -2;
+  if (cv::countNonZero(bridged) == 0) return;
+  const cv::Size size = owner.size();
+  cv::Mat best(size, CV_32F, cv::Scalar(-HUGE_VALF)), second(size, CV_32F, cv::Scalar(-HUGE_VALF));
+  cv::Mat best_lump(size, CV_32S, cv::Scalar(-1));
+  for (std::size_t l = 0; l < lump_indices.size(); ++l) {
+    const cv::Mat& index = lump_indices[l];
+    cv::max(second, cv::min(index, best), second);
+    best_lump.setTo(static_cast<int>(l), index > best);
+    cv::max(best, index, best);
   }
+  cv::Mat split = best_lump.clone();
+  split.setTo(-1, best <= level);
+  split.setTo(-1, second > level);
+  split.copyTo(owner, bridged);
+  best.copyTo(stiffness_index, bridged);
+}
+
+// The outlines of lump l's pixels that hold at least one of its stiff points.
+void add_lump_regions(const cv::Mat& owner, int l, const RegionPoints& q, const std::vector<int>& comp,
+                      const RegionOptions& o, RegionEstimate& est) {
+  cv::Mat mine = owner == l;
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(mine, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
+  for (auto& c : contours) {
+    const double area = cv::contourArea(c);
+    if (area < o.min_area_px) continue;
+    StiffRegion r;
+    for (std::size_t i = 0; i < q.px.size(); ++i)
+      if (comp[i] == l && cv::pointPolygonTest(c, cv::Point2f(q.px[i]), false) >= 0) ++r.supporting_points;
+    if (r.supporting_points == 0) continue;  // an interpolation overshoot, not supported by any point
+    const cv::Moments m = cv::moments(c);
+    r.centroid = m.m00 > 0 ? cv::Point2d(m.m10 / m.m00, m.m01 / m.m00) : cv::Point2d(c[0]);
+    r.area_px = area;
+    r.polygon = std::move(c);
+    cv::fillPoly(est.stiff_mask, std::vector<std::vector<cv::Point>>{r.polygon}, 255);
+    est.regions.push_back(std::move(r));
+  }
+}
+
+}  // namespace
+
+RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const std::vector<double>& values,
+                                const Grouping& grouping, cv::Size size, const RegionOptions& o) {
+  RegionEstimate est;
+  est.image_size = size;
+  const RegionPoints q = finite_points(points_px, values, grouping);
+  est.palpated_mask = palpated_area_mask(q.px, size, o);
+  est.stiff_mask = cv::Mat::zeros(size, CV_8U);
+  if (!grouping.contrast() || grouping.groups.size() < 2 || q.px.size() < 2) return est;
+
+  // Iso-contour half-way between the soft tissue and the nearest stiff group.
+  const double soft_mean = grouping.soft_level;
+  const double stiff_mean = grouping.stiff_level;
+  est.threshold_value = soft_mean + o.level * (stiff_mean - soft_mean);
+  const std::vector<int> comp = lump_of_points(q, soft_mean, stiff_mean, o);
+  const int lumps = comp.empty() ? 0 : std::max(0, *std::max_element(comp.begin(), comp.end()) + 1);
+  if (lumps == 0) return est;
+
+  const std::vector<cv::Mat> fields = interpolate_fields(q.px, values_by_lump(q, comp, lumps, soft_mean), size, o);
+  // Index: 0 at the soft mean, 1 at the stiff mean, whichever direction the feature runs.
+  auto index_of = [&](const cv::Mat& field) -> cv::Mat { return (field - soft_mean) / (stiff_mean - soft_mean); };
+  est.stiffness_index = index_of(fields.front());
+  cv::Mat above = est.stiffness_index > o.level;
+  above.setTo(0, est.palpated_mask == 0);
+  cv::Mat component;
+  int components = 0;
+  cv::Mat owner = component_owners(above, q.px, comp, component, components);
+  if (lumps > 1 && cv::countNonZero(owner == -2) > 0) {
+    std::vector<cv::Mat> lump_indices;
+    for (int l = 0; l < lumps; ++l) lump_indices.push_back(index_of(fields[static_cast<std::size_t>(l + 1)]));
+    split_bridged_pixels(lump_indices, o.level, owner, est.stiffness_index);
+  }
+  for (int l = 0; l < lumps; ++l) add_lump_regions(owner, l, q, comp, o, est);
   std::sort(est.regions.begin(), est.regions.end(), [](const StiffRegion& a, const StiffRegion& b) { return a.area_px > b.area_px; });
   return est;
 }

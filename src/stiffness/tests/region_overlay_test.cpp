@@ -41,7 +41,7 @@ TEST(Regions, OvalBoundaryFollowsTheInclusionBetterThanTheRectangle) {
   const auto g = grid(mask);
   const auto grouping = group_points(g.depth, Feature::DepthAtTarget);
   ASSERT_TRUE(grouping.contrast());
-  const auto est = estimate_regions(g.px, g.depth, grouping, Feature::DepthAtTarget, mask.size());
+  const auto est = estimate_regions(g.px, g.depth, grouping, mask.size());
   ASSERT_EQ(est.regions.size(), 1u);
   const double d = dice(est.stiff_mask, mask);
   cv::Mat box = cv::Mat::zeros(mask.size(), CV_8U);
@@ -62,7 +62,7 @@ TEST(Regions, SeparateLumpsGiveSeparateRegions) {
   const auto g = grid(mask);
   const auto grouping = group_points(g.depth, Feature::DepthAtTarget);
   ASSERT_TRUE(grouping.contrast());
-  const auto est = estimate_regions(g.px, g.depth, grouping, Feature::DepthAtTarget, mask.size());
+  const auto est = estimate_regions(g.px, g.depth, grouping, mask.size());
   ASSERT_EQ(est.regions.size(), 2u);
   for (const auto& r : est.regions) {
     const bool near_a = cv::norm(r.centroid - cv::Point2d(180, 200)) < 20, near_b = cv::norm(r.centroid - cv::Point2d(420, 320)) < 20;
@@ -76,7 +76,7 @@ TEST(Regions, NoContrastNeverGivesARegion) {
   for (std::size_t i = 0; i < g.depth.size(); ++i) g.depth[i] += 0.1 * std::sin(static_cast<double>(i));
   const auto grouping = group_points(g.depth, Feature::DepthAtTarget);
   EXPECT_FALSE(grouping.contrast()) << grouping.message;
-  const auto est = estimate_regions(g.px, g.depth, grouping, Feature::DepthAtTarget, none.size());
+  const auto est = estimate_regions(g.px, g.depth, grouping, none.size());
   EXPECT_TRUE(est.regions.empty());
   EXPECT_EQ(cv::countNonZero(est.stiff_mask), 0);
   EXPECT_GT(cv::countNonZero(est.palpated_mask), 0);
@@ -143,7 +143,7 @@ TEST(Overlay, DrawsPointsBoundaryAndLegendOnlyWithContrast) {
   a.feature = Feature::DepthAtTarget;  // the values below are depths at the target
   a.grouping = group_points(g.depth, Feature::DepthAtTarget);
   ASSERT_TRUE(a.grouping.contrast());
-  a.regions = estimate_regions(g.px, g.depth, a.grouping, Feature::DepthAtTarget, mask.size());
+  a.regions = estimate_regions(g.px, g.depth, a.grouping, mask.size());
   for (std::size_t i = 0; i < g.px.size(); ++i) {
     PointAnalysis p;
     p.press.contact_px = g.px[i];
@@ -274,7 +274,7 @@ TEST(Regions, TwoLumpsSeparatedByOneSoftPointGiveTwoRegions) {
   const cv::Point2d a(250, 250), b(350, 250), between(300, 220);
   const auto c = constructed({a, b}, {between}, {{300, 250}, {300, 200}, {300, 300}});
   ASSERT_TRUE(c.grouping.contrast()) << c.grouping.message;
-  const auto est = estimate_regions(c.px, c.depth, c.grouping, Feature::DepthAtTarget, {640, 480});
+  const auto est = estimate_regions(c.px, c.depth, c.grouping, {640, 480});
   ASSERT_EQ(est.regions.size(), 2u);
   const int ra = region_holding(est, a), rb = region_holding(est, b);
   EXPECT_GE(ra, 0);
@@ -285,7 +285,7 @@ TEST(Regions, TwoLumpsSeparatedByOneSoftPointGiveTwoRegions) {
 
   RegionOptions one;
   one.separate_by_soft_points = false;
-  const auto merged = estimate_regions(c.px, c.depth, c.grouping, Feature::DepthAtTarget, {640, 480}, one);
+  const auto merged = estimate_regions(c.px, c.depth, c.grouping, {640, 480}, one);
   EXPECT_EQ(merged.regions.size(), 1u) << "the construction no longer shows the bridge it is meant to test";
 }
 
@@ -294,7 +294,7 @@ TEST(Regions, TwoAdjacentStiffPointsFormOneRegion) {
   const cv::Point2d a(250, 250), b(300, 250);
   const auto c = constructed({a, b}, {}, {});
   ASSERT_TRUE(c.grouping.contrast()) << c.grouping.message;
-  const auto est = estimate_regions(c.px, c.depth, c.grouping, Feature::DepthAtTarget, {640, 480});
+  const auto est = estimate_regions(c.px, c.depth, c.grouping, {640, 480});
   ASSERT_EQ(est.regions.size(), 1u);
   EXPECT_EQ(est.regions[0].supporting_points, 2);
   EXPECT_EQ(region_holding(est, a), 0);
@@ -320,8 +320,8 @@ TEST(Regions, ComponentsThatBridgeNoLumpsAreTheSingleFieldsRegions) {
     ASSERT_TRUE(grouping.contrast());
     RegionOptions one;
     one.separate_by_soft_points = false;
-    const auto split = estimate_regions(g.px, g.depth, grouping, Feature::DepthAtTarget, mask.size());
-    const auto single = estimate_regions(g.px, g.depth, grouping, Feature::DepthAtTarget, mask.size(), one);
+    const auto split = estimate_regions(g.px, g.depth, grouping, mask.size());
+    const auto single = estimate_regions(g.px, g.depth, grouping, mask.size(), one);
     ASSERT_EQ(split.regions.size(), single.regions.size());
     EXPECT_EQ(cv::countNonZero(split.stiff_mask != single.stiff_mask), 0);
     EXPECT_EQ(cv::norm(split.stiffness_index, single.stiffness_index, cv::NORM_INF), 0.0);

@@ -347,6 +347,135 @@ Result<cv::Point2d> ToolTipTracker::match_right(const cv::Mat& left, const cv::M
   return Result<cv::Point2d>::failure(e.str());
 }
 
+Result<ToolTipTracker::CoarseMatches> ToolTipTracker::coarse_right_matches(const cv::Mat& left, const cv::Mat& right,
+                                                                           cv::Point2d click, int n,
+                                                                           const std::string& where) {
+  if (n != options_.template_size) configure(n);
+  const int p = 2 * n;
+  const double phalf = (p - 1) / 2.0;
+  const cv::Rect image_rect(0, 0, left.cols, left.rows);
+  const cv::Rect t = template_rect(click);
+  set_reference(left_, left, click);
+  const cv::Rect centre_rect(n / 2, n / 2, n, n);
+  left_.reference_gradient(centre_rect).copyTo(left_.template_gradient);
+  if (mean_gradient(left_.template_gradient) < options_.min_mean_gradient)
+    return Result<CoarseMatches>::failure("no texture at click " + where);
+  int saturated = 0;
+  for (int y = t.y; y < t.br().y; ++y)
+    for (int x = t.x; x < t.br().x; ++x) saturated += left.at<uchar>(y, x) >= options_.saturation_level;
+  if (saturated > options_.max_saturated_fraction * t.area())
+    return Result<CoarseMatches>::failure("specular highlight at click " + where);
+  // Coarse right position along the epipolar row, constrained to positive disparity in the
+  // plausible range: SGBM around the click (nearest mode, and the tool's foreground), then
+  // zero-mean NCC of the grey reference patch (2n, the part inside the image): a tool jaw is
+  // often periodic along x (serrations) and only its outline (the tip end) fixes the
+  // disparity; the grey outline dominates tissue texture, a gradient template would not.
+  CoarseMatches found;
+  found.sgbm = initial_disparity(left, right, click, p, options_.min_disparity_px, options_.max_disparity_px,
+                                 options_.initial);
+  if (found.sgbm.found) found.positions.emplace_back(click.x - found.sgbm.disparity_px, click.y);
+  // Near the left border the right match lies further left than the patch: patches that
+  // reach less far left of the click (p/2, n/2, n/4 px) can still be searched there.
+  for (const int reach : {p / 2, n / 2, n / 4}) {
+    // Rows to spare above and below, so that the row search has the true row inside.
+    const int spare = options_.row_tolerance_px + 1;
+    const cv::Rect patch = cv::Rect(cvRound(click.x) - reach, cvRound(click.y - phalf), reach + p / 2, p) &
+                           cv::Rect(0, spare, image_rect.width, image_rect.height - 2 * spare);
+    const int x0 = static_cast<int>(std::floor(patch.x - options_.max_disparity_px)) - 1;
+    const int x1 = static_cast<int>(std::ceil(patch.br().x - options_.min_disparity_px)) + 1;
+    const cv::Rect search = cv::Rect(x0, patch.y - options_.row_tolerance_px - 1, x1 - x0,
+                                     patch.height + 2 * options_.row_tolerance_px + 2) & image_rect;
+    if (search.width < patch.width + 2 || search.height < patch.height + 2) continue;
+    right(search).convertTo(init_grey_, CV_32F);
+    cv::Mat patch_grey;
+    left(patch).convertTo(patch_grey, CV_32F);
+    const NccMatch rough = match_ncc(init_grey_, patch_grey, init_surface_, options_.ncc);
+    // Only the window's centre: the integer peak will do where the fit is degenerate.
+    if (rough.fit == PeakFitStatus::at_border || rough.score < options_.min_score) continue;
+    const cv::Point2d at = rough.found ? rough.position : cv::Point2d(rough.peak);
+    const cv::Point2d r(click.x + (search.x + at.x - patch.x), click.y + (search.y + at.y - patch.y));
+    bool known = false;
+    for (const cv::Point2d& q : found.positions) known = known || std::abs(r.x - q.x) <= 2.0;
+    if (!known && found.positions.size() < static_cast<std::size_t>(kMaxCoarseMatches)) found.positions.push_back(r);
+  }
+  if (found.positions.empty())
+    return Result<CoarseMatches>::failure("no right match for click " + where + " along the epipolar row (no SGBM "
+                                          "disparity, and the grey patch's NCC is below " +
+                                          std::to_string(options_.min_score).substr(0, 4) + ")");
+  return found;
+}
+
+void ToolTipTracker::choose_foreground_mask(const cv::Mat& left_bgr, cv::Size image_size, cv::Point2d click,
+                                            const InitialDisparity& sgbm) {
+  mask_source_ = "none";
+  if (!options_.foreground_mask) return;
+  const int p = 2 * options_.template_size;
+  cv::Mat mask;
+  if (options_.colour_mask && left_bgr.type() == CV_8UC3 && left_bgr.size() == image_size) {
+    cv::Mat patch;
+    cv::getRectSubPix(left_bgr, cv::Size(p, p), cv::Point2f(static_cast<float>(click.x), static_cast<float>(click.y)),
+                      patch);
+    const ToolColourMask colour = tool_colour_mask(patch, options_.colour);
+    if (colour.trusted) {
+      mask = colour.mask;
+      mask_source_ = "colour";
+    }
+  }
+  if (mask.empty()) {
+    mask = sgbm.found ? sgbm.mask : stereo_consistency_mask(left_.reference_grey, right_.reference_grey, options_.mask);
+    double lo = 0.0;
+    cv::minMaxLoc(mask, &lo);
+    if (lo < 1.0) mask_source_ = "stereo";
+  }
+  mask.copyTo(left_.mask_patch);
+}
+
+void ToolTipTracker::clip_mask_to_image(cv::Point2d centre, cv::Size image_size) {
+  mask_outside_image(left_.mask_patch, centre, image_size);
+  // An all-ones mask (none trusted, or no background) needs no masked NCC: same score, half the cost.
+  double mask_min = 0.0;
+  cv::minMaxLoc(left_.mask_patch, &mask_min);
+  mask_is_full_ = mask_min >= 1.0;
+}
+
+Result<cv::Point2d> ToolTipTracker::fine_right_match(const cv::Mat& left, const cv::Mat& right, cv::Point2d click,
+                                                     const std::vector<cv::Point2d>& coarse, const std::string& where) {
+  // The first coarse position whose fine match holds; the error of the first otherwise.
+  Result<cv::Point2d> matched = match_right(left, right, click, coarse[0], where);
+  for (std::size_t i = 1; i < coarse.size() && !matched.ok(); ++i) {
+    Result<cv::Point2d> other = match_right(left, right, click, coarse[i], where);
+    if (other.ok()) matched = other;
+  }
+  if (!matched.ok()) return matched;
+  cv::Point2d right_centre = *matched;
+  const double d_observed = click.x - right_centre.x;
+  if (d_observed < options_.min_disparity_px || d_observed > options_.max_disparity_px ||
+      std::abs(right_centre.y - click.y) > options_.row_tolerance_px)
+    return Result<cv::Point2d>::failure("right match of click " + where + " is outside the disparity range");
+  if (options_.refine_stereo_reference && initial_match_.method != InitialMatchMethod::affine_alignment) {
+    // The right reference's centre decides every later disparity: align the left reference
+    // (masked) to the right image, affine and robust (options_.stereo_alignment).
+    TemplateAligner stereo(options_.stereo_alignment);
+    stereo.set_reference(left_.reference_grey, left_.mask_patch);
+    const AlignmentResult a = stereo.align(right, Similarity{right_centre, 1.0, 0.0});
+    if (a.usable() && std::abs(a.transform.centre.y - click.y) <= options_.row_tolerance_px)
+      right_centre = a.transform.centre;
+  }
+  return right_centre;
+}
+
+void ToolTipTracker::set_stereo_references(const cv::Mat& right, cv::Point2d right_centre) {
+  set_reference(right_, right, right_centre);
+  clip_mask_to_image(right_centre, right.size());
+  left_.mask_patch.copyTo(right_.mask_patch);
+  for (Side* side : {&left_, &right_}) {
+    side->log_polar.set_reference(side->reference_grey, side->mask_patch);
+    if (options_.refine_alignment) side->aligner.set_reference(side->reference_grey, side->mask_patch);
+  }
+  update_template(left_, ScaleRotation{});
+  update_template(right_, ScaleRotation{});
+}
+
 Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Mat& right, cv::Point2d click,
                                                const RectifiedGeometry& geometry, const cv::Mat& left_bgr) {
   initialised_ = false;
@@ -375,133 +504,28 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
       << n_min << " px) needs " << n_min / 2 << " px";
     return Result<TrackSample>::failure(e.str());
   }
-  InitialDisparity sgbm;
-  constexpr int kMaxCoarse = 4;
-  cv::Point2d coarse[kMaxCoarse];
-  int coarse_count = 0;
+  CoarseMatches coarse;
   for (;;) {
-    if (n != options_.template_size) configure(n);
-    const int p = 2 * n;
-    const double phalf = (p - 1) / 2.0;
-    const cv::Rect t = template_rect(click);
-    set_reference(left_, left, click);
-    const cv::Rect centre_rect(n / 2, n / 2, n, n);
-    left_.reference_gradient(centre_rect).copyTo(left_.template_gradient);
-    if (mean_gradient(left_.template_gradient) < options_.min_mean_gradient)
-      return Result<TrackSample>::failure("no texture at click " + where);
-    int saturated = 0;
-    for (int y = t.y; y < t.br().y; ++y)
-      for (int x = t.x; x < t.br().x; ++x) saturated += left.at<uchar>(y, x) >= options_.saturation_level;
-    if (saturated > options_.max_saturated_fraction * t.area())
-      return Result<TrackSample>::failure("specular highlight at click " + where);
-    // Coarse right position along the epipolar row, constrained to positive disparity in the
-    // plausible range: SGBM around the click (nearest mode, and the tool's foreground), then
-    // zero-mean NCC of the grey reference patch (2n, the part inside the image): a tool jaw is
-    // often periodic along x (serrations) and only its outline (the tip end) fixes the
-    // disparity; the grey outline dominates tissue texture, a gradient template would not.
-    sgbm = initial_disparity(left, right, click, p, options_.min_disparity_px, options_.max_disparity_px,
-                             options_.initial);
-    coarse_count = 0;
-    if (sgbm.found) coarse[coarse_count++] = cv::Point2d(click.x - sgbm.disparity_px, click.y);
-    // Near the left border the right match lies further left than the patch: patches that
-    // reach less far left of the click (p/2, n/2, n/4 px) can still be searched there.
-    for (const int reach : {p / 2, n / 2, n / 4}) {
-      // Rows to spare above and below, so that the row search has the true row inside.
-      const int spare = options_.row_tolerance_px + 1;
-      const cv::Rect patch = cv::Rect(cvRound(click.x) - reach, cvRound(click.y - phalf), reach + p / 2, p) &
-                             cv::Rect(0, spare, image_rect.width, image_rect.height - 2 * spare);
-      const int x0 = static_cast<int>(std::floor(patch.x - options_.max_disparity_px)) - 1;
-      const int x1 = static_cast<int>(std::ceil(patch.br().x - options_.min_disparity_px)) + 1;
-      const cv::Rect search = cv::Rect(x0, patch.y - options_.row_tolerance_px - 1, x1 - x0,
-                                       patch.height + 2 * options_.row_tolerance_px + 2) & image_rect;
-      if (search.width < patch.width + 2 || search.height < patch.height + 2) continue;
-      right(search).convertTo(init_grey_, CV_32F);
-      cv::Mat patch_grey;
-      left(patch).convertTo(patch_grey, CV_32F);
-      const NccMatch rough = match_ncc(init_grey_, patch_grey, init_surface_, options_.ncc);
-      // Only the window's centre: the integer peak will do where the fit is degenerate.
-      if (rough.fit == PeakFitStatus::at_border || rough.score < options_.min_score) continue;
-      const cv::Point2d at = rough.found ? rough.position : cv::Point2d(rough.peak);
-      const cv::Point2d r(click.x + (search.x + at.x - patch.x), click.y + (search.y + at.y - patch.y));
-      bool known = false;
-      for (int i = 0; i < coarse_count; ++i) known = known || std::abs(r.x - coarse[i].x) <= 2.0;
-      if (!known && coarse_count < kMaxCoarse) coarse[coarse_count++] = r;
-    }
-    if (coarse_count == 0)
-      return Result<TrackSample>::failure("no right match for click " + where + " along the epipolar row (no SGBM "
-                                          "disparity, and the grey patch's NCC is below " +
-                                          std::to_string(options_.min_score).substr(0, 4) + ")");
+    Result<CoarseMatches> found = coarse_right_matches(left, right, click, n, where);
+    if (!found.ok()) return Result<TrackSample>::failure(found.error());
+    coarse = std::move(found).value();
     bool shrunk = false;
-    for (int i = 0; i < coarse_count; ++i)
-      if (!template_fits(coarse[i], n, right.size()) && n > n_min) shrunk = true;
+    for (const cv::Point2d& q : coarse.positions)
+      if (!template_fits(q, n, right.size()) && n > n_min) shrunk = true;
     if (!shrunk) break;
     n = std::max(n_min, n - 8);
   }
-  const int n_final = n;
-  const int p = 2 * n_final;
-  mask_source_ = "none";
   // The right reference at the first coarse position (for the stereo-consistency mask).
-  set_reference(right_, right, coarse[0]);
-  if (options_.foreground_mask) {
-    cv::Mat mask;
-    if (options_.colour_mask && left_bgr.type() == CV_8UC3 && left_bgr.size() == left.size()) {
-      cv::Mat patch;
-      cv::getRectSubPix(left_bgr, cv::Size(p, p), cv::Point2f(static_cast<float>(click.x), static_cast<float>(click.y)),
-                        patch);
-      const ToolColourMask colour = tool_colour_mask(patch, options_.colour);
-      if (colour.trusted) {
-        mask = colour.mask;
-        mask_source_ = "colour";
-      }
-    }
-    if (mask.empty()) {
-      mask = sgbm.found ? sgbm.mask : stereo_consistency_mask(left_.reference_grey, right_.reference_grey, options_.mask);
-      double lo = 0.0;
-      cv::minMaxLoc(mask, &lo);
-      if (lo < 1.0) mask_source_ = "stereo";
-    }
-    mask.copyTo(left_.mask_patch);
-  }
-  mask_outside_image(left_.mask_patch, click, left.size());
-  // An all-ones mask (none trusted, or no background) needs no masked NCC: same score, half the cost.
-  double mask_min = 0.0;
-  cv::minMaxLoc(left_.mask_patch, &mask_min);
-  mask_is_full_ = mask_min >= 1.0;
+  set_reference(right_, right, coarse.positions[0]);
+  choose_foreground_mask(left_bgr, left.size(), click, coarse.sgbm);
+  clip_mask_to_image(click, left.size());
   update_template(left_, ScaleRotation{});
-  // The first coarse position whose fine match holds; the error of the first otherwise.
-  Result<cv::Point2d> matched = match_right(left, right, click, coarse[0], where);
-  for (int i = 1; i < coarse_count && !matched.ok(); ++i) {
-    Result<cv::Point2d> other = match_right(left, right, click, coarse[i], where);
-    if (other.ok()) matched = other;
-  }
+  const Result<cv::Point2d> matched = fine_right_match(left, right, click, coarse.positions, where);
   if (!matched.ok()) return Result<TrackSample>::failure(matched.error());
-  cv::Point2d right_centre = *matched;
-  const double d_observed = click.x - right_centre.x;
-  if (d_observed < options_.min_disparity_px || d_observed > options_.max_disparity_px ||
-      std::abs(right_centre.y - click.y) > options_.row_tolerance_px)
-    return Result<TrackSample>::failure("right match of click " + where + " is outside the disparity range");
-  if (options_.refine_stereo_reference && initial_match_.method != InitialMatchMethod::affine_alignment) {
-    // The right reference's centre decides every later disparity: align the left reference
-    // (masked) to the right image, affine and robust (options_.stereo_alignment).
-    TemplateAligner stereo(options_.stereo_alignment);
-    stereo.set_reference(left_.reference_grey, left_.mask_patch);
-    const AlignmentResult a = stereo.align(right, Similarity{right_centre, 1.0, 0.0});
-    if (a.usable() && std::abs(a.transform.centre.y - click.y) <= options_.row_tolerance_px)
-      right_centre = a.transform.centre;
-  }
-  set_reference(right_, right, right_centre);
-  mask_outside_image(left_.mask_patch, right_centre, right.size());
-  cv::minMaxLoc(left_.mask_patch, &mask_min);
-  mask_is_full_ = mask_min >= 1.0;
-  left_.mask_patch.copyTo(right_.mask_patch);
-  for (Side* side : {&left_, &right_}) {
-    side->log_polar.set_reference(side->reference_grey, side->mask_patch);
-    if (options_.refine_alignment) side->aligner.set_reference(side->reference_grey, side->mask_patch);
-  }
-  update_template(left_, ScaleRotation{});
-  update_template(right_, ScaleRotation{});
+  const cv::Point2d right_centre = *matched;
+  set_stereo_references(right, right_centre);
   // Apparent disparity of the reference pair (both patches centred on their points).
-  const cv::Rect centre_rect(n_final / 2, n_final / 2, n_final, n_final);
+  const cv::Rect centre_rect(n / 2, n / 2, n, n);
   const PhaseShift ps = disparity_correlator_.correlate(left_.reference_grey(centre_rect), left_.template_mask,
                                                         right_.reference_grey(centre_rect), right_.template_mask);
   const double d_refined = click.x - right_centre.x;
@@ -556,7 +580,7 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
       left.empty())
     return lose(LossReason::none);
   since_good_s_ += dt_s;
-  if (lost_) return reacquire(left, right, dt_s);
+  if (lost_) return reacquire(left, right);
 
   // Windows around the Kalman prediction.
   const DisparityState prior = kalman_.predict(dt_s);
@@ -890,7 +914,7 @@ TrackSample ToolTipTracker::on_probation() {
   return s;
 }
 
-TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right, double /*dt_s*/) {
+TrackSample ToolTipTracker::reacquire(const cv::Mat& left, const cv::Mat& right) {
   if (options_.reacquire_hypotheses) return reacquire_by_hypotheses(left, right);
   // The window grows while the tool stays lost (it keeps moving behind an occluder).
   const int m = static_cast<int>(std::min<double>(

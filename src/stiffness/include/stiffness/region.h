@@ -77,8 +77,7 @@ std::vector<int> stiff_point_components(const std::vector<cv::Point2d>& points_p
 // no regions (never a fabricated one). values/points_px/grouping.cls index the same points;
 // NaN values are ignored.
 RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const std::vector<double>& values,
-                                const Grouping& grouping, Feature feature, cv::Size size,
-                                const RegionOptions& options = {});
+                                const Grouping& grouping, cv::Size size, const RegionOptions& options = {});
 
 // Dice coefficient 2|A&B| / (|A|+|B|) of two CV_8U masks (non-zero = inside); 1 when both empty.
 double dice(const cv::Mat& a, const cv::Mat& b);

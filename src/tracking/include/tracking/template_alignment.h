@@ -105,6 +105,22 @@ class TemplateAligner {
   double axis_rotation_deg(const cv::Matx22d& linear) const;
   // The similarity reported for a warp with this centre and Jacobian.
   Similarity describe(cv::Point2d centre, const cv::Matx22d& linear) const;
+  // The smoothed part of the image the template can reach, and the box its corners must stay in.
+  struct Region {
+    cv::Rect rect;
+    double lo_x = 0, lo_y = 0, hi_x = 0, hi_y = 0;
+  };
+  bool smooth_reachable_region(const cv::Mat& image, cv::Point2d centre, double corner_reach_px, Region& out) const;
+  // Weighted mean and spread of the warped samples and their ZNCC with the reference.
+  struct SampleMoments {
+    double mean = 0, sd = 0, zncc = 0;
+  };
+  bool sample_warped(const cv::Matx33d& homography, const cv::Rect& region, SampleMoments& out) const;
+  // One Gauss-Newton update of the warp parameters (least squares; robust: Tukey-weighted).
+  cv::Vec<double, 8> gauss_newton_step(double mean, double gain) const;
+  bool robust_gauss_newton_step(double mean, double gain, cv::Vec<double, 8>& dp) const;
+  // False when the aligned warp moved, scaled or turned implausibly far, or does not correlate.
+  bool plausible(const Similarity& aligned, const Similarity& start, double zncc) const;
   TemplateAlignmentOptions options_;
   std::vector<Point> points_;
   double reference_mean_ = 0.0, reference_std_ = 0.0;

@@ -260,6 +260,27 @@ class ToolTipTracker {
   // the right centre, or an error naming the click and the scores.
   Result<cv::Point2d> match_right(const cv::Mat& left, const cv::Mat& right, cv::Point2d click, cv::Point2d coarse,
                                   const std::string& where);
+  // initialize()'s steps. Coarse right positions of the click for an n px template (SGBM,
+  // then grey patches reaching less far left), after the texture and highlight checks.
+  static constexpr int kMaxCoarseMatches = 4;
+  struct CoarseMatches {
+    InitialDisparity sgbm;
+    std::vector<cv::Point2d> positions;  // at least one, at most kMaxCoarseMatches
+  };
+  Result<CoarseMatches> coarse_right_matches(const cv::Mat& left, const cv::Mat& right, cv::Point2d click, int n,
+                                             const std::string& where);
+  // The reference's foreground mask: the instrument's colour when trusted, else SGBM's or the
+  // stereo-consistency mask (needs both references cut); mask_source_ says which.
+  void choose_foreground_mask(const cv::Mat& left_bgr, cv::Size image_size, cv::Point2d click,
+                              const InitialDisparity& sgbm);
+  // Zeroes the mask where the patch around `centre` leaves the image; updates mask_is_full_.
+  void clip_mask_to_image(cv::Point2d centre, cv::Size image_size);
+  // The right centre: the first coarse position whose fine match holds, within the disparity
+  // range, refined by the stereo alignment.
+  Result<cv::Point2d> fine_right_match(const cv::Mat& left, const cv::Mat& right, cv::Point2d click,
+                                       const std::vector<cv::Point2d>& coarse, const std::string& where);
+  // Cuts the right reference at its final centre and sets both sides' registrations and templates.
+  void set_stereo_references(const cv::Mat& right, cv::Point2d right_centre);
   // Cuts `centre`'s references on one side.
   void set_reference(Side& side, const cv::Mat& grey, cv::Point2d centre);
   // The updated template of one side for (s, theta): eq. 2.9-2.10 on the gradient and mask.
@@ -280,7 +301,7 @@ class ToolTipTracker {
               ScaleRotation& sr);
   // Both sides keep this frame's alignment shapes (the start of the next alignment).
   void accept_candidate_shapes();
-  TrackSample reacquire(const cv::Mat& left, const cv::Mat& right, double dt_s);
+  TrackSample reacquire(const cv::Mat& left, const cv::Mat& right);
   TrackSample reacquire_by_hypotheses(const cv::Mat& left, const cv::Mat& right);
   // A lost sample for a frame tracked on probation (the tracker itself is not lost).
   TrackSample on_probation();
