@@ -692,43 +692,29 @@ void ToolTipTracker::half_template(Side& side, const ScaleRotation& t, cv::Mat& 
   cv::resize(side.template_gradient, out, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
 }
 
-TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const cv::Mat& right) {
-  const int n = options_.template_size;
+void ToolTipTracker::build_hypothesis_bank() {
+  // Every rotation offset up to the cap, nearest first, each at the scales around the last
+  // estimate; the frames take the ones within the current span in turn.
   const double step = std::max(1.0, options_.reacquire_rotation_step_deg);
-  if (bank_.empty()) {
-    // Every rotation offset up to the cap, nearest first, each at the scales around the last
-    // estimate; the frames take the ones within the current span in turn.
-    const ScaleRotation last = left_.transform;
-    const int k_rot = static_cast<int>(2.0 * options_.max_rotation_deg / step);
-    for (int i = 0; i <= 2 * k_rot; ++i) {
-      const double dr = (i % 2 ? 1 : -1) * step * ((i + 1) / 2);
-      if (std::abs(last.rotation_deg + dr) > options_.max_rotation_deg) continue;
-      for (int j = 0; j <= 2 * options_.reacquire_scale_steps; ++j) {
-        const int k = (j % 2 ? 1 : -1) * ((j + 1) / 2);
-        ScaleRotation h = last;
-        h.scale = std::clamp(last.scale * std::pow(options_.reacquire_scale_step, k), options_.min_scale, options_.max_scale);
-        h.rotation_deg = last.rotation_deg + dr;
-        h.response = std::abs(dr);  // the offset, for the span test below
-        bank_.push_back(h);
-      }
+  const ScaleRotation last = left_.transform;
+  const int k_rot = static_cast<int>(2.0 * options_.max_rotation_deg / step);
+  for (int i = 0; i <= 2 * k_rot; ++i) {
+    const double dr = (i % 2 ? 1 : -1) * step * ((i + 1) / 2);
+    if (std::abs(last.rotation_deg + dr) > options_.max_rotation_deg) continue;
+    for (int j = 0; j <= 2 * options_.reacquire_scale_steps; ++j) {
+      const int k = (j % 2 ? 1 : -1) * ((j + 1) / 2);
+      ScaleRotation h = last;
+      h.scale = std::clamp(last.scale * std::pow(options_.reacquire_scale_step, k), options_.min_scale, options_.max_scale);
+      h.rotation_deg = last.rotation_deg + dr;
+      h.response = std::abs(dr);  // the offset, for the span test
+      bank_.push_back(h);
     }
-    bank_next_ = 0;
   }
-  const double span = std::min(options_.max_rotation_deg * 2.0, options_.reacquire_rotation_span_deg +
-                                                                     options_.reacquire_rotation_rate_deg_per_s * since_good_s_);
-  size_t active = 0;
-  while (active < bank_.size() && bank_[active].response <= span + 1e-9) ++active;
-  if (active == 0) return lose(LossReason::low_score);
-  // The window grows while the tool stays lost (it keeps moving behind an occluder).
-  const int m = static_cast<int>(std::min<double>(
-      options_.reacquire_margin_px + options_.reacquire_growth_px_per_s * since_good_s_, std::max(left.cols, left.rows)));
-  const cv::Rect wl = window_around(last_left_, m, m, left.size(), false);
-  if (wl.empty()) return lose(LossReason::left_image);
-  gradient_.compute(left, wl, search_gradient_);
-  cv::resize(search_gradient_, half_window_, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  bank_next_ = 0;
+}
+
+double ToolTipTracker::best_half_resolution_hypothesis(std::size_t active, cv::Point& best_at, ScaleRotation& best) {
   double best_score = -2.0;
-  cv::Point best_at;
-  ScaleRotation best;
   // Every frame tries the last estimate (the tool may come back looking as it did), then the
   // bank in turn.
   const int per_frame = std::min<int>(std::max(1, options_.reacquire_hypotheses_per_frame), static_cast<int>(active) + 1);
@@ -742,31 +728,25 @@ TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const c
     cv::minMaxLoc(half_surface_, nullptr, &score, nullptr, &at);
     if (score > best_score) best_score = score, best_at = at, best = h;
   }
-  if (best_score < options_.reacquire_candidate_score) return lose(LossReason::low_score);
+  return best_score;
+}
+
+void ToolTipTracker::refine_hypothesis_by_log_polar(const cv::Mat& left, cv::Point2d centre, ScaleRotation& best) {
   // Scale and rotation at the candidate by Fourier-Mellin (thesis eq. 2.1-2.4) from the
   // hypothesis: the bank's steps (8 deg, 10 %) are coarser than the alignment's reach.
-  {
-    const cv::Point2d c0(wl.x + 2.0 * best_at.x + (n - 1) / 2.0, wl.y + 2.0 * best_at.y + (n - 1) / 2.0);
-    const cv::Rect tc = template_rect(c0);
-    if (options_.reacquire_log_polar && (tc & cv::Rect(0, 0, left.cols, left.rows)) == tc) {
-      const ScaleRotation fm = left_.log_polar.estimate(left(tc), best, 2);
-      if (fm.scale >= options_.min_scale && fm.scale <= options_.max_scale &&
-          std::abs(fm.rotation_deg) <= options_.max_rotation_deg && std::abs(std::log(fm.scale / best.scale)) < 0.1 &&
-          std::abs(fm.rotation_deg - best.rotation_deg) < 10.0)
-        best.scale = fm.scale, best.rotation_deg = fm.rotation_deg;
-    }
-  }
-  // Full resolution: the best NCC peaks of that hypothesis around the candidate, each aligned
-  // in both views from the hypothesis (not from the shape accepted before the loss).
-  const double half = (n - 1) / 2.0;
-  const cv::Point2d coarse(wl.x + 2.0 * best_at.x + half, wl.y + 2.0 * best_at.y + half);
-  const int vm = std::max(2, options_.reacquire_verify_margin_px);
-  const cv::Rect fl = window_around(coarse, vm, vm, left.size(), false);
-  if (fl.empty()) return lose(LossReason::left_image);
-  gradient_.compute(left, fl, left_.window_gradient);
-  // Hill-climb theta on the full-resolution NCC there (4 deg, then 2): the alignment only
-  // converges from within a few degrees. (Climbing the scale too drifted to 1.5-1.7 on the
-  // rig: the gradient-magnitude NCC rises with the template's scale.)
+  const cv::Rect tc = template_rect(centre);
+  if (!options_.reacquire_log_polar || (tc & cv::Rect(0, 0, left.cols, left.rows)) != tc) return;
+  const ScaleRotation fm = left_.log_polar.estimate(left(tc), best, 2);
+  if (fm.scale >= options_.min_scale && fm.scale <= options_.max_scale &&
+      std::abs(fm.rotation_deg) <= options_.max_rotation_deg && std::abs(std::log(fm.scale / best.scale)) < 0.1 &&
+      std::abs(fm.rotation_deg - best.rotation_deg) < 10.0)
+    best.scale = fm.scale, best.rotation_deg = fm.rotation_deg;
+}
+
+void ToolTipTracker::climb_rotation(ScaleRotation& best) {
+  // Hill-climb theta on the full-resolution NCC in left_.window_gradient (4 deg, then 2): the
+  // alignment only converges from within a few degrees. (Climbing the scale too drifted to
+  // 1.5-1.7 on the rig: the gradient-magnitude NCC rises with the template's scale.)
   auto ncc_of = [&](const ScaleRotation& h) {
     update_template(left_, h);
     cv::matchTemplate(left_.window_gradient, left_.template_gradient, left_.surface, cv::TM_CCOEFF_NORMED);
@@ -787,23 +767,21 @@ TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const c
       }
     }
   }
-  update_template(left_, best);
-  cv::matchTemplate(left_.window_gradient, left_.template_gradient, left_.surface, cv::TM_CCOEFF_NORMED);
+}
+
+std::vector<ToolTipTracker::ReacquisitionCandidate> ToolTipTracker::verified_peaks(const cv::Mat& left,
+                                                                                  const cv::Mat& right,
+                                                                                  const cv::Rect& fl,
+                                                                                  const ScaleRotation& best,
+                                                                                  LossReason& reason) {
+  const double half = (options_.template_size - 1) / 2.0;
   const double d_last = last_left_.x - last_right_.x;
   const double allowed = options_.reacquire_max_disparity_change * std::abs(d_last) + 3.0;
   ScaleRotation hr = right_.transform;
   hr.scale = std::clamp(right_.transform.scale * best.scale / left_.transform.scale, options_.min_scale, options_.max_scale);
   hr.rotation_deg = right_.transform.rotation_deg + (best.rotation_deg - left_.transform.rotation_deg);
-  struct Candidate {
-    double z = -2.0, ncc = 0.0, left_ncc = 0.0;
-    int peak = 0;
-    cv::Point2d cl, cr;
-    ScaleRotation sl, sr;
-    cv::Matx22d shape_l, shape_r;
-    cv::Vec2d persp_l, persp_r;
-  };
-  std::vector<Candidate> candidates;
-  LossReason reason = LossReason::low_score;
+  std::vector<ReacquisitionCandidate> candidates;
+  reason = LossReason::low_score;
   update_template(right_, hr);  // the right template for every peak (refine() leaves it)
   cv::Mat surface = left_.surface.clone();  // peaks are suppressed in this copy
   for (int peak = 0; peak < std::max(1, options_.reacquire_verify_peaks); ++peak) {
@@ -860,27 +838,39 @@ TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const c
       reason = LossReason::stereo_inconsistent;
       continue;
     }
-    candidates.push_back(Candidate{z, std::min(score, mr.score), score, peak, cl, cr, sl, sr, left_.candidate_shape,
-                                   right_.candidate_shape, left_.candidate_perspective, right_.candidate_perspective});
+    candidates.push_back(ReacquisitionCandidate{z, std::min(score, mr.score), score, peak, cl, cr, sl, sr,
+                                                left_.candidate_shape, right_.candidate_shape,
+                                                left_.candidate_perspective, right_.candidate_perspective});
   }
+  return candidates;
+}
+
+const ToolTipTracker::ReacquisitionCandidate* ToolTipTracker::unambiguous_candidate(
+    const std::vector<ReacquisitionCandidate>& candidates, LossReason& reason) const {
   // On a serrated jaw a candidate one period off aligns as well as the true one (the aligned
   // pixels are the jaw's interior), while the hypothesis's NCC still ranks the true place
   // first on the rig: only the NCC-best peak is accepted, and not when another verified
   // place elsewhere comes within reacquire_ambiguity_margin of its NCC (ambiguous: the next
   // frames try again).
-  const auto first = std::find_if(candidates.begin(), candidates.end(), [](const Candidate& c) { return c.peak == 0; });
-  if (first == candidates.end()) return lose(reason);
-  for (const Candidate& c : candidates)
+  const auto first = std::find_if(candidates.begin(), candidates.end(),
+                                  [](const ReacquisitionCandidate& c) { return c.peak == 0; });
+  if (first == candidates.end()) return nullptr;
+  for (const ReacquisitionCandidate& c : candidates)
     if (c.peak != 0 && std::hypot(c.cl.x - first->cl.x, c.cl.y - first->cl.y) > 2.0 &&
-        first->left_ncc - c.left_ncc < options_.reacquire_ambiguity_margin)
-      return lose(LossReason::low_score);
-  const Candidate kept = *first;
+        first->left_ncc - c.left_ncc < options_.reacquire_ambiguity_margin) {
+      reason = LossReason::low_score;
+      return nullptr;
+    }
+  return &*first;
+}
+
+TrackSample ToolTipTracker::adopt_candidate(const cv::Mat& left, const cv::Mat& right, const ReacquisitionCandidate& kept) {
   const cv::Point2d cl = kept.cl, cr = kept.cr;
   const cv::Rect tl = template_rect(cl), tr = template_rect(cr);
   const cv::Rect wcheck = window_around(cl, 2, 2, left.size(), true);
   if (wcheck.empty()) return lose(LossReason::left_image);
   gradient_.compute(left, wcheck, left_.window_gradient);
-  reason = appearance_check(left, tl, left_.window_gradient, wcheck);
+  const LossReason reason = appearance_check(left, tl, left_.window_gradient, wcheck);
   if (reason != LossReason::none) return lose(reason);
   if (options_.refine_alignment) {
     left_.shape = kept.shape_l;
@@ -904,6 +894,45 @@ TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const c
   if (r.status != TrackStatus::reacquired || options_.reacquire_confirm_frames <= 0) return r;
   unconfirmed_frames_ = options_.reacquire_confirm_frames;
   return on_probation();
+}
+
+TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const cv::Mat& right) {
+  const int n = options_.template_size;
+  if (bank_.empty()) build_hypothesis_bank();
+  const double span = std::min(options_.max_rotation_deg * 2.0, options_.reacquire_rotation_span_deg +
+                                                                     options_.reacquire_rotation_rate_deg_per_s * since_good_s_);
+  size_t active = 0;
+  while (active < bank_.size() && bank_[active].response <= span + 1e-9) ++active;
+  if (active == 0) return lose(LossReason::low_score);
+  // The window grows while the tool stays lost (it keeps moving behind an occluder).
+  const int m = static_cast<int>(std::min<double>(
+      options_.reacquire_margin_px + options_.reacquire_growth_px_per_s * since_good_s_, std::max(left.cols, left.rows)));
+  const cv::Rect wl = window_around(last_left_, m, m, left.size(), false);
+  if (wl.empty()) return lose(LossReason::left_image);
+  gradient_.compute(left, wl, search_gradient_);
+  cv::resize(search_gradient_, half_window_, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::Point best_at;
+  ScaleRotation best;
+  if (best_half_resolution_hypothesis(active, best_at, best) < options_.reacquire_candidate_score)
+    return lose(LossReason::low_score);
+  refine_hypothesis_by_log_polar(left, cv::Point2d(wl.x + 2.0 * best_at.x + (n - 1) / 2.0, wl.y + 2.0 * best_at.y + (n - 1) / 2.0),
+                                 best);
+  // Full resolution: the best NCC peaks of that hypothesis around the candidate, each aligned
+  // in both views from the hypothesis (not from the shape accepted before the loss).
+  const double half = (n - 1) / 2.0;
+  const cv::Point2d coarse(wl.x + 2.0 * best_at.x + half, wl.y + 2.0 * best_at.y + half);
+  const int vm = std::max(2, options_.reacquire_verify_margin_px);
+  const cv::Rect fl = window_around(coarse, vm, vm, left.size(), false);
+  if (fl.empty()) return lose(LossReason::left_image);
+  gradient_.compute(left, fl, left_.window_gradient);
+  climb_rotation(best);
+  update_template(left_, best);
+  cv::matchTemplate(left_.window_gradient, left_.template_gradient, left_.surface, cv::TM_CCOEFF_NORMED);
+  LossReason reason = LossReason::low_score;
+  const std::vector<ReacquisitionCandidate> candidates = verified_peaks(left, right, fl, best, reason);
+  const ReacquisitionCandidate* kept = unambiguous_candidate(candidates, reason);
+  if (!kept) return lose(reason);
+  return adopt_candidate(left, right, *kept);
 }
 
 TrackSample ToolTipTracker::on_probation() {

@@ -303,6 +303,35 @@ class ToolTipTracker {
   void accept_candidate_shapes();
   TrackSample reacquire(const cv::Mat& left, const cv::Mat& right);
   TrackSample reacquire_by_hypotheses(const cv::Mat& left, const cv::Mat& right);
+  // reacquire_by_hypotheses()'s steps. A verified place: both views aligned from the
+  // hypothesis, stereo-consistent.
+  struct ReacquisitionCandidate {
+    double z = -2.0, ncc = 0.0, left_ncc = 0.0;  // aligned score, min of the two NCCs, left NCC
+    int peak = 0;                                // rank of its left NCC peak (0: the best)
+    cv::Point2d cl, cr;
+    ScaleRotation sl, sr;
+    cv::Matx22d shape_l, shape_r;
+    cv::Vec2d persp_l, persp_r;
+  };
+  // The bank of (s, theta) hypotheses around the last estimate, nearest rotation first.
+  void build_hypothesis_bank();
+  // The best of this frame's hypotheses at half resolution (in half_window_): its score, peak
+  // and hypothesis.
+  double best_half_resolution_hypothesis(std::size_t active, cv::Point& best_at, ScaleRotation& best);
+  // Fourier-Mellin's (s, theta) at `centre` from `best`, when it stays near it.
+  void refine_hypothesis_by_log_polar(const cv::Mat& left, cv::Point2d centre, ScaleRotation& best);
+  // Hill-climbs the rotation on the full-resolution NCC in left_.window_gradient.
+  void climb_rotation(ScaleRotation& best);
+  // The NCC peaks of left_.surface (window `fl`) that align in both views and are
+  // stereo-consistent; `reason` says why the last rejected one was.
+  std::vector<ReacquisitionCandidate> verified_peaks(const cv::Mat& left, const cv::Mat& right, const cv::Rect& fl,
+                                                     const ScaleRotation& best, LossReason& reason);
+  // The NCC-best peak if it was verified and no other verified place comes close; else null
+  // (reason set when ambiguous).
+  const ReacquisitionCandidate* unambiguous_candidate(const std::vector<ReacquisitionCandidate>& candidates,
+                                                      LossReason& reason) const;
+  // Restarts tracking at the candidate (appearance check, references' shapes, Kalman).
+  TrackSample adopt_candidate(const cv::Mat& left, const cv::Mat& right, const ReacquisitionCandidate& kept);
   // A lost sample for a frame tracked on probation (the tracker itself is not lost).
   TrackSample on_probation();
   // Half-resolution gradient template of `side` for hypothesis `t` (background mean-filled).
