@@ -331,6 +331,136 @@ struct ImportError {
   std::string message;
 };
 
+// What the options name, read and checked before anything is written.
+struct ImportInputs {
+  std::optional<double> fps_option;
+  std::string calib_path, calib_text;  // empty: no --calib
+  std::string force_path;              // empty: no --force
+  std::vector<hal::ForceSample> force;
+};
+
+std::optional<ImportError> read_inputs(const Args& args, ImportInputs& in) {
+  if (auto f = args.get("fps")) {
+    double v = 0.0;
+    if (!numbers::parse_double(*f, v)) return ImportError{2, "--fps: '" + *f + "' is not a number"};
+    if (!(v > 0.0) || v > kMaxFps) return ImportError{2, "--fps: " + *f + " is out of range (0, 1000]"};
+    in.fps_option = v;
+  }
+  return std::nullopt;
+}
+
+std::optional<ImportError> read_calibration_and_force(const Args& args, ImportInputs& in) {
+  if (auto c = args.get("calib")) {
+    auto text = read_calibration(*c);
+    if (!text) return ImportError{2, text.error()};
+    in.calib_path = *c;
+    in.calib_text = *text;
+  }
+  if (auto f = args.get("force")) {
+    auto samples = read_force_csv(*f);
+    if (!samples) return ImportError{2, samples.error()};
+    in.force = std::move(*samples);
+    in.force_path = *f;
+  }
+  return std::nullopt;
+}
+
+// The first frame of one eye (it fixes the session's size and colour).
+Result<cv::Mat> first_frame(EyeSource& eye, const char* option) {
+  auto first = eye.next();
+  if (!first) return Result<cv::Mat>::failure(first.error());
+  if (!*first) return Result<cv::Mat>::failure(std::string("--") + option + ": " + eye.spec() + ": no frames could be decoded");
+  return **first;  // shares the pixels (cv::Mat is reference-counted)
+}
+
+// --fps, else the videos' own rate (the left's; a disagreeing right one is a warning), else 30.
+double import_fps(const ImportInputs& in, const EyeSource& left, const EyeSource& right,
+                  std::vector<std::string>& warnings) {
+  if (in.fps_option) return *in.fps_option;
+  if (sane_fps(left.reported_fps())) {
+    const double fps = left.reported_fps();
+    if (sane_fps(right.reported_fps()) && std::abs(right.reported_fps() - fps) > 1e-3 * fps)
+      warnings.push_back("left video reports " + numbers::format_round_trip(fps) + " fps, right " +
+                         numbers::format_round_trip(right.reported_fps()) + "; using the left's (--fps overrides)");
+    return fps;
+  }
+  if (sane_fps(right.reported_fps())) return right.reported_fps();
+  return kDefaultFps;
+}
+
+hal::session::SessionWriterOptions writer_options(const ImportInputs& in, const EyeSource& left, const EyeSource& right,
+                                                  const cv::Mat& l0, const cv::Mat& r0, double fps) {
+  hal::session::SessionWriterOptions wo;
+  auto& m = wo.metadata;
+  m.fps = fps;
+  m.left_camera = "import:" + left.spec();
+  m.right_camera = "import:" + right.spec();
+  m.force_sensor = in.force_path.empty() ? "" : "import:" + in.force_path;
+  const auto& force = in.force;
+  if (force.size() >= 2 && force.back().time_s > force.front().time_s)
+    m.force_rate_hz = std::round(1000.0 * static_cast<double>(force.size() - 1) /
+                                 (force.back().time_s - force.front().time_s)) / 1000.0;
+  m.video.codec = "FFV1";
+  m.video.width = l0.cols;
+  m.video.height = l0.rows;
+  m.video.color = l0.channels() == 3 || r0.channels() == 3;
+  m.video.frames_per_segment = std::max(1, static_cast<int>(std::lround(fps)));  // ~1 s segments
+  wo.calibration_yaml = in.calib_text;
+  return wo;
+}
+
+// Writes the force and every pair (frame k at k / fps on both eyes) into `dir`; the shorter
+// eye ends the import (a warning). Returns the error with its exit code.
+std::optional<ImportError> write_session(const fs::path& dir, const hal::session::SessionWriterOptions& wo,
+                                         const std::vector<hal::ForceSample>& force, EyeSource& left,
+                                         EyeSource& right, const cv::Mat& l0, const cv::Mat& r0, double fps,
+                                         std::vector<std::string>& warnings) {
+  auto writer = hal::session::SessionWriter::create(dir.string(), wo);
+  if (!writer) return ImportError{1, writer.error()};
+  for (std::size_t i = 0; i < force.size(); i += kForceChunk) {
+    std::vector<hal::ForceSample> chunk(force.begin() + static_cast<std::ptrdiff_t>(i),
+                                        force.begin() + static_cast<std::ptrdiff_t>(std::min(force.size(), i + kForceChunk)));
+    if (Status s = (*writer)->write_force(chunk); !s) return ImportError{1, s.error()};
+  }
+  std::optional<cv::Mat> l = l0, r = r0;
+  for (std::int64_t k = 0;; ++k) {
+    if (k > 0) {
+      auto nl = left.next();
+      if (!nl) return ImportError{2, nl.error()};
+      auto nr = right.next();
+      if (!nr) return ImportError{2, nr.error()};
+      l = std::move(*nl);
+      r = std::move(*nr);
+      if (!l || !r) {
+        if (l || r) {
+          const std::int64_t nleft = k + (l ? 1 + left.count_remaining() : 0);
+          const std::int64_t nright = k + (r ? 1 + right.count_remaining() : 0);
+          warnings.push_back("left has " + std::to_string(nleft) + " frames, right " + std::to_string(nright) +
+                             "; imported the first " + std::to_string(k) + " pairs");
+        }
+        break;
+      }
+      for (auto [img, src, name] : {std::tuple{&*l, &left, "left"}, std::tuple{&*r, &right, "right"}})
+        if (img->size() != l0.size())
+          return ImportError{2, std::string(name) + ": " + src->where(k) + " is " + size_text(*img) +
+                                    ", the first frame is " + size_text(l0) + " (all frames must have one size)"};
+    }
+    const double t = static_cast<double>(k) / fps;
+    hal::StereoPair pair;
+    pair.index = k;
+    pair.left = {*l, t, k, hal::SourceId::Left};
+    pair.right = {*r, t, k, hal::SourceId::Right};
+    if (auto serial = nearest_serial(force, t)) {
+      hal::ForceSample paired;  // the writer records only its serial
+      paired.serial = *serial;
+      pair.force = paired;
+    }
+    if (Status s = (*writer)->write_pair(pair); !s) return ImportError{1, s.error()};
+  }
+  if (Status s = (*writer)->close(); !s) return ImportError{1, s.error()};
+  return std::nullopt;
+}
+
 }  // namespace
 
 int run_import(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
@@ -353,144 +483,45 @@ int run_import(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   if (!args->positional().empty())
     return fail(2, "unexpected argument '" + args->positional().front() +
                        "' (an image glob must be quoted, e.g. --left 'dir/left_*.png', or the shell expands it)");
-
-  std::optional<double> fps_option;
-  if (auto f = args->get("fps")) {
-    double v = 0.0;
-    if (!numbers::parse_double(*f, v)) return fail(2, "--fps: '" + *f + "' is not a number");
-    if (!(v > 0.0) || v > kMaxFps) return fail(2, "--fps: " + *f + " is out of range (0, 1000]");
-    fps_option = v;
-  }
+  const auto failed = [&](const ImportError& e) { return fail(e.code, e.message); };
+  ImportInputs in;
+  if (auto e = read_inputs(*args, in)) return failed(*e);
   auto out_dir = io::check_new_out_dir(*args->get("out"));
   if (!out_dir) return fail(2, out_dir.error());
-
   auto left = EyeSource::open("left", *args->get("left"));
   if (!left) return fail(2, left.error());
   auto right = EyeSource::open("right", *args->get("right"));
   if (!right) return fail(2, right.error());
+  if (auto e = read_calibration_and_force(*args, in)) return failed(*e);
 
-  std::string calib_text;
-  if (auto c = args->get("calib")) {
-    auto text = read_calibration(*c);
-    if (!text) return fail(2, text.error());
-    calib_text = *text;
-  }
-  std::vector<hal::ForceSample> force;
-  std::string force_path;
-  if (auto f = args->get("force")) {
-    auto samples = read_force_csv(*f);
-    if (!samples) return fail(2, samples.error());
-    force = std::move(*samples);
-    force_path = *f;
-  }
-
-  // The first pair fixes the size and colour of the session.
-  auto first_left = left->next();
-  if (!first_left) return fail(2, first_left.error());
-  if (!*first_left) return fail(2, "--left: " + left->spec() + ": no frames could be decoded");
-  auto first_right = right->next();
-  if (!first_right) return fail(2, first_right.error());
-  if (!*first_right) return fail(2, "--right: " + right->spec() + ": no frames could be decoded");
-  const cv::Mat l0 = **first_left;  // shares the pixels (cv::Mat is reference-counted)
-  const cv::Mat r0 = **first_right;
-  if (l0.size() != r0.size())
-    return fail(2, "left is " + size_text(l0) + " (" + left->where(0) + "), right is " + size_text(r0) + " (" +
+  const auto l0 = first_frame(*left, "left");
+  if (!l0) return fail(2, l0.error());
+  const auto r0 = first_frame(*right, "right");
+  if (!r0) return fail(2, r0.error());
+  if (l0->size() != r0->size())
+    return fail(2, "left is " + size_text(*l0) + " (" + left->where(0) + "), right is " + size_text(*r0) + " (" +
                        right->where(0) + "): left and right must have the same size");
-
   std::vector<std::string> warnings;
-  double fps = kDefaultFps;
-  if (fps_option) {
-    fps = *fps_option;
-  } else if (sane_fps(left->reported_fps())) {
-    fps = left->reported_fps();
-    if (sane_fps(right->reported_fps()) && std::abs(right->reported_fps() - fps) > 1e-3 * fps)
-      warnings.push_back("left video reports " + numbers::format_round_trip(fps) + " fps, right " +
-                         numbers::format_round_trip(right->reported_fps()) + "; using the left's (--fps overrides)");
-  } else if (sane_fps(right->reported_fps())) {
-    fps = right->reported_fps();
-  }
-  if (!calib_text.empty())
-    if (auto cs = calibration_image_size(*args->get("calib")); cs && *cs != l0.size())
-      warnings.push_back("--calib " + *args->get("calib") + " is for " + std::to_string(cs->width) + "x" +
-                         std::to_string(cs->height) + " images, the videos are " + size_text(l0));
-
-  hal::session::SessionWriterOptions wo;
-  auto& m = wo.metadata;
-  m.fps = fps;
-  m.left_camera = "import:" + left->spec();
-  m.right_camera = "import:" + right->spec();
-  m.force_sensor = force_path.empty() ? "" : "import:" + force_path;
-  if (force.size() >= 2 && force.back().time_s > force.front().time_s)
-    m.force_rate_hz = std::round(1000.0 * static_cast<double>(force.size() - 1) /
-                                 (force.back().time_s - force.front().time_s)) / 1000.0;
-  m.video.codec = "FFV1";
-  m.video.width = l0.cols;
-  m.video.height = l0.rows;
-  m.video.color = l0.channels() == 3 || r0.channels() == 3;
-  m.video.frames_per_segment = std::max(1, static_cast<int>(std::lround(fps)));  // ~1 s segments
-  wo.calibration_yaml = calib_text;
+  const double fps = import_fps(in, *left, *right, warnings);
+  if (!in.calib_text.empty())
+    if (auto cs = calibration_image_size(in.calib_path); cs && *cs != l0->size())
+      warnings.push_back("--calib " + in.calib_path + " is for " + std::to_string(cs->width) + "x" +
+                         std::to_string(cs->height) + " images, the videos are " + size_text(*l0));
+  const hal::session::SessionWriterOptions wo = writer_options(in, *left, *right, *l0, *r0, fps);
 
   auto partial = io::make_partial_dir(*out_dir);
   if (!partial) return fail(2, partial.error());
   const auto t_start = std::chrono::steady_clock::now();
-
-  // Writes everything; returns the pairs written or the error with its exit code.
-  auto write_all = [&]() -> std::optional<ImportError> {
-    auto writer = hal::session::SessionWriter::create(partial->string(), wo);
-    if (!writer) return ImportError{1, writer.error()};
-    for (std::size_t i = 0; i < force.size(); i += kForceChunk) {
-      std::vector<hal::ForceSample> chunk(force.begin() + static_cast<std::ptrdiff_t>(i),
-                                          force.begin() + static_cast<std::ptrdiff_t>(std::min(force.size(), i + kForceChunk)));
-      if (Status s = (*writer)->write_force(chunk); !s) return ImportError{1, s.error()};
-    }
-    std::optional<cv::Mat> l = l0, r = r0;
-    for (std::int64_t k = 0;; ++k) {
-      if (k > 0) {
-        auto nl = left->next();
-        if (!nl) return ImportError{2, nl.error()};
-        auto nr = right->next();
-        if (!nr) return ImportError{2, nr.error()};
-        l = std::move(*nl);
-        r = std::move(*nr);
-        if (!l || !r) {
-          if (l || r) {
-            const std::int64_t nleft = k + (l ? 1 + left->count_remaining() : 0);
-            const std::int64_t nright = k + (r ? 1 + right->count_remaining() : 0);
-            warnings.push_back("left has " + std::to_string(nleft) + " frames, right " + std::to_string(nright) +
-                               "; imported the first " + std::to_string(k) + " pairs");
-          }
-          break;
-        }
-        for (auto [img, src, name] : {std::tuple{&*l, &*left, "left"}, std::tuple{&*r, &*right, "right"}})
-          if (img->size() != l0.size())
-            return ImportError{2, std::string(name) + ": " + src->where(k) + " is " + size_text(*img) +
-                                      ", the first frame is " + size_text(l0) + " (all frames must have one size)"};
-      }
-      const double t = static_cast<double>(k) / fps;
-      hal::StereoPair pair;
-      pair.index = k;
-      pair.left = {*l, t, k, hal::SourceId::Left};
-      pair.right = {*r, t, k, hal::SourceId::Right};
-      if (auto serial = nearest_serial(force, t)) {
-        hal::ForceSample paired;  // the writer records only its serial
-        paired.serial = *serial;
-        pair.force = paired;
-      }
-      if (Status s = (*writer)->write_pair(pair); !s) return ImportError{1, s.error()};
-    }
-    if (Status s = (*writer)->close(); !s) return ImportError{1, s.error()};
-    return std::nullopt;
-  };
-
-  std::optional<ImportError> failure = write_all();
+  std::optional<ImportError> failure = write_session(*partial, wo, in.force, *left, *right, *l0, *r0, fps, warnings);
   if (!failure)
     if (Status s = io::publish(*partial, *out_dir); !s) failure = ImportError{1, s.error()};
   if (failure) {
     std::error_code ec;
     fs::remove_all(*partial, ec);
-    return fail(failure->code, failure->message);
+    return failed(*failure);
   }
   const std::int64_t pairs = std::min(left->position(), right->position());
+  const auto& force = in.force;
   if (!force.empty()) {
     const double t_last = static_cast<double>(pairs - 1) / fps;
     if (force.back().time_s < 0.0 || force.front().time_s > t_last)
@@ -501,10 +532,10 @@ int run_import(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   for (const auto& w : warnings) err << "palpation import: warning: " << w << "\n";
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   const std::string secs = pipeline::format_fixed(wall_s, 2);  // not the process locale
-  out << "wrote " << out_dir->string() << ": " << pairs << " pairs " << size_text(l0)
-      << (m.video.color ? " BGR" : " grey") << " at " << numbers::format_round_trip(fps) << " fps, " << force.size()
-      << " force samples" << (calib_text.empty() ? ", no calibration" : ", calibration.yaml") << " in " << secs
-      << " s\n";
+  out << "wrote " << out_dir->string() << ": " << pairs << " pairs " << size_text(*l0)
+      << (wo.metadata.video.color ? " BGR" : " grey") << " at " << numbers::format_round_trip(fps) << " fps, "
+      << force.size() << " force samples" << (in.calib_text.empty() ? ", no calibration" : ", calibration.yaml")
+      << " in " << secs << " s\n";
   return 0;
 }
 

@@ -92,12 +92,11 @@ TEST(MiddleburyCones, TemplateDisparityAgainstGroundTruth) {
       cv::minMaxLoc(gt8(t), &dmin, &dmax);
       if (dmin == 0 || (dmax - dmin) / 4.0 > 1.0) continue;
       if (mean_gradient(gl(t)) < 10.0) continue;
-      const double d_true = gt8.at<uchar>(cy, cx) / 4.0;  // at the template centre pixel ...
-      // ... which is (cx - 0.5, cy - 0.5) for an even template: use the mean of the 2x2 centre.
+      // The template's centre is (cx - 0.5, cy - 0.5) for an even template: the mean of the 2x2
+      // centre pixels' ground truth, not the one at (cx, cy).
       const double d_centre =
           (gt8.at<uchar>(cy - 1, cx - 1) + gt8.at<uchar>(cy - 1, cx) + gt8.at<uchar>(cy, cx - 1) + gt8.at<uchar>(cy, cx)) /
           16.0;
-      (void)d_true;
       // Along the row, the whole plausible range (0..64 px).
       const cv::Rect w = cv::Rect(t.x - 64, t.y - 1, n + 64 + 1, n + 2) & cv::Rect(0, 0, left.cols, left.rows);
       const NccMatch m = match_ncc(gr(w), gl(t), surface);
