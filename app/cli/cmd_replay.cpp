@@ -15,10 +15,12 @@
 
 #include <clocale>
 #include <cmath>
+#include <locale>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <ostream>
+#include <sstream>
 
 namespace palpation::cli {
 namespace {
@@ -40,6 +42,69 @@ const std::vector<OptionSpec>& specs() {
 }
 
 
+
+// The first and last positions whose left time lies in [from_s, to_s]; false when none does.
+bool set_range(const std::vector<hal::session::FrameRecord>& frames, double from_s, double to_s,
+               acquisition::SessionPlayerOptions& po) {
+  po.first_position = -1;
+  po.last_position = -1;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const double t = frames[i].t_left_s;
+    if (po.first_position < 0 && t >= from_s) po.first_position = static_cast<std::int64_t>(i);
+    if (t <= to_s) po.last_position = static_cast<std::int64_t>(i);
+  }
+  return po.first_position >= 0 && po.last_position >= po.first_position;
+}
+
+// What the pipeline and the player answer on their threads, read after the replay.
+struct ReplayAnswers {
+  std::mutex mutex;
+  std::optional<std::pair<bool, std::string>> click;  // the click's outcome and message
+  std::string player_error;                           // the first one
+};
+
+// The player feeds the pipeline directly on its pacer thread, waiting for the pipeline after
+// each submission: back-pressure, no skips, the same worker batches every run.
+void connect_player(acquisition::SessionPlayer& player, pipeline::LivePipeline& live, ReplayAnswers& answers) {
+  pipeline::LivePipeline* p = &live;
+  QObject::connect(p, &pipeline::LivePipeline::clickFinished, p,
+                   [&answers](bool ok, const QString& msg) {
+                     std::lock_guard<std::mutex> lock(answers.mutex);
+                     answers.click = {ok, msg.toStdString()};
+                   },
+                   Qt::DirectConnection);
+  QObject::connect(&player, &acquisition::SessionPlayer::forceSamples, p,
+                   [p](const std::vector<hal::ForceSample>& s) {
+                     p->submit_force(s);
+                     p->wait_until_idle();
+                   },
+                   Qt::DirectConnection);
+  QObject::connect(&player, &acquisition::SessionPlayer::pairReady, p,
+                   [p](const hal::StereoPair& pair) {
+                     p->submit_pair(pair);
+                     p->wait_until_idle();
+                   },
+                   Qt::DirectConnection);
+  QObject::connect(&player, &acquisition::SessionPlayer::playerError, p,
+                   [&answers](const QString& msg) {
+                     std::lock_guard<std::mutex> lock(answers.mutex);
+                     if (answers.player_error.empty()) answers.player_error = msg.toStdString();
+                   },
+                   Qt::DirectConnection);
+}
+
+// --print-stats: the player's counters and timing, one key=value per line.
+std::string player_stats_text(const acquisition::SessionPlayerStats& ps) {
+  std::ostringstream o;
+  o.imbue(std::locale::classic());
+  o << "player_pairs=" << ps.pairs_emitted << "\nplayer_force_samples=" << ps.force_samples_emitted
+    << "\nplayer_late_pairs=" << ps.late_pairs << "\nplayer_resyncs=" << ps.resyncs
+    << "\nplayer_decode_errors=" << ps.decode_errors << "\nplayer_timing_error_p50_ms=" << pipeline::format_fixed(ps.timing_error_p50_ms, 3)
+    << "\nplayer_timing_error_p99_ms=" << pipeline::format_fixed(ps.timing_error_p99_ms, 3)
+    << "\nplayer_timing_error_max_ms=" << pipeline::format_fixed(ps.timing_error_max_ms, 3)
+    << "\nplayer_decode_ms_p50=" << pipeline::format_fixed(ps.decode_ms_p50, 3) << "\n";
+  return o.str();
+}
 
 }  // namespace
 
@@ -91,21 +156,12 @@ int run_replay(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   po.as_fast = args->flag("fast");
   po.speed = *speed;
   po.start_paused = true;
-  po.first_position = -1;
-  po.last_position = -1;
-  for (std::size_t i = 0; i < frames.size(); ++i) {
-    const double t = frames[i].t_left_s;
-    if (po.first_position < 0 && t >= *from) po.first_position = static_cast<std::int64_t>(i);
-    if (t <= *to) po.last_position = static_cast<std::int64_t>(i);
-  }
-  if (po.first_position < 0 || po.last_position < po.first_position)
+  if (!set_range(frames, *from, *to, po))
     return fail("no pair of " + dir + " lies in the range --from/--to (" + pipeline::format_fixed(frames.front().t_left_s, 3) + " .. " +
                     pipeline::format_fixed(frames.back().t_left_s, 3) + " s)",
                 2);
-
-  std::string calib_path = args->get_or("calib", (*session)->calibration_path());
   std::optional<tracking::StereoCalibration> calib;
-  if (!calib_path.empty()) {
+  if (const std::string calib_path = args->get_or("calib", (*session)->calibration_path()); !calib_path.empty()) {
     auto c = tracking::load_calibration(calib_path);
     if (!c) return fail((args->has("calib") ? "--calib " : "") + calib_path + ": " + c.error(), 2);
     calib = *c;
@@ -125,36 +181,8 @@ int run_replay(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   if (Status o = live->output_status(); !o) return fail(o.error(), 2);
 
   auto player = std::make_unique<acquisition::SessionPlayer>(*session, po, clock);
-  std::mutex answer_mutex;
-  std::optional<std::pair<bool, std::string>> click_answer;
-  QObject::connect(live.get(), &pipeline::LivePipeline::clickFinished, live.get(),
-                   [&](bool ok, const QString& msg) {
-                     std::lock_guard<std::mutex> lock(answer_mutex);
-                     click_answer = {ok, msg.toStdString()};
-                   },
-                   Qt::DirectConnection);
-  std::string player_error;
-  pipeline::LivePipeline* p = live.get();
-  // The pacer thread waits for the pipeline after each submission: back-pressure, no skips,
-  // the same worker batches every run.
-  QObject::connect(player.get(), &acquisition::SessionPlayer::forceSamples, p,
-                   [p](const std::vector<hal::ForceSample>& s) {
-                     p->submit_force(s);
-                     p->wait_until_idle();
-                   },
-                   Qt::DirectConnection);
-  QObject::connect(player.get(), &acquisition::SessionPlayer::pairReady, p,
-                   [p](const hal::StereoPair& pair) {
-                     p->submit_pair(pair);
-                     p->wait_until_idle();
-                   },
-                   Qt::DirectConnection);
-  QObject::connect(player.get(), &acquisition::SessionPlayer::playerError, p,
-                   [&](const QString& msg) {
-                     std::lock_guard<std::mutex> lock(answer_mutex);
-                     if (player_error.empty()) player_error = msg.toStdString();
-                   },
-                   Qt::DirectConnection);
+  ReplayAnswers answers;
+  connect_player(*player, *live, answers);
   if (click) live->request_click(click->px, click->at_time_s);
   player->play();
 
@@ -174,26 +202,18 @@ int run_replay(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   const auto stats = live->stats();
   if (!finished) return fail(finished.error(), 1);
   {
-    std::lock_guard<std::mutex> lock(answer_mutex);
-    if (click && !click_answer)
+    std::lock_guard<std::mutex> lock(answers.mutex);
+    if (click && !answers.click)
       return fail("--click " + *args->get("click") + ": no pair at or after that time in the replayed range", 2);
-    if (click && !click_answer->first) return fail("--click " + *args->get("click") + ": " + click_answer->second, 2);
-    if (!player_error.empty()) err << "palpation replay: warning: " << player_error << "\n";
+    if (click && !answers.click->first) return fail("--click " + *args->get("click") + ": " + answers.click->second, 2);
+    if (!answers.player_error.empty()) err << "palpation replay: warning: " << answers.player_error << "\n";
   }
   const auto snap = live->snapshot();
   const auto* a = snap->analysis.get();
   out << stats.pairs_processed << " pairs (" << stats.pairs_tracked_ok << " tracked ok, " << stats.pairs_skipped
       << " skipped); " << (a ? a->points.size() : 0) << " presses; " << (a ? a->message : std::string("no presses found"))
       << "; " << (a ? a->regions.regions.size() : 0) << " regions -> " << lo.output_dir << "\n";
-  if (args->flag("print-stats")) {
-    out << "player_pairs=" << ps.pairs_emitted << "\nplayer_force_samples=" << ps.force_samples_emitted
-        << "\nplayer_late_pairs=" << ps.late_pairs << "\nplayer_resyncs=" << ps.resyncs
-        << "\nplayer_decode_errors=" << ps.decode_errors << "\nplayer_timing_error_p50_ms=" << pipeline::format_fixed(ps.timing_error_p50_ms, 3)
-        << "\nplayer_timing_error_p99_ms=" << pipeline::format_fixed(ps.timing_error_p99_ms, 3)
-        << "\nplayer_timing_error_max_ms=" << pipeline::format_fixed(ps.timing_error_max_ms, 3)
-        << "\nplayer_decode_ms_p50=" << pipeline::format_fixed(ps.decode_ms_p50, 3) << "\n"
-        << pipeline::stats_text(stats);
-  }
+  if (args->flag("print-stats")) out << player_stats_text(ps) << pipeline::stats_text(stats);
   return 0;
 }
 
