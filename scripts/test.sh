@@ -18,7 +18,12 @@ step_t0=$SECONDS
 step_done() { echo "test.sh: $1 took $((SECONDS - step_t0)) s"; step_t0=$SECONDS; }
 
 BUILD_DIR="${BUILD_DIR:-build}"
-cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+# Line tables only (-g1): backtraces keep file:line, and compiling takes noticeably less than
+# with full debug info (-g); the generated code is the same either way. DEBUG_INFO=full for -g.
+DEBUG_FLAG="-g1"
+if [ "${DEBUG_INFO:-}" = "full" ]; then DEBUG_FLAG="-g"; fi
+cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 $DEBUG_FLAG -DNDEBUG" >/dev/null
 cmake --build "$BUILD_DIR" -j"$JOBS"
 step_done "build"
 (cd "$BUILD_DIR" && ctest --output-on-failure -j"$JOBS" --timeout 300)
@@ -36,7 +41,9 @@ fi
 
 if [ "${SKIP_SANITIZE:-0}" != "1" ]; then
   SAN_DIR="${SAN_BUILD_DIR:-build-asan}"
-  cmake -S . -B "$SAN_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DPALPATION_SANITIZE=ON \
+  # -O1, as the AddressSanitizer documentation suggests for reasonable performance (the unit
+  # tests run much faster than at -O0; higher levels can optimise away accesses it would check).
+  cmake -S . -B "$SAN_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 $DEBUG_FLAG" -DPALPATION_SANITIZE=ON \
         -DPALPATION_BUILD_GUI=OFF -DPALPATION_BUILD_BENCH=OFF >/dev/null
   # Only what `ctest -L unit` runs (cmake/Warnings.cmake: palpation_unit_tests).
   cmake --build "$SAN_DIR" -j"$JOBS" --target palpation_unit_tests
