@@ -59,6 +59,87 @@ struct ExportError {
   std::string message;
 };
 
+// The pairs whose left time lies in [from_s, to_s]: their positions, and each one's new position.
+struct ExportRange {
+  std::vector<std::int64_t> positions;
+  std::map<std::int64_t, std::int64_t> new_position;
+};
+
+ExportRange pairs_in_range(const std::vector<hal::session::FrameRecord>& frames, double from_s, double to_s) {
+  ExportRange r;
+  for (std::size_t p = 0; p < frames.size(); ++p) {
+    const double t = frames[p].t_left_s;
+    if (t >= from_s && t <= to_s) {
+      r.new_position[static_cast<std::int64_t>(p)] = static_cast<std::int64_t>(r.positions.size());
+      r.positions.push_back(static_cast<std::int64_t>(p));
+    }
+  }
+  return r;
+}
+
+// The session's metadata for the cut: it starts at from_s; the annotations on exported frames,
+// renumbered; no truth files (they cover the whole run).
+hal::session::SessionMetadata cut_metadata(const hal::session::SessionMetadata& whole, double from_s,
+                                           const ExportRange& range) {
+  hal::session::SessionMetadata m = whole;
+  m.start_time_s = std::max(from_s, m.start_time_s);  // where the cut starts on the session clock
+  if (m.scenario) m.scenario->truth_files.clear();    // not copied (see --help)
+  m.templates.clear();
+  m.palpated_points.clear();
+  for (auto t : whole.templates)
+    if (auto it = range.new_position.find(t.frame); it != range.new_position.end()) {
+      t.frame = it->second;
+      m.templates.push_back(t);
+    }
+  for (auto p : whole.palpated_points)
+    if (auto it = range.new_position.find(p.frame); it != range.new_position.end()) {
+      p.frame = it->second;
+      m.palpated_points.push_back(p);
+    }
+  return m;
+}
+
+// Writes the force samples with from_s <= time_s <= to_s (streamed: force.csv is in time
+// order) and the pairs at `positions`, re-encoded, into `dir`.
+std::optional<ExportError> write_cut(const std::shared_ptr<const hal::session::SessionReader>& session,
+                                     const fs::path& dir, const hal::session::SessionWriterOptions& wo, double from_s,
+                                     double to_s, const std::vector<std::int64_t>& positions,
+                                     std::int64_t& force_written) {
+  auto writer = hal::session::SessionWriter::create(dir.string(), wo);
+  if (!writer) return ExportError{1, writer.error()};
+  hal::session::ForceCursor cursor(session);
+  if (Status s = cursor.seek_after(std::nextafter(from_s, -std::numeric_limits<double>::infinity())); !s)
+    return ExportError{1, s.error()};
+  for (std::vector<hal::ForceSample> chunk;; chunk.clear()) {
+    if (Status s = cursor.read_until(to_s, chunk, kForceChunk); !s) return ExportError{1, s.error()};
+    if (chunk.empty()) break;
+    if (Status s = (*writer)->write_force(chunk); !s) return ExportError{1, s.error()};
+    force_written += static_cast<std::int64_t>(chunk.size());
+  }
+  const auto& frames = session->frames();
+  hal::session::SessionVideoReader left(session, hal::SourceId::Left);
+  hal::session::SessionVideoReader right(session, hal::SourceId::Right);
+  for (std::int64_t p : positions) {
+    auto l = left.read(p);
+    if (!l) return ExportError{1, l.error()};
+    auto r = right.read(p);
+    if (!r) return ExportError{1, r.error()};
+    const auto& rec = frames[static_cast<std::size_t>(p)];
+    hal::StereoPair pair;
+    pair.index = rec.frame;
+    pair.left = {*l, rec.t_left_s, rec.frame, hal::SourceId::Left};
+    pair.right = {*r, rec.t_right_s, rec.frame, hal::SourceId::Right};
+    if (rec.force_serial) {
+      hal::ForceSample paired;  // the writer records only its serial
+      paired.serial = *rec.force_serial;
+      pair.force = paired;
+    }
+    if (Status s = (*writer)->write_pair(pair); !s) return ExportError{1, s.error()};
+  }
+  if (Status s = (*writer)->close(); !s) return ExportError{1, s.error()};
+  return std::nullopt;
+}
+
 }  // namespace
 
 int run_export(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
@@ -99,16 +180,8 @@ int run_export(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   std::shared_ptr<const hal::session::SessionReader> session = *opened;
   const auto& frames = session->frames();
 
-  // Positions of the pairs in range, and their new positions.
-  std::vector<std::int64_t> positions;
-  std::map<std::int64_t, std::int64_t> new_position;
-  for (std::size_t p = 0; p < frames.size(); ++p) {
-    const double t = frames[p].t_left_s;
-    if (t >= *from && t <= *to) {
-      new_position[static_cast<std::int64_t>(p)] = static_cast<std::int64_t>(positions.size());
-      positions.push_back(static_cast<std::int64_t>(p));
-    }
-  }
+  const ExportRange range = pairs_in_range(frames, *from, *to);
+  const auto& positions = range.positions;
   if (positions.empty()) {
     std::string span = frames.empty() ? "it has no pairs"
                                       : "its pairs are at " + numbers::format_round_trip(frames.front().t_left_s) + " .. " +
@@ -116,75 +189,22 @@ int run_export(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
     return fail(2, dir + ": no stereo pairs with left time in [" + *args->get("from") + ", " + *args->get("to") +
                        "] (" + span + ")");
   }
-  std::int64_t force_written = 0;
-
   std::string calib_text;
   if (const std::string cp = session->calibration_path(); !cp.empty()) {
     auto text = io::read_text_file(cp);
     if (!text) return fail(2, text.error());
     calib_text = *text;
   }
-
   hal::session::SessionWriterOptions wo;
-  wo.metadata = session->metadata();
-  auto& m = wo.metadata;
-  m.start_time_s = std::max(*from, m.start_time_s);  // where the cut starts on the session clock
-  if (m.scenario) m.scenario->truth_files.clear();    // not copied (see --help)
-  m.templates.clear();
-  m.palpated_points.clear();
-  for (auto t : session->metadata().templates)
-    if (auto it = new_position.find(t.frame); it != new_position.end()) {
-      t.frame = it->second;
-      m.templates.push_back(t);
-    }
-  for (auto p : session->metadata().palpated_points)
-    if (auto it = new_position.find(p.frame); it != new_position.end()) {
-      p.frame = it->second;
-      m.palpated_points.push_back(p);
-    }
+  wo.metadata = cut_metadata(session->metadata(), *from, range);
   wo.calibration_yaml = calib_text;
+  const auto& m = wo.metadata;
 
   auto partial = io::make_partial_dir(*out_dir);
   if (!partial) return fail(2, partial.error());
   const auto t_start = std::chrono::steady_clock::now();
-
-  auto write_all = [&]() -> std::optional<ExportError> {
-    auto writer = hal::session::SessionWriter::create(partial->string(), wo);
-    if (!writer) return ExportError{1, writer.error()};
-    // The samples with from <= time_s <= to, streamed (force.csv is in time order).
-    hal::session::ForceCursor cursor(session);
-    if (Status s = cursor.seek_after(std::nextafter(*from, -std::numeric_limits<double>::infinity())); !s)
-      return ExportError{1, s.error()};
-    for (std::vector<hal::ForceSample> chunk;; chunk.clear()) {
-      if (Status s = cursor.read_until(*to, chunk, kForceChunk); !s) return ExportError{1, s.error()};
-      if (chunk.empty()) break;
-      if (Status s = (*writer)->write_force(chunk); !s) return ExportError{1, s.error()};
-      force_written += static_cast<std::int64_t>(chunk.size());
-    }
-    hal::session::SessionVideoReader left(session, hal::SourceId::Left);
-    hal::session::SessionVideoReader right(session, hal::SourceId::Right);
-    for (std::int64_t p : positions) {
-      auto l = left.read(p);
-      if (!l) return ExportError{1, l.error()};
-      auto r = right.read(p);
-      if (!r) return ExportError{1, r.error()};
-      const auto& rec = frames[static_cast<std::size_t>(p)];
-      hal::StereoPair pair;
-      pair.index = rec.frame;
-      pair.left = {*l, rec.t_left_s, rec.frame, hal::SourceId::Left};
-      pair.right = {*r, rec.t_right_s, rec.frame, hal::SourceId::Right};
-      if (rec.force_serial) {
-        hal::ForceSample paired;  // the writer records only its serial
-        paired.serial = *rec.force_serial;
-        pair.force = paired;
-      }
-      if (Status s = (*writer)->write_pair(pair); !s) return ExportError{1, s.error()};
-    }
-    if (Status s = (*writer)->close(); !s) return ExportError{1, s.error()};
-    return std::nullopt;
-  };
-
-  std::optional<ExportError> failure = write_all();
+  std::int64_t force_written = 0;
+  std::optional<ExportError> failure = write_cut(session, *partial, wo, *from, *to, positions, force_written);
   if (!failure)
     if (Status s = io::publish(*partial, *out_dir); !s) failure = ExportError{1, s.error()};
   if (failure) {
