@@ -216,21 +216,105 @@ json::Value to_json(const SessionMetadata& m) {
   return j;
 }
 
-Result<SessionMetadata> metadata_from_json(const json::Value& j) {
-  using R = Result<SessionMetadata>;
-  if (!j.is_object()) return R::failure("session.json: not a JSON object");
+namespace {
+
+// format_version: an integer from 1 to this build's.
+Status read_format_version(const json::Value& j, SessionMetadata& m) {
   const json::Value* ver = json::find(j, "format_version");
-  if (!ver || !ver->is_number_integer()) return R::failure("session.json: missing integer format_version");
+  if (!ver || !ver->is_number_integer()) return Status::failure("session.json: missing integer format_version");
   const std::string version_text = json::dump(*ver, 0);
   if (ver->is_number_unsigned() ? ver->get<std::uint64_t>() > static_cast<std::uint64_t>(kFormatVersion)
                                 : ver->get<long long>() > kFormatVersion)
-    return R::failure("session.json: format_version " + version_text + " is newer than this build supports (" +
-                      std::to_string(kFormatVersion) + "); use a newer palpation");
-  if (ver->get<long long>() < 1) return R::failure("session.json: invalid format_version " + version_text);
-
-  SessionMetadata m;
-  UnknownMembers& u = m.unknown;
+    return Status::failure("session.json: format_version " + version_text + " is newer than this build supports (" +
+                           std::to_string(kFormatVersion) + "); use a newer palpation");
+  if (ver->get<long long>() < 1) return Status::failure("session.json: invalid format_version " + version_text);
   m.format_version = static_cast<int>(ver->get<long long>());
+  return Status::success();
+}
+
+Status read_video(const json::Value& v, SessionMetadata& m) {
+  Fields f(v, "video.");
+  f.string("codec", m.video.codec);
+  f.string("container", m.video.container);
+  f.integer("width", m.video.width);
+  f.integer("height", m.video.height);
+  f.boolean("color", m.video.color);
+  f.integer("frames_per_segment", m.video.frames_per_segment);
+  f.known("left_pattern");   // always left_%05d.mkv / right_%05d.mkv in this version
+  f.known("right_pattern");
+  if (!f.ok()) return Status::failure(f.error());
+  if (m.video.frames_per_segment < 1) return Status::failure("session.json: video.frames_per_segment must be >= 1");
+  if (m.video.width < 1 || m.video.height < 1) return Status::failure("session.json: video.width/height must be positive");
+  m.unknown.video = f.unknown();
+  return Status::success();
+}
+
+Status read_scenario(const json::Value& s, SessionMetadata& m) {
+  ScenarioRecord rec;
+  Fields f(s, "scenario.");
+  f.string("name", rec.name);
+  f.string("tumor", rec.tumor);
+  f.integer("seed", rec.seed, 0);
+  f.number("seconds", rec.seconds);
+  if (!f.ok()) return Status::failure(f.error());
+  if (const json::Value* tf = f.array("truth_files"))
+    for (const auto& e : *tf) {
+      if (!e.is_string()) return Status::failure("session.json: scenario.truth_files must be an array of strings");
+      rec.truth_files.push_back(e.get<std::string>());
+    }
+  if (!f.ok()) return Status::failure(f.error());
+  m.unknown.scenario = f.unknown();
+  m.scenario = rec;
+  return Status::success();
+}
+
+Status read_annotations(const json::Value& a, SessionMetadata& m) {
+  UnknownMembers& u = m.unknown;
+  Fields af(a, "annotations.");
+  if (const json::Value* t = af.array("templates")) {
+    for (const auto& e : *t) {
+      if (!e.is_object()) return Status::failure("session.json: annotations.templates[] entries must be objects");
+      TemplateAnnotation ta;
+      Fields f(e, "annotations.templates[].");
+      f.integer("frame", ta.frame);
+      f.string("eye", ta.eye);
+      f.number("x_px", ta.x_px);
+      f.number("y_px", ta.y_px);
+      f.integer("width_px", ta.width_px);
+      f.integer("height_px", ta.height_px);
+      f.string("label", ta.label);
+      if (!f.ok()) return Status::failure(f.error());
+      m.templates.push_back(ta);
+      u.templates.push_back(f.unknown());
+    }
+  }
+  if (const json::Value* p = af.array("palpated_points")) {
+    for (const auto& e : *p) {
+      if (!e.is_object()) return Status::failure("session.json: annotations.palpated_points[] entries must be objects");
+      PalpatedPointAnnotation pa;
+      Fields f(e, "annotations.palpated_points[].");
+      f.integer("frame", pa.frame);
+      f.number("x_px", pa.x_px);
+      f.number("y_px", pa.y_px);
+      f.string("label", pa.label);
+      if (!f.ok()) return Status::failure(f.error());
+      m.palpated_points.push_back(pa);
+      u.palpated_points.push_back(f.unknown());
+    }
+  }
+  if (!af.ok()) return Status::failure(af.error());
+  u.annotations = af.unknown();
+  return Status::success();
+}
+
+}  // namespace
+
+Result<SessionMetadata> metadata_from_json(const json::Value& j) {
+  using R = Result<SessionMetadata>;
+  if (!j.is_object()) return R::failure("session.json: not a JSON object");
+  SessionMetadata m;
+  if (Status st = read_format_version(j, m); !st) return R::failure(st.error());
+  UnknownMembers& u = m.unknown;
   Fields top(j, "");
   top.known("format_version");
   top.boolean("complete", m.complete);
@@ -260,21 +344,7 @@ Result<SessionMetadata> metadata_from_json(const json::Value& j) {
   const json::Value* v = top.object("video");
   if (!top.ok()) return R::failure(top.error());
   if (!v) return R::failure("session.json: missing video object");
-  {
-    Fields f(*v, "video.");
-    f.string("codec", m.video.codec);
-    f.string("container", m.video.container);
-    f.integer("width", m.video.width);
-    f.integer("height", m.video.height);
-    f.boolean("color", m.video.color);
-    f.integer("frames_per_segment", m.video.frames_per_segment);
-    f.known("left_pattern");   // always left_%05d.mkv / right_%05d.mkv in this version
-    f.known("right_pattern");
-    if (!f.ok()) return R::failure(f.error());
-    if (m.video.frames_per_segment < 1) return R::failure("session.json: video.frames_per_segment must be >= 1");
-    if (m.video.width < 1 || m.video.height < 1) return R::failure("session.json: video.width/height must be positive");
-    u.video = f.unknown();
-  }
+  if (Status st = read_video(*v, m); !st) return R::failure(st.error());
   if (const json::Value* c = top.object("counts")) {
     Fields f(*c, "counts.");
     f.integer("frames", m.frames, 0);
@@ -284,59 +354,10 @@ Result<SessionMetadata> metadata_from_json(const json::Value& j) {
     if (!f.ok()) return R::failure(f.error());
     u.counts = f.unknown();
   }
-  if (const json::Value* s = top.object("scenario")) {
-    ScenarioRecord rec;
-    Fields f(*s, "scenario.");
-    f.string("name", rec.name);
-    f.string("tumor", rec.tumor);
-    f.integer("seed", rec.seed, 0);
-    f.number("seconds", rec.seconds);
-    if (!f.ok()) return R::failure(f.error());
-    if (const json::Value* tf = f.array("truth_files"))
-      for (const auto& e : *tf) {
-        if (!e.is_string()) return R::failure("session.json: scenario.truth_files must be an array of strings");
-        rec.truth_files.push_back(e.get<std::string>());
-      }
-    if (!f.ok()) return R::failure(f.error());
-    u.scenario = f.unknown();
-    m.scenario = rec;
-  }
-  if (const json::Value* a = top.object("annotations")) {
-    Fields af(*a, "annotations.");
-    if (const json::Value* t = af.array("templates")) {
-      for (const auto& e : *t) {
-        if (!e.is_object()) return R::failure("session.json: annotations.templates[] entries must be objects");
-        TemplateAnnotation ta;
-        Fields f(e, "annotations.templates[].");
-        f.integer("frame", ta.frame);
-        f.string("eye", ta.eye);
-        f.number("x_px", ta.x_px);
-        f.number("y_px", ta.y_px);
-        f.integer("width_px", ta.width_px);
-        f.integer("height_px", ta.height_px);
-        f.string("label", ta.label);
-        if (!f.ok()) return R::failure(f.error());
-        m.templates.push_back(ta);
-        u.templates.push_back(f.unknown());
-      }
-    }
-    if (const json::Value* p = af.array("palpated_points")) {
-      for (const auto& e : *p) {
-        if (!e.is_object()) return R::failure("session.json: annotations.palpated_points[] entries must be objects");
-        PalpatedPointAnnotation pa;
-        Fields f(e, "annotations.palpated_points[].");
-        f.integer("frame", pa.frame);
-        f.number("x_px", pa.x_px);
-        f.number("y_px", pa.y_px);
-        f.string("label", pa.label);
-        if (!f.ok()) return R::failure(f.error());
-        m.palpated_points.push_back(pa);
-        u.palpated_points.push_back(f.unknown());
-      }
-    }
-    if (!af.ok()) return R::failure(af.error());
-    u.annotations = af.unknown();
-  }
+  if (const json::Value* s = top.object("scenario"))
+    if (Status st = read_scenario(*s, m); !st) return R::failure(st.error());
+  if (const json::Value* a = top.object("annotations"))
+    if (Status st = read_annotations(*a, m); !st) return R::failure(st.error());
   if (!top.ok()) return R::failure(top.error());
   u.top = top.unknown();
   return m;
