@@ -168,6 +168,84 @@ EyeVideo scan_eye(const SessionReader& r, const fs::path& root, SourceId eye) {
 
 }  // namespace
 
+Status SessionReader::index_force_csv(const fs::path& force_path, int& dropped_tail) {
+  std::error_code ec;
+  const bool force_present = fs::exists(force_path, ec);
+  const std::uintmax_t force_size = force_present ? fs::file_size(force_path, ec) : 0;
+  if (force_present && (ec || fs::is_directory(force_path, ec)))
+    return Status::failure(std::string(kForceCsv) + ": cannot read " + force_path.string());
+  if (!force_present || force_size == 0) {
+    truncated_ = true;
+    warnings_.push_back(std::string(kForceCsv) + ": missing or empty; the session is read without force samples");
+    return Status::success();
+  }
+  std::ifstream in(force_path, std::ios::binary);
+  if (!in) return Status::failure(std::string(kForceCsv) + ": cannot read " + force_path.string());
+  std::vector<ForceBlock>& blocks = force_blocks_;
+  bool have_previous = false;
+  std::uint64_t previous_serial = 0;
+  auto scan = scan_force_csv(in, [&](const ForceSample& s, std::uint64_t offset, std::size_t line) {
+    if (blocks.empty() || blocks.back().rows == kForceBlockRows) {
+      ForceBlock b;
+      b.offset = offset;
+      b.first_row = force_count_;
+      b.first_line = line;
+      b.first_time_s = s.time_s;
+      b.first_serial = s.serial;
+      blocks.push_back(b);
+    }
+    ForceBlock& b = blocks.back();
+    ++b.rows;
+    b.last_time_s = s.time_s;
+    b.last_serial = s.serial;
+    if (have_previous && s.serial <= previous_serial) force_serials_increasing_ = false;
+    have_previous = true;
+    previous_serial = s.serial;
+    ++force_count_;
+  });
+  if (!scan) return Status::failure(scan.error());
+  for (std::size_t i = 0; i < blocks.size(); ++i)
+    blocks[i].bytes = (i + 1 < blocks.size() ? blocks[i + 1].offset : scan->end_offset) - blocks[i].offset;
+  if (!blocks.empty()) {
+    force_first_time_s_ = blocks.front().first_time_s;
+    force_last_time_s_ = blocks.back().last_time_s;
+  }
+  dropped_tail = scan->dropped_tail;
+  return Status::success();
+}
+
+Status SessionReader::keep_replayable_pairs(const fs::path& root, std::vector<FrameRecord>& rows) {
+  const EyeVideo left = scan_eye(*this, root, SourceId::Left);
+  const EyeVideo right = scan_eye(*this, root, SourceId::Right);
+  video_left_ = left.frames;
+  video_right_ = right.frames;
+  const std::int64_t replayable =
+      std::min<std::int64_t>(static_cast<std::int64_t>(rows.size()), std::min(video_left_, video_right_));
+  for (const EyeVideo* e : {&left, &right}) {
+    if (e->damage.empty()) continue;
+    // Damage (not a recording cut short) that leaves nothing to replay is an error.
+    if (replayable == 0 && !rows.empty()) return Status::failure(e->damage + "; no stereo pair is replayable");
+    truncated_ = true;
+    warnings_.push_back(e->damage + "; replaying the first " + std::to_string(replayable) + " of " +
+                        std::to_string(rows.size()) + " pairs");
+  }
+  if (replayable < static_cast<std::int64_t>(rows.size())) {
+    truncated_ = true;
+    warnings_.push_back("frames.csv: " + std::to_string(rows.size() - static_cast<std::size_t>(replayable)) +
+                        " rows without video in both eyes (not replayable)");
+    rows.resize(static_cast<std::size_t>(replayable));
+  }
+  if (video_left_ > replayable || video_right_ > replayable)
+    warnings_.push_back("video holds frames beyond frames.csv (left " + std::to_string(video_left_) + ", right " +
+                        std::to_string(video_right_) + ", rows " + std::to_string(replayable) + ")");
+  if (meta_.complete && (meta_.frames != replayable || meta_.force_samples != force_count_)) {
+    truncated_ = true;
+    warnings_.push_back("session.json counts (" + std::to_string(meta_.frames) + " frames, " +
+                        std::to_string(meta_.force_samples) + " force samples) disagree with the files");
+  }
+  return Status::success();
+}
+
 Result<std::shared_ptr<const SessionReader>> SessionReader::open(const std::string& dir) {
   using R = Result<std::shared_ptr<const SessionReader>>;
   const fs::path root(dir);
@@ -202,83 +280,14 @@ Result<std::shared_ptr<const SessionReader>> SessionReader::open(const std::stri
   // force.csv is independent of the video: a session without it still replays its video.
   // It is scanned once (validated, indexed by block), never held whole.
   int dropped_force_tail = 0;
-  const fs::path force_path = root / kForceCsv;
-  const bool force_present = fs::exists(force_path, ec);
-  const std::uintmax_t force_size = force_present ? fs::file_size(force_path, ec) : 0;
-  if (force_present && (ec || fs::is_directory(force_path, ec)))
-    return R::failure(std::string(kForceCsv) + ": cannot read " + force_path.string());
-  if (!force_present || force_size == 0) {
-    r.truncated_ = true;
-    r.warnings_.push_back(std::string(kForceCsv) + ": missing or empty; the session is read without force samples");
-  } else {
-    std::ifstream in(force_path, std::ios::binary);
-    if (!in) return R::failure(std::string(kForceCsv) + ": cannot read " + force_path.string());
-    std::vector<ForceBlock>& blocks = r.force_blocks_;
-    bool have_previous = false;
-    std::uint64_t previous_serial = 0;
-    auto scan = scan_force_csv(in, [&](const ForceSample& s, std::uint64_t offset, std::size_t line) {
-      if (blocks.empty() || blocks.back().rows == kForceBlockRows) {
-        ForceBlock b;
-        b.offset = offset;
-        b.first_row = r.force_count_;
-        b.first_line = line;
-        b.first_time_s = s.time_s;
-        b.first_serial = s.serial;
-        blocks.push_back(b);
-      }
-      ForceBlock& b = blocks.back();
-      ++b.rows;
-      b.last_time_s = s.time_s;
-      b.last_serial = s.serial;
-      if (have_previous && s.serial <= previous_serial) r.force_serials_increasing_ = false;
-      have_previous = true;
-      previous_serial = s.serial;
-      ++r.force_count_;
-    });
-    if (!scan) return R::failure(scan.error());
-    for (std::size_t i = 0; i < blocks.size(); ++i)
-      blocks[i].bytes = (i + 1 < blocks.size() ? blocks[i + 1].offset : scan->end_offset) - blocks[i].offset;
-    if (!blocks.empty()) {
-      r.force_first_time_s_ = blocks.front().first_time_s;
-      r.force_last_time_s_ = blocks.back().last_time_s;
-    }
-    dropped_force_tail = scan->dropped_tail;
-  }
+  if (Status st = r.index_force_csv(root / kForceCsv, dropped_force_tail); !st) return R::failure(st.error());
   if (frames->dropped_tail || dropped_force_tail) {
     r.truncated_ = true;
     r.warnings_.push_back("dropped a partial last line (frames.csv: " + std::to_string(frames->dropped_tail) +
                           ", force.csv: " + std::to_string(dropped_force_tail) + ")");
   }
 
-  const EyeVideo left = scan_eye(r, root, SourceId::Left);
-  const EyeVideo right = scan_eye(r, root, SourceId::Right);
-  r.video_left_ = left.frames;
-  r.video_right_ = right.frames;
-  const std::int64_t replayable =
-      std::min<std::int64_t>(static_cast<std::int64_t>(rows.size()), std::min(r.video_left_, r.video_right_));
-  for (const EyeVideo* e : {&left, &right}) {
-    if (e->damage.empty()) continue;
-    // Damage (not a recording cut short) that leaves nothing to replay is an error.
-    if (replayable == 0 && !rows.empty()) return R::failure(e->damage + "; no stereo pair is replayable");
-    r.truncated_ = true;
-    r.warnings_.push_back(e->damage + "; replaying the first " + std::to_string(replayable) + " of " +
-                          std::to_string(rows.size()) + " pairs");
-  }
-  if (replayable < static_cast<std::int64_t>(rows.size())) {
-    r.truncated_ = true;
-    r.warnings_.push_back("frames.csv: " + std::to_string(rows.size() - static_cast<std::size_t>(replayable)) +
-                          " rows without video in both eyes (not replayable)");
-    rows.resize(static_cast<std::size_t>(replayable));
-  }
-  if (r.video_left_ > replayable || r.video_right_ > replayable)
-    r.warnings_.push_back("video holds frames beyond frames.csv (left " + std::to_string(r.video_left_) + ", right " +
-                          std::to_string(r.video_right_) + ", rows " + std::to_string(replayable) + ")");
-  if (r.meta_.complete && (r.meta_.frames != replayable ||
-                           r.meta_.force_samples != r.force_count_)) {
-    r.truncated_ = true;
-    r.warnings_.push_back("session.json counts (" + std::to_string(r.meta_.frames) + " frames, " +
-                          std::to_string(r.meta_.force_samples) + " force samples) disagree with the files");
-  }
+  if (Status st = r.keep_replayable_pairs(root, rows); !st) return R::failure(st.error());
   r.frames_ = std::move(rows);
   return R(std::shared_ptr<const SessionReader>(reader));
 }

@@ -15,6 +15,7 @@
 
 #include <opencv2/videoio.hpp>
 
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <memory>
@@ -76,6 +77,13 @@ class SessionReader {
   std::int64_t video_frames(SourceId eye) const { return eye == SourceId::Right ? video_right_ : video_left_; }
 
  private:
+  // open()'s steps. Scans force.csv once into the block index (a missing or empty one is a
+  // warning); `dropped_tail`: a partial last line left out.
+  Status index_force_csv(const std::filesystem::path& force_path, int& dropped_tail);
+  // Counts both eyes' video, keeps the rows that have a frame in both, and warns where the
+  // files disagree with each other or with session.json.
+  Status keep_replayable_pairs(const std::filesystem::path& root, std::vector<FrameRecord>& rows);
+
   std::string dir_;
   SessionMetadata meta_;
   std::vector<FrameRecord> frames_;
