@@ -63,6 +63,7 @@ struct Template {
   cv::Point2d position;        // last measured centre (NaN while lost)
   cv::Point2d last_good;       // last measured centre
   double scale = 1.0, rotation_deg = 0.0;
+  cv::Matx22d shape = cv::Matx22d::eye();  // the alignment's last linear part (affine)
   bool lost = false;
   bool previous_measured = false;  // the previous frame gave a position (an inter-frame displacement exists)
   int index = 0;
@@ -111,6 +112,32 @@ const SurfaceTrackerOptions& SurfaceTracker::options() const { return impl_->opt
 int SurfaceTracker::template_count() const { return static_cast<int>(impl_->templates.size()); }
 long long SurfaceTracker::frame() const { return impl_->frame; }
 
+Status SurfaceTracker::check_template(const cv::Mat& grey, cv::Point2d c) const {
+  const auto& o = impl_->options;
+  if (grey.empty() || grey.type() != CV_8UC1) return Status::failure("needs a grey 8-bit image");
+  if (!finite(c)) return Status::failure("not a number");
+  const int n = o.template_size_px;
+  const double half = (n - 1) / 2.0;
+  const int margin = o.gradient.margin();
+  const double keep = half + margin + 1;
+  if (c.x < keep || c.y < keep || c.x > grey.cols - 1 - keep || c.y > grey.rows - 1 - keep)
+    return Status::failure("its " + std::to_string(n) + "x" + std::to_string(n) +
+                           " template reaches the image border (keep " + numbers::format_fixed(keep, 0) +
+                           " px from the edges of the " + std::to_string(grey.cols) + "x" + std::to_string(grey.rows) +
+                           " image)");
+  const cv::Rect trect(static_cast<int>(std::lround(c.x - half)), static_cast<int>(std::lround(c.y - half)), n, n);
+  if (saturated_fraction(grey, trect, o.saturation_level) > o.max_saturated_fraction)
+    return Status::failure("mostly specular highlight (saturated pixels)");
+  cv::Mat g;
+  tracking::GradientMagnitude gm(o.gradient);
+  gm.compute(grey, trect, g);
+  const double energy = tracking::mean_gradient(g);
+  if (energy < o.min_mean_gradient)
+    return Status::failure("too little texture to track (mean gradient " + numbers::format_fixed(energy, 1) +
+                           ", needs " + numbers::format_fixed(o.min_mean_gradient, 1) + ")");
+  return Status::success();
+}
+
 Result<std::vector<TemplateSample>> SurfaceTracker::initialize(const cv::Mat& grey,
                                                                 const std::vector<cv::Point2d>& clicks) {
   using R = Result<std::vector<TemplateSample>>;
@@ -119,7 +146,6 @@ Result<std::vector<TemplateSample>> SurfaceTracker::initialize(const cv::Mat& gr
   if (grey.empty() || grey.type() != CV_8UC1) return R::failure("surface tracker: needs a grey 8-bit image");
   if (clicks.empty()) return R::failure("no templates: click at least one point");
   const int n = o.template_size_px;
-  const double half = (n - 1) / 2.0;
   const int margin = o.gradient.margin();
   m.templates.clear();
   m.samples.clear();
@@ -127,12 +153,7 @@ Result<std::vector<TemplateSample>> SurfaceTracker::initialize(const cv::Mat& gr
     const cv::Point2d c = clicks[i];
     const std::string name = "template " + std::to_string(i) + " at " + point_text(c);
     if (!finite(c)) return R::failure(name + ": not a number");
-    const double keep = half + margin + 1;
-    if (c.x < keep || c.y < keep || c.x > grey.cols - 1 - keep || c.y > grey.rows - 1 - keep)
-      return R::failure(name + ": its " + std::to_string(n) + "x" + std::to_string(n) +
-                        " template reaches the image border (keep " + numbers::format_fixed(keep, 0) +
-                        " px from the edges of the " + std::to_string(grey.cols) + "x" + std::to_string(grey.rows) +
-                        " image)");
+    if (Status ok = check_template(grey, c); !ok) return R::failure(name + ": " + ok.error());
     for (std::size_t j = 0; j < i; ++j)
       if (cv::norm(clicks[j] - c) < o.min_separation_px)
         return R::failure(name + ": the same spot as template " + std::to_string(j) +
@@ -148,19 +169,18 @@ Result<std::vector<TemplateSample>> SurfaceTracker::initialize(const cv::Mat& gr
     cv::Mat g;
     t->gradient.compute(big, cv::Rect(margin, margin, 2 * n, 2 * n), g);
     t->reference_gradient = g.clone();
-    const cv::Rect inner(n / 2, n / 2, n, n);
-    if (tracking::mean_gradient(t->reference_gradient(inner)) < o.min_mean_gradient)
-      return R::failure(name + ": too little texture to track (mean gradient " +
-                        numbers::format_fixed(tracking::mean_gradient(t->reference_gradient(inner)), 1) + ", needs " +
-                        numbers::format_fixed(o.min_mean_gradient, 1) + ")");
-    const cv::Rect trect(static_cast<int>(std::lround(c.x - half)), static_cast<int>(std::lround(c.y - half)), n, n);
-    if (saturated_fraction(grey, trect, o.saturation_level) > o.max_saturated_fraction)
-      return R::failure(name + ": mostly specular highlight (saturated pixels)");
     if (o.refine_alignment) {
       tracking::TemplateAlignmentOptions a = o.alignment;
       a.template_size = n;
       t->aligner = tracking::TemplateAligner(a);
-      t->aligner.set_reference(t->reference_grey);
+      cv::Mat weights;
+      if (o.alignment_weight_sigma_px > 0.0) {
+        const cv::Mat g1 = cv::getGaussianKernel(2 * n, o.alignment_weight_sigma_px, CV_32F);
+        weights = g1 * g1.t();
+        weights /= weights.at<float>(n, n) > 0 ? static_cast<double>(weights.at<float>(n - 1, n - 1)) : 1.0;
+        cv::min(weights, 1.0, weights);
+      }
+      t->aligner.set_reference(t->reference_grey, weights);
     } else {
       tracking::LogPolarOptions lp;
       lp.template_size = n;
@@ -238,6 +258,7 @@ TemplateSample SurfaceTracker::Impl::step(Template& t, const cv::Mat& grey) cons
     s.widened = true;
   }
   double scale = t.scale, rotation = t.rotation_deg;
+  cv::Matx22d shape = tracking::linear_of(t.scale, t.rotation_deg);
   if (finite(found)) {
     const cv::Rect trect(static_cast<int>(std::lround(found.x - half)), static_cast<int>(std::lround(found.y - half)), n, n);
     if ((trect & cv::Rect(0, 0, grey.cols, grey.rows)) != trect) {
@@ -252,9 +273,10 @@ TemplateSample SurfaceTracker::Impl::step(Template& t, const cv::Mat& grey) cons
   }
   if (finite(found) && o.refine_alignment) {
     // Joint refinement of position, scale and rotation (inverse-compositional, similarity).
-    const tracking::AlignmentResult a = t.aligner.align(grey, tracking::Similarity{found, t.scale, t.rotation_deg});
+    const tracking::AlignmentResult a = t.aligner.align(grey, found, t.shape);
     if (a.usable() && a.zncc >= o.min_aligned_score) {
       found = a.transform.centre;
+      shape = a.linear;
       scale = a.transform.scale;
       rotation = a.transform.rotation_deg;
       score = a.zncc;
@@ -294,6 +316,7 @@ TemplateSample SurfaceTracker::Impl::step(Template& t, const cv::Mat& grey) cons
   s.position_px = found;
   s.scale = t.scale = scale;
   s.rotation_deg = t.rotation_deg = rotation;
+  t.shape = shape;
   // Predictors: the BMFLC learns the inter-frame displacement d(n) (eq. 3.4, 3.14-3.17),
   // the constant-velocity filter the position.
   if (t.previous_measured) {

@@ -42,16 +42,24 @@ struct SurfaceTrackerOptions {
   double saturation_level = 250.0;    // grey level counted as specular
   double max_saturated_fraction = 0.2;
   // Refinement of the NCC match by the tracking library's inverse-compositional alignment
-  // under a similarity (it also gives the template update's scale and rotation each frame).
+  // (it also gives the template update's scale and rotation each frame). Affine by default:
+  // the lung stretches anisotropically (a similarity cannot follow that, and its centre is
+  // then biased by a few tenths of a pixel).
   bool refine_alignment = true;
   tracking::TemplateAlignmentOptions alignment = [] {
     tracking::TemplateAlignmentOptions o;
     o.template_size = 50;
+    o.affine = true;
+    o.min_mask = 0.05;  // with the Gaussian weights below: out to ~2.4 sigma
     o.max_shift_px = 3.0;
     o.max_rotation_change_deg = 6.0;
     o.min_zncc = 0.5;
     return o;
   }();
+  // Gaussian weights (sigma, px) on the aligned pixels, centred on the landmark: the surface
+  // deforms non-affinely across a 50x50 template near a stiffness change (the stiff patch's
+  // edge), and the centre's own motion is what is tracked. 0: uniform weights.
+  double alignment_weight_sigma_px = 8.0;
   // Without the refinement: Fourier-Mellin scale/rotation update every this many frames
   // (one pass from the last estimate; staggered over the templates).
   int log_polar_every_frames = 5;
@@ -93,6 +101,9 @@ class SurfaceTracker {
   // Templates at the clicks (template i = click i) on the first frame (CV_8UC1). Refuses a
   // template reaching out of the image, two clicks on the same spot and a textureless or
   // specular template, naming the click. Returns frame 0's samples (the clicks themselves).
+  // Whether a template at `click` can be tracked in `grey` (border, texture, highlight); the
+  // one-line reason when not. initialize() refuses what this refuses.
+  Status check_template(const cv::Mat& grey, cv::Point2d click) const;
   Result<std::vector<TemplateSample>> initialize(const cv::Mat& grey, const std::vector<cv::Point2d>& clicks);
   // The next frame (CV_8UC1, same size); one sample per template.
   std::vector<TemplateSample> track(const cv::Mat& grey);
