@@ -38,3 +38,12 @@ endif()
 if(TARGET bench_stiffness)
   target_link_libraries(bench_stiffness PRIVATE palpation::pipeline)
 endif()
+
+# bench_surface puts cv::TrackerCSRT beside the surface tracker when the contrib module exists.
+if(TARGET bench_surface)
+  find_package(OpenCV QUIET COMPONENTS tracking)
+  if(OpenCV_FOUND AND TARGET opencv_tracking)
+    target_link_libraries(bench_surface PRIVATE opencv_tracking)
+    target_compile_definitions(bench_surface PRIVATE PALPATION_HAVE_OPENCV_TRACKING=1)
+  endif()
+endif()

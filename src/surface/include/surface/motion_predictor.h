@@ -76,7 +76,11 @@ class BmflcKalman {
 struct ConstantVelocityOptions {
   double frame_rate_hz = 30.0;
   double measurement_variance_px2 = 0.01;     // same R as the BMFLC's
-  double acceleration_variance_px2_s4 = 400.0;  // white-acceleration process noise (px/s^2)^2
+  // White-acceleration process noise, (px/s^2)^2. Chosen to give the baseline its best case,
+  // not a strawman: on the unit test's lung-like motion (35 px breathing, 5 px heart at
+  // 1.6 Hz, 30 fps) a sweep 4e2 .. 1e8 gave NRMSE 0.40 (4e2), 0.090 (4e4), 0.057 (1e6, best),
+  // 0.084 (1e8); docs/surface.md.
+  double acceleration_variance_px2_s4 = 1e6;
   double initial_velocity_variance = 1e4;     // (px/s)^2: unknown at the start
 };
 
