@@ -179,6 +179,9 @@ std::string summary_json(const SurfaceReport& r, const std::string& input, std::
     o["frames_ok"] = t.ok;
     o["frames_lost"] = t.lost;
     o["frames_reacquired"] = t.reacquired;
+    J reasons = J::object();
+    for (const auto& [reason, n] : t.loss_reasons) reasons[reason] = n;
+    o["loss_reasons"] = reasons;
     J dom = J::object(), resp = J::object(), card = J::object(), nb = J::object(), nc = J::object();
     const AxisReport* ax[2] = {&t.x, &t.y};
     const char* names[2] = {"x", "y"};

@@ -67,15 +67,15 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-struct Result {
+struct BenchRun {
   double ms = 0, p90 = 0, rmse = NAN;
   int lost = 0;
 };
 
 // Tracks `clicks` over the frames; median and 90th-percentile ms per frame, RMSE against the
 // truth for the first `truth_count` templates (the landmarks).
-Result run(const Frames& f, const std::vector<cv::Point2d>& clicks, const SurfaceTrackerOptions& o, int truth_count) {
-  Result r;
+BenchRun run(const Frames& f, const std::vector<cv::Point2d>& clicks, const SurfaceTrackerOptions& o, int truth_count) {
+  BenchRun r;
   auto tr = SurfaceTracker::create(o);
   if (!tr.ok() || !tr->initialize(f.grey[0], clicks).ok()) {
     std::fprintf(stderr, "initialisation failed\n");
@@ -106,13 +106,14 @@ Result run(const Frames& f, const std::vector<cv::Point2d>& clicks, const Surfac
   return r;
 }
 
-// n template centres on a lattice over the trackable part of the image (after the landmarks).
+// n template centres on a lattice over the middle of the image, where the moving lung keeps
+// them in view (a template that leaves the image is lost and searches widened windows).
 std::vector<cv::Point2d> many(const Frames& f, int n, const SurfaceTracker& checker) {
   std::vector<cv::Point2d> p;
   for (double step = 60; step >= 10 && static_cast<int>(p.size()) < n; step -= 2) {
     p.clear();
-    for (double y = 40; y < 440 && static_cast<int>(p.size()) < n; y += step)
-      for (double x = 40; x < 600 && static_cast<int>(p.size()) < n; x += step)
+    for (double y = 90; y < 390 && static_cast<int>(p.size()) < n; y += step)
+      for (double x = 110; x < 530 && static_cast<int>(p.size()) < n; x += step)
         if (checker.check_template(f.grey[0], {x, y})) p.emplace_back(x, y);
   }
   return p;
@@ -141,7 +142,7 @@ int main() {
         const auto pts = many(f, n, *checker);
         if (static_cast<int>(pts.size()) < n) break;
         std::printf("  %s\n", load().c_str());
-        const Result r = run(f, pts, o, 0);
+        const BenchRun r = run(f, pts, o, 0);
         std::printf("  threads %d, %s: %3d templates  %6.2f / %6.2f ms  (%d lost samples)\n", threads,
                     refine ? "NCC + affine alignment" : "NCC + Fourier-Mellin (thesis)", n, r.ms, r.p90, r.lost);
         if (r.ms <= 33.0) best = n;
@@ -160,9 +161,9 @@ int main() {
     o500.window_px = 500;
     o500.max_window_px = 500;
     std::printf("  %s\n", load().c_str());
-    const Result a = run(f, landmarks, o150, 16);
+    const BenchRun a = run(f, landmarks, o150, 16);
     std::printf("  %s\n", load().c_str());
-    const Result b = run(f, landmarks, o500, 16);
+    const BenchRun b = run(f, landmarks, o500, 16);
     std::printf("  %s: 150x150 %.2f ms RMSE %.3f px lost %d | 500x500 %.2f ms RMSE %.3f px lost %d | speed-up %.1fx\n",
                 refine ? "NCC + affine alignment" : "NCC + Fourier-Mellin", a.ms, a.rmse, a.lost, b.ms, b.rmse, b.lost,
                 b.ms / a.ms);
@@ -174,7 +175,7 @@ int main() {
   SurfaceTrackerOptions o1;
   o1.threads = 1;
   std::printf("  %s\n", load().c_str());
-  const Result ours = run(f, six, o1, 6);
+  const BenchRun ours = run(f, six, o1, 6);
   std::printf("  SurfaceTracker, 6 templates: %.2f ms per frame, RMSE %.3f px\n", ours.ms, ours.rmse);
 #ifdef PALPATION_HAVE_OPENCV_TRACKING
   {

@@ -45,6 +45,7 @@ SurfaceReport analyze_surface(const std::vector<std::vector<TemplateSample>>& fr
       const TemplateSample& s = f[i];
       t.ok += s.status == TrackStatus::ok;
       t.lost += s.status == TrackStatus::lost;
+      if (s.status == TrackStatus::lost) ++t.loss_reasons[tracking::to_string(s.reason)];
       t.reacquired += s.status == TrackStatus::reacquired;
       const bool has = s.has_position();
       tracks[i].push_back(has ? s.position_px : cv::Point2d(kNaN, kNaN));

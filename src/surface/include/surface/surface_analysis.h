@@ -8,6 +8,8 @@
 #include "surface/strain.h"
 #include "surface/surface_tracker.h"
 
+#include <limits>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -28,15 +30,16 @@ struct AxisReport {
   Spectrum psd;                     // of the displacement (lost frames interpolated)
   std::vector<SpectralPeak> peaks;  // strongest first
   MotionComponents components;
-  double nrmse_bmflc = 0.0;         // inter-frame displacement prediction (NaN: too short)
-  double nrmse_cv = 0.0;
-  double displacement_range_px = 0.0;
+  double nrmse_bmflc = std::numeric_limits<double>::quiet_NaN();  // inter-frame displacement prediction (NaN: too short)
+  double nrmse_cv = std::numeric_limits<double>::quiet_NaN();
+  double displacement_range_px = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct TemplateReport {
   int index = 0;
   cv::Point2d reference_px;
   int ok = 0, lost = 0, reacquired = 0;
+  std::map<std::string, int> loss_reasons;  // lost frames per reason (tracking::to_string(LossReason))
   AxisReport x, y;
   bool analysed = false;  // false when too few tracked frames for a spectrum
 };
