@@ -3,6 +3,7 @@
 // predictions, PSD, lateral strain of template pairs and, over a scan region, the damping map
 // and the most likely stiff region. See docs/surface.md.
 #include "cli/commands.h"
+#include "cli/frame_sources.h"
 
 #include <core/numbers.h>
 #include <hal/session/json.h>
@@ -42,71 +43,6 @@ const std::vector<OptionSpec> kSpecs = {
     {"out", "DIR", "output folder: tracks.csv, strain.csv, psd.csv, summary.json, *.png", true},
 };
 
-// One image stream with its times.
-class Source {
- public:
-  virtual ~Source() = default;
-  virtual bool next(cv::Mat& image, double& time_s, std::string& error) = 0;
-};
-
-class ListSource final : public Source {
- public:
-  ListSource(std::vector<std::string> files, double fps) : files_(std::move(files)), fps_(fps) {}
-  bool next(cv::Mat& image, double& t, std::string& error) override {
-    if (i_ >= files_.size()) return false;
-    image = cv::imread(files_[i_], cv::IMREAD_UNCHANGED);
-    if (image.empty()) {
-      error = files_[i_] + ": cannot read image";
-      return false;
-    }
-    t = static_cast<double>(i_++) / fps_;
-    return true;
-  }
-
- private:
-  std::vector<std::string> files_;
-  double fps_;
-  std::size_t i_ = 0;
-};
-
-class CaptureSource final : public Source {
- public:
-  CaptureSource(cv::VideoCapture cap, double fps) : cap_(std::move(cap)), fps_(fps) {}
-  bool next(cv::Mat& image, double& t, std::string&) override {
-    if (!cap_.read(image) || image.empty()) return false;
-    t = static_cast<double>(i_++) / fps_;
-    return true;
-  }
-
- private:
-  cv::VideoCapture cap_;
-  double fps_;
-  long long i_ = 0;
-};
-
-class LeftViewSource final : public Source {
- public:
-  explicit LeftViewSource(std::shared_ptr<const hal::session::SessionReader> s)
-      : session_(s), reader_(s, hal::SourceId::Left) {}
-  bool next(cv::Mat& image, double& t, std::string& error) override {
-    const auto& frames = session_->frames();
-    if (p_ >= static_cast<std::int64_t>(frames.size())) return false;
-    auto r = reader_.read(p_);
-    if (!r.ok()) {
-      error = r.error();
-      return false;
-    }
-    image = *r;
-    t = frames[static_cast<std::size_t>(p_++)].t_left_s;
-    return true;
-  }
-
- private:
-  std::shared_ptr<const hal::session::SessionReader> session_;
-  hal::session::SessionVideoReader reader_;
-  std::int64_t p_ = 0;
-};
-
 Result<std::vector<cv::Point2d>> parse_clicks(const std::string& text) {
   using R = Result<std::vector<cv::Point2d>>;
   std::vector<cv::Point2d> out;
@@ -136,17 +72,6 @@ Result<cv::Rect2d> parse_region(const std::string& text) {
   }
   if (!(v[2] > 0 && v[3] > 0)) return Result<cv::Rect2d>::failure("--scan-region: width and height must be positive");
   return cv::Rect2d(v[0], v[1], v[2], v[3]);
-}
-
-void to_grey(const cv::Mat& in, cv::Mat& out) {
-  if (in.channels() == 3)
-    cv::cvtColor(in, out, cv::COLOR_BGR2GRAY);
-  else if (in.channels() == 4)
-    cv::cvtColor(in, out, cv::COLOR_BGRA2GRAY);
-  else if (in.depth() != CV_8U)
-    in.convertTo(out, CV_8U, in.depth() == CV_16U ? 1.0 / 256.0 : 1.0);
-  else
-    out = in;
 }
 
 const char* status_text(TrackStatus s) { return tracking::to_string(s); }
@@ -256,6 +181,120 @@ cv::Mat stack(const cv::Mat& a, const cv::Mat& b) {
   return out;
 }
 
+// The scan region's lattice points that can be tracked (not at a click, not at the border,
+// textured) become templates after the clicks; their scan pairs follow the --pairs ones.
+Status add_scan_templates(const SurfaceTracker& tracker, const cv::Mat& grey, const cv::Rect2d& region,
+                          std::vector<cv::Point2d>& all_clicks, std::vector<TemplatePair>& pairs,
+                          std::vector<std::string>& warnings) {
+  const std::size_t pairs_before = pairs.size();
+  const ScanLayout layout = scan_layout(region);
+  std::vector<int> index(layout.points.size(), -1);
+  int skipped = 0;
+  for (std::size_t i = 0; i < layout.points.size(); ++i) {
+    bool near_click = false;
+    for (const auto& c : all_clicks) near_click |= cv::norm(c - layout.points[i]) < tracker.options().min_separation_px;
+    if (near_click || !tracker.check_template(grey, layout.points[i])) {
+      ++skipped;
+      continue;
+    }
+    index[i] = static_cast<int>(all_clicks.size());
+    all_clicks.push_back(layout.points[i]);
+  }
+  for (const auto& p : layout.pairs)
+    if (index[static_cast<std::size_t>(p.a)] >= 0 && index[static_cast<std::size_t>(p.b)] >= 0)
+      pairs.push_back({index[static_cast<std::size_t>(p.a)], index[static_cast<std::size_t>(p.b)]});
+  if (skipped > 0)
+    warnings.push_back("scan region: " + std::to_string(skipped) + " of " + std::to_string(layout.points.size()) +
+                       " lattice points left out (border, no texture or highlight)");
+  if (pairs.size() == pairs_before)
+    return Status::failure("--scan-region: no trackable template pair fits in the region (lattice step 50 px)");
+  return Status::success();
+}
+
+// strain.csv: frame,time_s,pair,strain.
+std::string strain_csv(const SurfaceReport& report, const std::vector<double>& times) {
+  std::ostringstream strain;
+  strain.imbue(std::locale::classic());
+  strain << "frame,time_s,pair,strain\n";
+  for (std::size_t k = 0; k < times.size(); ++k)
+    for (std::size_t p = 0; p < report.pairs.size(); ++p)
+      strain << k << ',' << numbers::format_fixed(times[k], 4) << ',' << p << ','
+             << numbers::format_fixed(report.pairs[p].series[k], 6) << '\n';
+  return strain.str();
+}
+
+// psd.csv: template,axis,freq_hz,power.
+std::string psd_csv(const SurfaceReport& report) {
+  std::ostringstream psd;
+  psd.imbue(std::locale::classic());
+  psd << "template,axis,freq_hz,power\n";
+  for (const auto& tr : report.templates) {
+    const AxisReport* ax[2] = {&tr.x, &tr.y};
+    for (int a = 0; a < 2; ++a)
+      for (std::size_t b = 0; b < ax[a]->psd.power.size(); ++b)
+        psd << tr.index << ',' << (a == 0 ? "x" : "y") << ',' << numbers::format_fixed(ax[a]->psd.frequency_hz[b], 4)
+            << ',' << numbers::format_general(ax[a]->psd.power[b], 6) << '\n';
+  }
+  return psd.str();
+}
+
+// displacement.png, psd.png, strain.png (the clicked templates, or all when there are only
+// scan templates, up to 8; the first 8 pairs) and damping_map.png with a scan region.
+bool write_plots(const fs::path& dir, const SurfaceReport& report, const std::vector<std::vector<TemplateSample>>& frames,
+                 const std::vector<double>& times, std::size_t clicked, const std::vector<TemplatePair>& pairs,
+                 const cv::Mat& first_bgr) {
+  const std::size_t shown = std::min<std::size_t>(8, clicked == 0 ? report.templates.size() : clicked);
+  std::vector<PlotSeries> dx, dy, pw;
+  std::vector<double> fx;
+  for (std::size_t i = 0; i < shown; ++i) {
+    PlotSeries sx{"T" + std::to_string(i) + " x", {}}, sy{"T" + std::to_string(i) + " y", {}};
+    for (const auto& f : frames) {
+      sx.y.push_back(f[i].has_position() ? f[i].position_px.x - frames[0][i].position_px.x : NAN);
+      sy.y.push_back(f[i].has_position() ? f[i].position_px.y - frames[0][i].position_px.y : NAN);
+    }
+    dx.push_back(std::move(sx));
+    dy.push_back(std::move(sy));
+    if (fx.empty()) fx = report.templates[i].x.psd.frequency_hz;
+    if (report.templates[i].x.psd.power.size() == fx.size())
+      pw.push_back({"T" + std::to_string(i) + " x", report.templates[i].x.psd.power});
+  }
+  std::vector<PlotSeries> st;
+  for (std::size_t p = 0; p < std::min<std::size_t>(8, report.pairs.size()); ++p) {
+    const auto& pr = pairs[p];
+    st.push_back({"T" + std::to_string(pr.a) + "-T" + std::to_string(pr.b), report.pairs[p].series});
+  }
+  PlotOptions po;
+  po.x_label = "time (s)";
+  po.y_label = "displacement x (px)";
+  po.title = "Template displacement in x (thesis fig. 3.5)";
+  const cv::Mat px_plot = line_plot(times, dx, po);
+  po.y_label = "displacement y (px)";
+  po.title = "Template displacement in y (thesis fig. 3.6)";
+  const cv::Mat py_plot = line_plot(times, dy, po);
+  PlotOptions pp;
+  pp.title = "Welch PSD of the x displacement (thesis fig. 3.7)";
+  pp.x_label = "frequency (Hz)";
+  pp.y_label = "px^2/Hz (log10)";
+  pp.log_y = true;
+  PlotOptions sp;
+  sp.title = "Lateral strain eq. 3.18 (thesis fig. 3.14)";
+  sp.x_label = "time (s)";
+  sp.y_label = "strain";
+  try {
+    bool ok = cv::imwrite((dir / "displacement.png").string(), stack(px_plot, py_plot)) &&
+              cv::imwrite((dir / "psd.png").string(), line_plot(fx, pw, pp)) &&
+              cv::imwrite((dir / "strain.png").string(), line_plot(times, st, sp));
+    if (ok && report.map) {
+      std::vector<cv::Point2d> refs;
+      for (const auto& tr : report.templates) refs.push_back(tr.reference_px);
+      ok = cv::imwrite((dir / "damping_map.png").string(), damping_overlay(first_bgr, *report.map, refs));
+    }
+    return ok;
+  } catch (const cv::Exception&) {
+    return false;
+  }
+}
+
 }  // namespace
 
 int run_surface(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
@@ -303,8 +342,8 @@ int run_surface(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
     pairs = *p;
   }
 
-  // Input.
-  std::unique_ptr<Source> source;
+  // Input: the session's left view, or a video / image glob.
+  std::unique_ptr<FrameSource> source;
   double fps = *fps_opt;
   std::string input;
   if (use_session) {
@@ -312,21 +351,13 @@ int run_surface(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
     auto session = hal::session::SessionReader::open(input);
     if (!session.ok()) return fail(session.error(), 2);
     if (!args->has("fps") && (*session)->metadata().fps > 0) fps = (*session)->metadata().fps;
-    source = std::make_unique<LeftViewSource>(*session);
+    source = session_eye_source(*session, hal::SourceId::Left);
   } else {
     input = *args->get("video");
-    if (input.find_first_of("*?[") != std::string::npos) {
-      auto files = tracking::expand_glob(input);
-      if (!files.ok()) return fail("--video: " + files.error(), 2);
-      source = std::make_unique<ListSource>(std::move(*files), fps);
-    } else {
-      if (!std::ifstream(input)) return fail("--video: " + input + ": no such file", 2);
-      cv::VideoCapture cap(input);
-      if (!cap.isOpened()) return fail("--video: " + input + ": not a readable video", 2);
-      const double vf = cap.get(cv::CAP_PROP_FPS);
-      if (!args->has("fps") && vf > 0 && std::isfinite(vf)) fps = vf;
-      source = std::make_unique<CaptureSource>(std::move(cap), fps);
-    }
+    auto opened = open_frame_source("video", input, fps, args->has("fps"));
+    if (!opened.ok()) return fail(opened.error(), 2);
+    source = std::move(opened->source);
+    fps = opened->fps;
   }
 
   SurfaceTrackerOptions to;
@@ -365,29 +396,9 @@ int run_surface(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
           return fail("--click: template " + std::to_string(i) + " at (" + numbers::format_general((*clicks)[i].x) + "," +
                           numbers::format_general((*clicks)[i].y) + "): " + ok.error(),
                       2);
-      if (region) {
-        const ScanLayout layout = scan_layout(*region);
-        std::vector<int> index(layout.points.size(), -1);
-        int skipped = 0;
-        for (std::size_t i = 0; i < layout.points.size(); ++i) {
-          bool near_click = false;
-          for (const auto& c : all_clicks) near_click |= cv::norm(c - layout.points[i]) < to.min_separation_px;
-          if (near_click || !tracker->check_template(grey, layout.points[i])) {
-            ++skipped;
-            continue;
-          }
-          index[i] = static_cast<int>(all_clicks.size());
-          all_clicks.push_back(layout.points[i]);
-        }
-        for (const auto& p : layout.pairs)
-          if (index[static_cast<std::size_t>(p.a)] >= 0 && index[static_cast<std::size_t>(p.b)] >= 0)
-            pairs.push_back({index[static_cast<std::size_t>(p.a)], index[static_cast<std::size_t>(p.b)]});
-        if (skipped > 0)
-          warnings.push_back("scan region: " + std::to_string(skipped) + " of " + std::to_string(layout.points.size()) +
-                             " lattice points left out (border, no texture or highlight)");
-        if (static_cast<int>(pairs.size()) == scan_pairs_from)
-          return fail("--scan-region: no trackable template pair fits in the region (lattice step 50 px)", 2);
-      }
+      if (region)
+        if (Status st = add_scan_templates(*tracker, grey, *region, all_clicks, pairs, warnings); !st)
+          return fail(st.error(), 2);
       auto init = tracker->initialize(grey, all_clicks);
       if (!init.ok()) return fail("--click: " + init.error(), 2);
       s = *init;
@@ -414,77 +425,11 @@ int run_surface(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   const SurfaceReport report = analyze_surface(frames, fps, pairs, region ? *region : cv::Rect2d(), {});
   warnings.insert(warnings.end(), report.warnings.begin(), report.warnings.end());
 
-  std::ostringstream strain, psd;
-  strain.imbue(std::locale::classic());
-  psd.imbue(std::locale::classic());
-  strain << "frame,time_s,pair,strain\n";
-  for (std::size_t k = 0; k < frames.size(); ++k)
-    for (std::size_t p = 0; p < report.pairs.size(); ++p)
-      strain << k << ',' << numbers::format_fixed(times[k], 4) << ',' << p << ','
-             << numbers::format_fixed(report.pairs[p].series[k], 6) << '\n';
-  psd << "template,axis,freq_hz,power\n";
-  for (const auto& tr : report.templates) {
-    const AxisReport* ax[2] = {&tr.x, &tr.y};
-    for (int a = 0; a < 2; ++a)
-      for (std::size_t b = 0; b < ax[a]->psd.power.size(); ++b)
-        psd << tr.index << ',' << (a == 0 ? "x" : "y") << ',' << numbers::format_fixed(ax[a]->psd.frequency_hz[b], 4)
-            << ',' << numbers::format_general(ax[a]->psd.power[b], 6) << '\n';
-  }
-
-  // Plots: the clicked templates (all of them when only scan templates exist, up to 8).
-  const std::size_t shown = std::min<std::size_t>(8, clicks->empty() ? report.templates.size() : clicks->size());
-  std::vector<PlotSeries> dx, dy, pw;
-  std::vector<double> fx;
-  for (std::size_t i = 0; i < shown; ++i) {
-    PlotSeries sx{"T" + std::to_string(i) + " x", {}}, sy{"T" + std::to_string(i) + " y", {}};
-    for (const auto& f : frames) {
-      sx.y.push_back(f[i].has_position() ? f[i].position_px.x - frames[0][i].position_px.x : NAN);
-      sy.y.push_back(f[i].has_position() ? f[i].position_px.y - frames[0][i].position_px.y : NAN);
-    }
-    dx.push_back(std::move(sx));
-    dy.push_back(std::move(sy));
-    if (fx.empty()) fx = report.templates[i].x.psd.frequency_hz;
-    if (report.templates[i].x.psd.power.size() == fx.size())
-      pw.push_back({"T" + std::to_string(i) + " x", report.templates[i].x.psd.power});
-  }
-  std::vector<PlotSeries> st;
-  for (std::size_t p = 0; p < std::min<std::size_t>(8, report.pairs.size()); ++p) {
-    const auto& pr = pairs[p];
-    st.push_back({"T" + std::to_string(pr.a) + "-T" + std::to_string(pr.b), report.pairs[p].series});
-  }
-  PlotOptions po;
-  po.x_label = "time (s)";
-  po.y_label = "displacement x (px)";
-  po.title = "Template displacement in x (thesis fig. 3.5)";
-  const cv::Mat px_plot = line_plot(times, dx, po);
-  po.y_label = "displacement y (px)";
-  po.title = "Template displacement in y (thesis fig. 3.6)";
-  const cv::Mat py_plot = line_plot(times, dy, po);
-  PlotOptions pp;
-  pp.title = "Welch PSD of the x displacement (thesis fig. 3.7)";
-  pp.x_label = "frequency (Hz)";
-  pp.y_label = "px^2/Hz (log10)";
-  pp.log_y = true;
-  PlotOptions sp;
-  sp.title = "Lateral strain eq. 3.18 (thesis fig. 3.14)";
-  sp.x_label = "time (s)";
-  sp.y_label = "strain";
-  bool ok = false;
-  try {
-    ok = write_text(dir / "strain.csv", strain.str()) && write_text(dir / "psd.csv", psd.str()) &&
-         write_text(dir / "summary.json", summary_json(report, input, frames.size(), fps, static_cast<int>(clicks->size()),
-                                                       pairs, scan_pairs_from, warnings)) &&
-         cv::imwrite((dir / "displacement.png").string(), stack(px_plot, py_plot)) &&
-         cv::imwrite((dir / "psd.png").string(), line_plot(fx, pw, pp)) &&
-         cv::imwrite((dir / "strain.png").string(), line_plot(times, st, sp));
-    if (ok && report.map) {
-      std::vector<cv::Point2d> refs;
-      for (const auto& tr : report.templates) refs.push_back(tr.reference_px);
-      ok = cv::imwrite((dir / "damping_map.png").string(), damping_overlay(first_bgr, *report.map, refs));
-    }
-  } catch (const cv::Exception&) {
-    ok = false;
-  }
+  const bool ok = write_text(dir / "strain.csv", strain_csv(report, times)) && write_text(dir / "psd.csv", psd_csv(report)) &&
+                  write_text(dir / "summary.json", summary_json(report, input, frames.size(), fps,
+                                                                static_cast<int>(clicks->size()), pairs, scan_pairs_from,
+                                                                warnings)) &&
+                  write_plots(dir, report, frames, times, clicks->size(), pairs, first_bgr);
   if (!ok) return fail("--out " + dir.string() + ": cannot write the results", 1);
   for (const auto& w : warnings) err << "palpation surface: warning: " << w << "\n";
   out << report.templates.size() << " templates over " << frames.size() << " frames, " << report.pairs.size()

@@ -3,6 +3,7 @@
 #include <core/numbers.h>
 #include <pipeline/command_line.h>
 #include "cli/commands.h"
+#include "cli/frame_sources.h"
 
 #include <hal/session/session_reader.h>
 #include <pipeline/track_csv.h>
@@ -45,95 +46,6 @@ const std::vector<OptionSpec> kSpecs = {
 
 constexpr const char* kHeader = pipeline::kTrackCsvHeader;
 
-// A stream of images of one eye with their times.
-class FrameSource {
- public:
-  virtual ~FrameSource() = default;
-  // Next image (any type) and its time; false at the end. Errors go to `error`.
-  virtual bool next(cv::Mat& image, double& time_s, std::string& error) = 0;
-};
-
-class ImageListSource final : public FrameSource {
- public:
-  ImageListSource(std::vector<std::string> files, double fps) : files_(std::move(files)), fps_(fps) {}
-  bool next(cv::Mat& image, double& time_s, std::string& error) override {
-    if (index_ >= files_.size()) return false;
-    image = cv::imread(files_[index_], cv::IMREAD_UNCHANGED);
-    if (image.empty()) {
-      error = files_[index_] + ": cannot read image";
-      return false;
-    }
-    time_s = static_cast<double>(index_) / fps_;
-    ++index_;
-    return true;
-  }
-
- private:
-  std::vector<std::string> files_;
-  double fps_;
-  std::size_t index_ = 0;
-};
-
-class VideoSource final : public FrameSource {
- public:
-  VideoSource(cv::VideoCapture cap, double fps) : cap_(std::move(cap)), fps_(fps) {}
-  bool next(cv::Mat& image, double& time_s, std::string&) override {
-    if (!cap_.read(image) || image.empty()) return false;
-    time_s = static_cast<double>(index_++) / fps_;
-    return true;
-  }
-
- private:
-  cv::VideoCapture cap_;
-  double fps_;
-  long long index_ = 0;
-};
-
-class SessionSource final : public FrameSource {
- public:
-  SessionSource(std::shared_ptr<const hal::session::SessionReader> s, hal::SourceId eye)
-      : session_(s), reader_(s, eye), eye_(eye) {}
-  bool next(cv::Mat& image, double& time_s, std::string& error) override {
-    const auto& frames = session_->frames();
-    if (position_ >= static_cast<std::int64_t>(frames.size())) return false;
-    auto r = reader_.read(position_);
-    if (!r.ok()) {
-      error = r.error();
-      return false;
-    }
-    image = *r;
-    const auto& f = frames[static_cast<std::size_t>(position_)];
-    time_s = eye_ == hal::SourceId::Right ? f.t_right_s : f.t_left_s;
-    ++position_;
-    return true;
-  }
-
- private:
-  std::shared_ptr<const hal::session::SessionReader> session_;
-  hal::session::SessionVideoReader reader_;
-  hal::SourceId eye_;
-  std::int64_t position_ = 0;
-};
-
-bool is_pattern(const std::string& s) { return s.find_first_of("*?[") != std::string::npos; }
-
-Result<std::unique_ptr<FrameSource>> open_source(const std::string& what, const std::string& spec, double fps,
-                                                 bool fps_given) {
-  using R = Result<std::unique_ptr<FrameSource>>;
-  if (is_pattern(spec)) {
-    auto files = expand_glob(spec);
-    if (!files.ok()) return R::failure("--" + what + ": " + files.error());
-    return R(std::unique_ptr<FrameSource>(new ImageListSource(std::move(*files), fps)));
-  }
-  std::ifstream probe(spec);
-  if (!probe) return R::failure("--" + what + ": " + spec + ": no such file");
-  cv::VideoCapture cap(spec);
-  if (!cap.isOpened()) return R::failure("--" + what + ": " + spec + ": not a readable video");
-  double video_fps = cap.get(cv::CAP_PROP_FPS);
-  if (fps_given || !(video_fps > 0.0) || !std::isfinite(video_fps)) video_fps = fps;
-  return R(std::unique_ptr<FrameSource>(new VideoSource(std::move(cap), video_fps)));
-}
-
 Result<cv::Point2d> parse_click(const std::string& text) {
   const auto comma = text.find(',');
   double x = 0, y = 0;
@@ -166,17 +78,6 @@ Result<RectifiedGeometry> geometry_from_file(const std::string& path) {
   g->width = w;
   g->height = h;
   return g;
-}
-
-void to_grey(const cv::Mat& in, cv::Mat& out) {
-  if (in.channels() == 3)
-    cv::cvtColor(in, out, cv::COLOR_BGR2GRAY);
-  else if (in.channels() == 4)
-    cv::cvtColor(in, out, cv::COLOR_BGRA2GRAY);
-  else if (in.depth() != CV_8U)
-    in.convertTo(out, CV_8U, in.depth() == CV_16U ? 1.0 / 256.0 : 1.0);
-  else
-    out = in;
 }
 
 // What the options ask for (after their checks).
@@ -231,17 +132,17 @@ std::optional<TrackFailure> open_inputs(const Args& args, double fps, TrackInput
     if (!session.ok()) return TrackFailure{session.error()};
     in.calib_path = args.has("calib") ? *args.get("calib") : (*session)->calibration_path();
     if (in.calib_path.empty()) return TrackFailure{*args.get("session") + ": session has no calibration; give --calib"};
-    in.left = std::make_unique<SessionSource>(*session, hal::SourceId::Left);
-    in.right = std::make_unique<SessionSource>(*session, hal::SourceId::Right);
+    in.left = session_eye_source(*session, hal::SourceId::Left);
+    in.right = session_eye_source(*session, hal::SourceId::Right);
     return std::nullopt;
   }
   in.calib_path = *args.get("calib");
-  auto l = open_source("left", *args.get("left"), fps, args.has("fps"));
+  auto l = open_frame_source("left", *args.get("left"), fps, args.has("fps"));
   if (!l.ok()) return TrackFailure{l.error()};
-  auto r = open_source("right", *args.get("right"), fps, args.has("fps"));
+  auto r = open_frame_source("right", *args.get("right"), fps, args.has("fps"));
   if (!r.ok()) return TrackFailure{r.error()};
-  in.left = std::move(*l);
-  in.right = std::move(*r);
+  in.left = std::move(l->source);
+  in.right = std::move(r->source);
   return std::nullopt;
 }
 
