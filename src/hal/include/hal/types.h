@@ -34,6 +34,9 @@ struct ForceSample {
   double fy_n = 0.0;
   double f_n = 0.0;                        // |(fx, fy)|
   bool force_valid = false;
+  // The interrogator's reading is not trustworthy as a force: a peak at the edge of its scan
+  // window, or |f| beyond the calibrated range (saturation). The force is still reported.
+  bool out_of_range = false;
 };
 
 // Left and right frames of one capture round, with the force sample nearest in time.
