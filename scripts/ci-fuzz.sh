@@ -11,7 +11,7 @@ FUZZ_DIR="${FUZZ_BUILD_DIR:-build-fuzz}"
 FUZZ_SECONDS="${FUZZ_SECONDS:-30}"
 JOBS="${JOBS:-$(nproc)}"
 # target -> corpus folder (and dictionary, when tests/fuzz/<corpus>.dict exists)
-TARGETS=(fuzz_session_json:session_json fuzz_force_csv:force_csv fuzz_ros_camera_info:ros_camera_info)
+TARGETS=(fuzz_session_json:session_json fuzz_force_csv:force_csv fuzz_ros_camera_info:ros_camera_info fuzz_sm130:sm130)
 
 mkdir -p "$FUZZ_DIR"
 CC=clang CXX=clang++ cmake -S . -B "$FUZZ_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPALPATION_BUILD_FUZZ=ON \

@@ -2,6 +2,8 @@
 #   fuzz_session_json  session.json (json::parse, metadata_from_json, to_json)
 #   fuzz_force_csv     force.csv / frames.csv (whole file and single rows)
 #   fuzz_ros_camera_info  ROS camera_info YAML (tracking::parse_ros_camera_info, yaml-cpp)
+#   fuzz_sm130         sm130 interrogator replies (hal/sm130_protocol.h: framing, #GET_DATA decoder);
+#                      corpus replayed in hal_tests (Sm130FuzzCorpus.*)
 # The parsers (json.cpp, session_format.cpp) are compiled again here with coverage
 # instrumentation; the seed corpora are in corpus/. The normal build runs every corpus file
 # through the same entry functions (fuzz_entries.h) in hal_tests (SessionFuzzCorpus.*), and
@@ -43,3 +45,14 @@ add_executable(fuzz_ros_camera_info fuzz_ros_camera_info.cpp)
 target_link_libraries(fuzz_ros_camera_info PRIVATE palpation_fuzz_calibration)
 target_compile_options(fuzz_ros_camera_info PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers} ${palpation_fuzz_warnings})
 target_link_options(fuzz_ros_camera_info PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers})
+
+# The sm130 reply framing and decoder (pure, no dependencies beyond core).
+add_library(palpation_fuzz_sm130 STATIC ${PALPATION_SOURCE_DIR}/src/hal/src/sm130_protocol.cpp)
+target_include_directories(palpation_fuzz_sm130 PUBLIC ${PALPATION_SOURCE_DIR}/src/hal/include)
+target_link_libraries(palpation_fuzz_sm130 PUBLIC palpation::core)
+target_compile_options(palpation_fuzz_sm130 PUBLIC -fsanitize=fuzzer-no-link ${palpation_fuzz_sanitizers} -g)
+target_compile_options(palpation_fuzz_sm130 PRIVATE ${palpation_fuzz_warnings})
+add_executable(fuzz_sm130 fuzz_sm130.cpp)
+target_link_libraries(fuzz_sm130 PRIVATE palpation_fuzz_sm130)
+target_compile_options(fuzz_sm130 PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers} ${palpation_fuzz_warnings})
+target_link_options(fuzz_sm130 PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers})

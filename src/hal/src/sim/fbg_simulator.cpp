@@ -42,10 +42,14 @@ Eigen::Vector2d FbgSimulator::lateral_force_n(double contact_force_n) const {
 }
 
 ForceSample FbgSimulator::sample(std::uint64_t serial, double time_s, double contact_force_n) const {
+  return sample_lateral(serial, time_s, lateral_force_n(contact_force_n));
+}
+
+ForceSample FbgSimulator::sample_lateral(std::uint64_t serial, double time_s, const Eigen::Vector2d& lateral) const {
   ForceSample s;
   s.time_s = time_s;
   s.serial = serial;
-  const Eigen::Vector4d shift = sensitivity_ * lateral_force_n(contact_force_n);
+  const Eigen::Vector4d shift = sensitivity_ * lateral;
   const double common = common_mode_nm(time_s);
   for (int i = 0; i < 4; ++i) {
     const double noise = noise_nm_ * standard_normal(hash_key(noise_key_, serial, static_cast<std::uint64_t>(i)));

@@ -31,6 +31,8 @@ class FbgSimulator {
 
   // One interrogator sample; noise is a pure function of (seed, serial, grating).
   ForceSample sample(std::uint64_t serial, double time_s, double contact_force_n) const;
+  // The same for a given lateral force vector (fx, fy) in the sensing frame (calibration recordings).
+  ForceSample sample_lateral(std::uint64_t serial, double time_s, const Eigen::Vector2d& lateral_force_n) const;
 
  private:
   std::uint64_t noise_key_;
