@@ -1,6 +1,8 @@
 #include <acquisition/device_factory.h>
 
+#include <hal/force_calibration.h>
 #include <hal/sim/sim_devices.h>
+#include <hal/sm130_sensor.h>
 #if __has_include(<hal/replay.h>)
 #include <hal/replay.h>
 #define PALPATION_HAVE_REPLAY 1
@@ -119,8 +121,27 @@ Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<
   // Devices that are not built yet say so before anything is opened.
   for (const auto* cam : {&*left, &*right})
     if (cam->kind == DeviceKind::V4l2) return not_supported("camera", *cam, "V4L2 capture backend");
-  if (with_force && force.kind == DeviceKind::Sm130) return not_supported("force device", force, "sm130 TCP interrogator backend");
   if (with_force && force.kind == DeviceKind::Usb) return not_supported("force device", force, "USB interrogator backend");
+  if (!sel.force_calib.empty() && !(with_force && force.kind == DeviceKind::Sm130))
+    return Error{"--force-calib " + sel.force_calib + ": applies to an sm130://HOST[:PORT] interrogator (the simulated rig and "
+                 "a replay carry their own force)"};
+  std::unique_ptr<hal::ForceSensor> sm130;
+  std::string sm130_text;
+  if (with_force && force.kind == DeviceKind::Sm130) {
+    hal::Sm130Options o;
+    o.host = force.host;
+    o.port = force.port;
+    o.safety_max_n = 12.0;
+    if (!sel.force_calib.empty()) {
+      auto cal = hal::load_fbg_calibration(sel.force_calib);
+      if (!cal) return Error{"--force-calib " + cal.error()};
+      o.calibration = *cal;
+      o.calibrated = true;
+    }
+    sm130_text = "sm130 interrogator " + force.host + ":" + std::to_string(force.port) +
+                 (o.calibrated ? " (calibration " + sel.force_calib + ")" : " (no --force-calib: wavelengths only)");
+    sm130 = std::make_unique<hal::Sm130ForceSensor>(o, clock);
+  }
 
   const bool any_session = left->kind == DeviceKind::Session || right->kind == DeviceKind::Session ||
                            (with_force && force.kind == DeviceKind::Session);
@@ -151,12 +172,14 @@ Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<
   out.sim_rig = *rig;
   out.devices.left = std::make_unique<hal::sim::SimCamera>(out.sim_rig, hal::SourceId::Left, clock);
   out.devices.right = std::make_unique<hal::sim::SimCamera>(out.sim_rig, hal::SourceId::Right, clock);
-  if (with_force) out.devices.force = std::make_unique<hal::sim::SimForceSensor>(out.sim_rig, clock);
+  if (sm130) out.devices.force = std::move(sm130);
+  else if (with_force) out.devices.force = std::make_unique<hal::sim::SimForceSensor>(out.sim_rig, clock);
   std::ostringstream d;
   d.imbue(std::locale::classic());
   d << "simulated rig: " << hal::sim::to_string(sel.sim.scenario);
   if (sel.sim.scenario == hal::sim::Scenario::Phantom) d << ", " << hal::sim::to_string(sel.sim.tumor) << " tumour";
   d << ", seed " << sel.sim.seed << ", " << sel.sim.seconds << " s looped";
+  if (!sm130_text.empty()) d << "; force: " << sm130_text;
   out.description = d.str();
   return out;
 }

@@ -1,8 +1,11 @@
 #include <acquisition/device_factory.h>
+#include <hal/force_calibration.h>
+#include <hal/sm130_sim_server.h>
 
 #include <gtest/gtest.h>
 
 #include <QDir>
+#include <QThread>
 #include <QTemporaryDir>
 
 namespace palpation::acquisition {
@@ -55,10 +58,6 @@ TEST(DeviceFactory, UnbuiltBackendsSayNotSupportedYet) {
   ASSERT_FALSE(r);
   EXPECT_NE(r.error().find("camera '/dev/video0': not supported yet"), std::string::npos) << r.error();
   sel = DeviceSelection{};
-  sel.force = "sm130://10.0.0.5:1852";
-  r = make_rig_devices(sel, clock);
-  ASSERT_FALSE(r);
-  EXPECT_NE(r.error().find("not supported yet"), std::string::npos) << r.error();
   sel.force = "usb:1234:5678";
   r = make_rig_devices(sel, clock);
   ASSERT_FALSE(r);
@@ -101,6 +100,50 @@ TEST(DeviceFactory, SimDevicesShareOneRig) {
   r = make_rig_devices(sel, clock);
   ASSERT_TRUE(r);
   EXPECT_FALSE(r->devices.force);
+}
+
+// sm130://: the TCP interrogator backend against the simulated sm130 server on 127.0.0.1.
+TEST(DeviceFactory, Sm130StreamsFromTheSimulatedInterrogator) {
+  auto server = palpation::hal::Sm130SimServer::start({}, [](std::uint64_t s) {
+    return std::array<double, 4>{1535.0 + 1e-4 * static_cast<double>(s % 10), 1540.0, 1545.0, 1550.0};
+  });
+  ASSERT_TRUE(server) << server.error();
+  QTemporaryDir dir;
+  const std::string calib = dir.path().toStdString() + "/force_calib.yaml";
+  palpation::hal::FbgCalibration cal;
+  cal.matrix_n_per_nm << 10, 0, -10, 0, 0, 10, 0, -10;
+  ASSERT_TRUE(palpation::hal::save_fbg_calibration(calib, cal));
+  DeviceSelection sel;
+  sel.sim.seconds = 2.0;
+  sel.force = "sm130://127.0.0.1:" + std::to_string((*server)->port());
+  sel.force_calib = calib;
+  auto r = make_rig_devices(sel, std::make_shared<MonotonicClock>());
+  ASSERT_TRUE(r) << r.error();
+  ASSERT_TRUE(r->devices.force);
+  EXPECT_EQ(r->devices.force->info().name, sel.force);
+  EXPECT_NE(r->description.find("sm130"), std::string::npos) << r->description;
+  ASSERT_TRUE(r->devices.force->open());
+  std::vector<palpation::hal::ForceSample> all;
+  for (int i = 0; i < 200 && all.size() < 100; ++i) {  // ~0.1 s at 1 kHz
+    auto s = r->devices.force->read(0.1);
+    if (s) all.insert(all.end(), s->begin(), s->end());
+    QThread::msleep(10);
+  }
+  r->devices.force->close();
+  ASSERT_GE(all.size(), 100u);
+  EXPECT_TRUE(all.back().force_valid);  // the calibration file was applied
+  for (std::size_t i = 1; i < all.size(); ++i) EXPECT_EQ(all[i].serial, all[i - 1].serial + 1);
+
+  // A broken calibration file, or one for a device that has its own force, is refused.
+  sel.force_calib = dir.path().toStdString() + "/missing.yaml";
+  auto bad = make_rig_devices(sel, std::make_shared<MonotonicClock>());
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().find("--force-calib"), std::string::npos) << bad.error();
+  sel.force = "sim";
+  sel.force_calib = calib;
+  bad = make_rig_devices(sel, std::make_shared<MonotonicClock>());
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().find("applies to an sm130"), std::string::npos) << bad.error();
 }
 
 }  // namespace

@@ -7,6 +7,7 @@ std::vector<OptionSpec> device_option_specs(const std::string& left, const std::
       {left, "NAME", "left camera: sim (default) or a V4L2 path, or a session folder"},
       {right, "NAME", "right camera: sim (default) or a V4L2 path, or a session folder"},
       {"force", "NAME", "force sensor: sim (default), sm130://HOST[:PORT], usb:VID:PID, a session folder, or none"},
+      {"force-calib", "FILE", "FBG calibration (palpation force-calibrate --out) for an sm130 interrogator; without it: wavelengths only"},
       {"scenario", "NAME", "simulated rig scenario: phantom (default), lung, stage"},
       {"tumor", "SHAPE", "phantom inclusion: oval (default), arbitrary, multi, none"},
       {"seed", "N", "simulated rig seed, 0 .. 2^63-1 (default 1)"},
@@ -22,6 +23,7 @@ Result<acquisition::DeviceSelection> parse_device_selection(const Args& args, co
   d.camera_left = args.get_or(left, "sim");
   d.camera_right = args.get_or(right, "sim");
   d.force = args.get_or("force", "sim");
+  d.force_calib = args.get_or("force-calib", "");
   auto scenario = hal::sim::parse_scenario(args.get_or("scenario", "phantom"));
   if (!scenario) return R::failure("--scenario: " + scenario.error());
   d.sim.scenario = *scenario;

@@ -5,8 +5,8 @@
 // acquisition, not in app/, because both programs (the GUI and `palpation record`/`devices`)
 // need the same names and acquisition is the layer that owns devices; it uses only hal.
 //
-// Only what exists is built: `sim` and session folders (replay); the other names parse
-// and then fail with "not supported yet: ...".
+// Only what exists is built: `sim`, `sm130://` (hal::Sm130ForceSensor) and session folders
+// (replay); the other names parse and then fail with "not supported yet: ...".
 
 #include <acquisition/capture_session.h>
 #include <core/clock.h>
@@ -43,6 +43,8 @@ struct DeviceSelection {
   std::string camera_left = "sim";
   std::string camera_right = "sim";
   std::string force = "sim";        // "none": video only
+  std::string force_calib;          // FBG calibration YAML (palpation force-calibrate) for an sm130 interrogator;
+                                    // empty: wavelengths only, no force
   hal::sim::SimRigOptions sim;      // the simulated rig behind every `sim` device
 };
 
