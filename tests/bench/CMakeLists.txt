@@ -1,5 +1,6 @@
 # Benchmarks print their figures; they are built with the tests but not run by ctest.
 # Each bench_*.cpp is one executable; run them with scripts/bench.sh.
+# (bench_sm130: sm130 decode throughput and server-to-application latency at 1 kHz, docs/force.md.)
 find_package(benchmark QUIET)
 file(GLOB benches CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
 foreach(b ${benches})
