@@ -9,6 +9,7 @@
 
 #include <hal/sm130_protocol.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>

@@ -81,7 +81,7 @@ TEST(Sm130Sensor, StreamsEverySampleOnceAt1kHz) {
   EXPECT_FALSE(all[123].force_valid);
   EXPECT_TRUE(std::isnan(all[123].f_n));
   // Times on our clock, 1 ms apart (the instrument's clock mapped), never after receipt.
-  EXPECT_NEAR(all[500].time_s - all[499].time_s, 0.001, 2e-4);
+  EXPECT_NEAR((all[850].time_s - all[50].time_s) / 800.0, 0.001, 2e-5);
   EXPECT_LE(all.back().time_s, rig.clock->now_s());
   const auto st = rig.sensor->stats();
   EXPECT_EQ(st.gaps, 0u);
