@@ -32,6 +32,7 @@ namespace {
 using Steady = std::chrono::steady_clock;
 
 constexpr std::uint64_t kRestartWindow = 100'000;  // a serial this far behind: the interrogator restarted
+constexpr double kCatchUpS = 5.0;                  // longest skip of the instrument's backlog at open()
 const std::string kGetData = "#GET_DATA\n";
 
 std::string seconds_text(double s) {
@@ -73,6 +74,11 @@ struct Sm130ForceSensor::Impl {
   std::uint64_t last_device_serial = 0;
   std::uint64_t serial_base = 0;
   DeviceClockMapper clock_map;
+  // After open(): samples the instrument buffered before we came are not this session's (their
+  // receive times would also compress their timestamps); skipped until the first repeat says we
+  // are level with it, for at most kCatchUpS.
+  bool catching_up = false;
+  Steady::time_point catch_up_until{};
   FbgCalibration worker_cal;
   std::uint64_t worker_cal_version = ~0ull;
 
@@ -169,6 +175,16 @@ struct Sm130ForceSensor::Impl {
     }
     ++stats.replies;
     const std::uint64_t s = unwrap.unwrap(d.reply.header.serial);
+    if (catching_up) {
+      const bool level = (have_last && s <= last_device_serial) || Steady::now() >= catch_up_until;
+      if (!level) {
+        have_last = true;
+        last_device_serial = s;
+        ++stats.stale_skipped;
+        return true;  // ask again at once
+      }
+      catching_up = false;
+    }
     if (have_last && s <= last_device_serial) {
       if (last_device_serial - s < kRestartWindow) {
         ++stats.repeats;
@@ -300,6 +316,8 @@ Status Sm130ForceSensor::open() {
   if (Status s = i.connect_and_identify(); !s) return Status::failure(i.name + ": " + s.error());
   i.stop = false;
   i.have_last = false;
+  i.catching_up = true;
+  i.catch_up_until = Steady::now() + std::chrono::duration_cast<Steady::duration>(std::chrono::duration<double>(kCatchUpS));
   i.unwrap.reset();
   i.clock_map.reset();
   {

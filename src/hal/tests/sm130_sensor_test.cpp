@@ -70,11 +70,11 @@ TEST(Sm130Sensor, StreamsEverySampleOnceAt1kHz) {
   const auto all = rig.stream(1.0);
   rig.sensor->close();
   expect_every_serial_once(all);
-  EXPECT_EQ(all.front().serial, 0u);
+  EXPECT_LT(all.front().serial, 100u);  // (what the server buffered before open() is skipped)
   // 1 kHz for ~1 s (the last few may still be in flight).
   EXPECT_GE(all.size(), 900u);
   EXPECT_LE(all.size(), 1100u);
-  EXPECT_EQ(all.size(), all.back().serial + 1);
+  EXPECT_EQ(all.size(), all.back().serial - all.front().serial + 1);
   // Wavelengths arrive as sent; without a calibration there is no force.
   const auto want = pattern(all[123].serial);
   for (int i = 0; i < 4; ++i) EXPECT_NEAR(all[123].wavelength_nm[static_cast<std::size_t>(i)], want[static_cast<std::size_t>(i)], 1e-6);
@@ -86,6 +86,22 @@ TEST(Sm130Sensor, StreamsEverySampleOnceAt1kHz) {
   const auto st = rig.sensor->stats();
   EXPECT_EQ(st.gaps, 0u);
   EXPECT_EQ(st.garbage + st.truncated + st.wrong_channel_count + st.bad_wavelength, 0u);
+}
+
+TEST(Sm130Sensor, SkipsTheBacklogBufferedBeforeOpen) {
+  Rig rig;
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));  // the instrument buffers ~400 samples
+  ASSERT_TRUE(rig.sensor->open());
+  const double opened_s = rig.clock->now_s();
+  const auto all = rig.stream(0.4);
+  rig.sensor->close();
+  ASSERT_GE(all.size(), 300u);
+  EXPECT_GE(all.front().serial, 390u);
+  EXPECT_GE(rig.sensor->stats().stale_skipped, 350u);
+  EXPECT_EQ(all.size(), all.back().serial - all.front().serial + 1);
+  // Times as acquired (1 ms apart), not as a burst of receipts, and not before open().
+  EXPECT_NEAR((all[250].time_s - all[50].time_s) / 200.0, 0.001, 5e-5);
+  EXPECT_GE(all.front().time_s, opened_s - 0.005);
 }
 
 TEST(Sm130Sensor, ReconnectsAfterADroppedLinkWithoutLosingSamples) {
@@ -165,7 +181,7 @@ TEST(Sm130Sensor, RefusesAndCountsBadFramesAndKeepsStreaming) {
   // A refused reply's sample is lost (a gap) unless the instrument sends it again as its newest
   // (it had nothing newer when asked next); garbage before a reply loses nothing.
   EXPECT_LE(st.gaps, 7u);
-  EXPECT_EQ(all.size() + st.gaps, all.back().serial + 1);
+  EXPECT_EQ(all.size() + st.gaps, all.back().serial - all.front().serial + 1);
   expect_every_serial_once(all, 7);
   EXPECT_GE(all.size(), 650u);
 }

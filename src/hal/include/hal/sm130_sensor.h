@@ -9,6 +9,10 @@
 // blocks longer than its timeout; while the link is down it fails with a one-line reason and the
 // sensor stays open (the worker keeps reconnecting). No exception leaves the worker.
 //
+// At open() the instrument's backlog (samples buffered before we connected) is skipped until the
+// first repeat shows we are level with it (at most 5 s): those are not the session's samples, and
+// their timestamps could not be mapped. Backlog after a reconnect is delivered.
+//
 // Wavelengths become force through hal's force model (FbgCalibration); without a calibration
 // the samples carry the wavelengths and force_valid = false. tare() re-zeroes the rest
 // wavelengths with the tool in air.
@@ -50,6 +54,7 @@ struct Sm130Stats {
   std::uint64_t replies = 0;          // #GET_DATA replies decoded
   std::uint64_t samples = 0;          // new samples queued
   std::uint64_t repeats = 0;          // replies with an already seen serial (dropped)
+  std::uint64_t stale_skipped = 0;    // samples buffered before open(), skipped (not this session's)
   std::uint64_t gaps = 0;             // serials skipped by the interrogator (samples lost before us)
   std::uint64_t garbage = 0;          // garbage runs in the byte stream (resynchronised)
   std::uint64_t garbage_bytes = 0;
