@@ -23,7 +23,7 @@ TEST(ForceCalibrateCli, RecoversAKnownMatrixAndWritesTheYaml) {
   QTemporaryDir dir;
   const std::string d = dir.path().toStdString();
   hal::sim::CalibrationRecordingOptions o;
-  o.seconds = 16;
+  o.seconds = 12;
   o.reference_offset_s = 0.42;
   const auto rec = hal::sim::simulate_calibration_recording(o);
   {

@@ -122,32 +122,42 @@ struct LinearFit {
 LinearFit fit_linear(const std::vector<Pair>& pairs, std::size_t begin, std::size_t end) {
   LinearFit fit;
   if (end <= begin || end - begin < 8) return fit;
-  // Centred normal equations (wavelength features are tiny shifts on a large mean).
-  Eigen::Vector3d mx = Eigen::Vector3d::Zero();
-  Eigen::Vector2d mf = Eigen::Vector2d::Zero();
+  // Centred normal equations (wavelength features are tiny shifts on a large mean); plain
+  // doubles in the loops: this runs for every candidate clock offset.
   const double n = static_cast<double>(end - begin);
+  double mx[3] = {0, 0, 0}, mf[2] = {0, 0};
   for (std::size_t i = begin; i < end; ++i) {
-    mx += pairs[i].x;
-    mf += pairs[i].f;
+    for (int a = 0; a < 3; ++a) mx[a] += pairs[i].x[a];
+    for (int b = 0; b < 2; ++b) mf[b] += pairs[i].f[b];
   }
-  mx /= n;
-  mf /= n;
-  Eigen::Matrix3d xx = Eigen::Matrix3d::Zero();
-  Eigen::Matrix<double, 3, 2> xy = Eigen::Matrix<double, 3, 2>::Zero();
-  double yy = 0;
+  for (double& v : mx) v /= n;
+  for (double& v : mf) v /= n;
+  double xx[3][3] = {}, xy[3][2] = {}, yy = 0;
   for (std::size_t i = begin; i < end; ++i) {
-    const Eigen::Vector3d x = pairs[i].x - mx;
-    const Eigen::Vector2d f = pairs[i].f - mf;
-    xx += x * x.transpose();
-    xy += x * f.transpose();
-    yy += f.squaredNorm();
+    const double x[3] = {pairs[i].x[0] - mx[0], pairs[i].x[1] - mx[1], pairs[i].x[2] - mx[2]};
+    const double f[2] = {pairs[i].f[0] - mf[0], pairs[i].f[1] - mf[1]};
+    for (int a = 0; a < 3; ++a) {
+      for (int c = a; c < 3; ++c) xx[a][c] += x[a] * x[c];
+      xy[a][0] += x[a] * f[0];
+      xy[a][1] += x[a] * f[1];
+    }
+    yy += f[0] * f[0] + f[1] * f[1];
   }
-  const Eigen::CompleteOrthogonalDecomposition<Eigen::Matrix3d> cod(xx);
+  Eigen::Matrix3d exx;
+  Eigen::Matrix<double, 3, 2> exy;
+  for (int a = 0; a < 3; ++a) {
+    for (int c = 0; c < 3; ++c) exx(a, c) = a <= c ? xx[a][c] : xx[c][a];
+    exy(a, 0) = xy[a][0];
+    exy(a, 1) = xy[a][1];
+  }
+  const Eigen::CompleteOrthogonalDecomposition<Eigen::Matrix3d> cod(exx);
   if (cod.rank() < 2) return fit;
-  const Eigen::Matrix<double, 3, 2> w = cod.solve(xy);
-  const double sse = std::max(0.0, yy - (w.transpose() * xy).trace());
+  const Eigen::Matrix<double, 3, 2> w = cod.solve(exy);
+  const double sse = std::max(0.0, yy - (w.transpose() * exy).trace());
+  const Eigen::Vector3d emx(mx[0], mx[1], mx[2]);
+  const Eigen::Vector2d emf(mf[0], mf[1]);
   fit.b.topRows<3>() = w;
-  fit.b.row(3) = (mf - w.transpose() * mx).transpose();
+  fit.b.row(3) = (emf - w.transpose() * emx).transpose();
   fit.mse = sse / n;
   fit.ok = w.allFinite();
   return fit;
@@ -203,7 +213,29 @@ Result<ForceCalibrationReport> calibrate_force(const FbgRecording& fbg, const Re
         o.holdout_fraction < 0.9))
     return R::failure("force calibration: bad options");
 
-  // 1. The clock offset: coarse grid on a strided subset, then a fine grid around the best with all samples.
+  {  // The reference must push in more than one direction, or one row of the matrix is unobservable.
+    double sxx = 0, syy = 0, sxy = 0, mx = 0, my = 0;
+    const double n = static_cast<double>(ref.time_s.size());
+    for (std::size_t j = 0; j < ref.time_s.size(); ++j) {
+      mx += ref.fx_n[j];
+      my += ref.fy_n[j];
+    }
+    mx /= n;
+    my /= n;
+    for (std::size_t j = 0; j < ref.time_s.size(); ++j) {
+      const double a = ref.fx_n[j] - mx, b = ref.fy_n[j] - my;
+      sxx += a * a;
+      syy += b * b;
+      sxy += a * b;
+    }
+    // Eigenvalues of the 2x2 scatter: the smaller must not vanish against the larger.
+    const double tr = sxx + syy, det = sxx * syy - sxy * sxy;
+    const double disc = std::sqrt(std::max(0.0, 0.25 * tr * tr - det));
+    const double big = 0.5 * tr + disc, small = 0.5 * tr - disc;
+    if (!(big > 0) || !std::isfinite(big) || small < 0.0025 * big)
+      return R::failure("force calibration: the reference force does not span both axes (push the tool in several directions)");
+  }
+  // 1. The clock offset: coarse grid on a strided subset, then a fine grid around the best with more samples.
   const std::size_t stride = std::max<std::size_t>(1, ref.time_s.size() / std::max<std::size_t>(100, o.coarse_points));
   const std::size_t min_pairs = std::max<std::size_t>(20, ref.time_s.size() / stride / 4);
   double best = std::numeric_limits<double>::infinity(), best_offset = 0;
@@ -219,7 +251,7 @@ Result<ForceCalibrationReport> calibrate_force(const FbgRecording& fbg, const Re
   if (!std::isfinite(best))
     return R::failure("force calibration: the recordings do not overlap in time (within +/-" + std::to_string(o.max_offset_s) +
                       " s), or the wavelength shifts do not vary");
-  const std::size_t fine_stride = std::max<std::size_t>(1, stride / 4);
+  const std::size_t fine_stride = std::max<std::size_t>(1, ref.time_s.size() / std::max<std::size_t>(100, 4 * o.coarse_points));
   const std::size_t fine_min = std::max<std::size_t>(20, ref.time_s.size() / fine_stride / 4);
   const int fine_n = static_cast<int>(std::ceil(2 * o.coarse_step_s / o.fine_step_s));
   std::vector<double> offs, scores;

@@ -19,6 +19,7 @@ double max_abs(const Eigen::Matrix<double, 2, 4>& m) { return m.cwiseAbs().maxCo
 
 TEST(ForceCalibration, RecoversTheRigMatrixRestAndClockOffset) {
   sim::CalibrationRecordingOptions o;
+  o.seconds = 12;  // six presses; the held-out 3 s have two, in different directions
   o.reference_offset_s = 0.237;
   const auto rec = sim::simulate_calibration_recording(o);
   auto rep = calibrate_force(sim::fbg_recording_from_samples(rec.fbg), rec.reference);
@@ -38,7 +39,7 @@ TEST(ForceCalibration, RecoversTheRigMatrixRestAndClockOffset) {
   EXPECT_LT(rep->fx.max_error_n, 0.25);
   EXPECT_GT(rep->fx.r2, 0.999);
   EXPECT_GT(rep->fy.r2, 0.999);
-  EXPECT_GT(rep->test_points, 2000);
+  EXPECT_GT(rep->test_points, 1000);
   // The fitted model applied to a fresh sample of the rig gives the true force.
   ForceSample s = rec.fbg[1000];  // t = 1 s, inside the first press
   ForceSample truth = s;
@@ -50,7 +51,7 @@ TEST(ForceCalibration, RecoversTheRigMatrixRestAndClockOffset) {
 
 TEST(ForceCalibration, NegativeOffsetAndRefusals) {
   sim::CalibrationRecordingOptions o;
-  o.seconds = 12;
+  o.seconds = 8;
   o.reference_offset_s = -0.61;
   const auto rec = sim::simulate_calibration_recording(o);
   const auto fbg = sim::fbg_recording_from_samples(rec.fbg);

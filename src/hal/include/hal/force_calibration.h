@@ -3,7 +3,7 @@
 // Gamma under the phantom), `palpation force-calibrate` (docs/force.md):
 //  1. the two recordings are aligned in time: the offset between their clocks (up to
 //     +/- max_offset_s) is the one whose least-squares fit of the reference force from the
-//     common-mode-free shifts leaves the smallest residual (coarse grid, fine grid, parabola);
+//     common-mode-free shifts leaves the smallest residual (10 ms grid, 1 ms grid, parabola);
 //     convention t_fbg = t_reference + offset_s;
 //  2. the 2x4 matrix and the rest wavelengths are fitted by least squares on the first part of
 //     the overlap (chronologically); the last holdout_fraction is held out;
@@ -42,10 +42,10 @@ Result<ReferenceRecording> parse_reference_csv(const std::string& text, const st
 
 struct ForceCalibrationOptions {
   double max_offset_s = 1.0;
-  double coarse_step_s = 0.005;
-  double fine_step_s = 0.0005;
+  double coarse_step_s = 0.01;
+  double fine_step_s = 0.001;        // around the coarse best (+/-2 coarse steps), then a parabola
   double holdout_fraction = 0.25;
-  std::size_t coarse_points = 4000;  // reference samples used per coarse offset (evenly strided)
+  std::size_t coarse_points = 1000;  // reference samples used per coarse offset (evenly strided); 4x that on the fine grid
 };
 
 struct AxisError {
