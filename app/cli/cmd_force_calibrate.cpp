@@ -1,13 +1,12 @@
 // palpation force-calibrate: fits the FBG tool's 2x4 matrix and rest wavelengths against a
 // reference force sensor (hal/force_calibration.h, docs/force.md).
 #include "cli/commands.h"
+#include "cli/import_export_common.h"
 
 #include <hal/force_calibration.h>
 #include <hal/session/json.h>
 
-#include <fstream>
 #include <ostream>
-#include <sstream>
 
 namespace palpation::cli {
 namespace {
@@ -23,12 +22,11 @@ const std::vector<OptionSpec>& specs() {
   return s;
 }
 
-Result<std::string> slurp(const std::string& path, const std::string& option) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Result<std::string>::failure("--" + option + " " + path + ": cannot open");
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
+// A whole input file; the error names the option ("--fbg PATH: cannot open (...)").
+Result<std::string> read_option_file(const std::string& path, const std::string& option) {
+  auto text = io::read_text_file(path);
+  if (!text) return Result<std::string>::failure("--" + option + " " + text.error());
+  return text;
 }
 
 }  // namespace
@@ -64,14 +62,14 @@ int run_force_calibrate(const CommandArgs& argv, std::ostream& out, std::ostream
   o.holdout_fraction = *holdout;
   const std::string fbg_path = *args->get("fbg"), ref_path = *args->get("reference"), out_path = *args->get("out");
 
-  auto fbg_text = slurp(fbg_path, "fbg");
+  auto fbg_text = read_option_file(fbg_path, "fbg");
   if (!fbg_text) return fail(fbg_text.error(), 2);
   int fbg_skipped = 0, ref_skipped = 0;
   auto fbg = hal::parse_fbg_csv(*fbg_text, fbg_path, &fbg_skipped);
   if (!fbg) return fail("--fbg " + fbg.error(), 2);
   fbg_text->clear();
   fbg_text->shrink_to_fit();
-  auto ref_text = slurp(ref_path, "reference");
+  auto ref_text = read_option_file(ref_path, "reference");
   if (!ref_text) return fail(ref_text.error(), 2);
   auto ref = hal::parse_reference_csv(*ref_text, ref_path, &ref_skipped);
   if (!ref) return fail("--reference " + ref.error(), 2);

@@ -295,10 +295,8 @@ cv::Mat component_owners(const cv::Mat& above, const std::vector<cv::Point2d>& p
 // to the lump whose index is largest, if that index is above the level; pixels that two lumps'
 // fields both put above it are left out (the presses do not say which lump they belong to).
 // The shown index there is the largest per-lump one.
-void split_bridged_pixels(const std::vector<cv::Mat>& lump_indices, double level, cv::Mat& owner,
-                          cv::Mat& stiffness_index) {
-  const cv::Mat bridged = owner == -2;
-  if (cv::countNonZero(bridged) == 0) return;
+void split_bridged_pixels(const std::vector<cv::Mat>& lump_indices, double level, const cv::Mat& bridged,
+                          cv::Mat& owner, cv::Mat& stiffness_index) {
   const cv::Size size = owner.size();
   cv::Mat best(size, CV_32F, cv::Scalar(-HUGE_VALF)), second(size, CV_32F, cv::Scalar(-HUGE_VALF));
   cv::Mat best_lump(size, CV_32S, cv::Scalar(-1));
@@ -365,10 +363,13 @@ RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const
   cv::Mat component;
   int components = 0;
   cv::Mat owner = component_owners(above, q.px, comp, component, components);
-  if (lumps > 1 && cv::countNonZero(owner == -2) > 0) {
-    std::vector<cv::Mat> lump_indices;
-    for (int l = 0; l < lumps; ++l) lump_indices.push_back(index_of(fields[static_cast<std::size_t>(l + 1)]));
-    split_bridged_pixels(lump_indices, o.level, owner, est.stiffness_index);
+  if (lumps > 1) {
+    const cv::Mat bridged = owner == -2;
+    if (cv::countNonZero(bridged) > 0) {
+      std::vector<cv::Mat> lump_indices;
+      for (int l = 0; l < lumps; ++l) lump_indices.push_back(index_of(fields[static_cast<std::size_t>(l + 1)]));
+      split_bridged_pixels(lump_indices, o.level, bridged, owner, est.stiffness_index);
+    }
   }
   for (int l = 0; l < lumps; ++l) add_lump_regions(owner, l, q, comp, o, est);
   std::sort(est.regions.begin(), est.regions.end(), [](const StiffRegion& a, const StiffRegion& b) { return a.area_px > b.area_px; });

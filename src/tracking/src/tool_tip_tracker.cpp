@@ -915,12 +915,12 @@ TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const c
   ScaleRotation best;
   if (best_half_resolution_hypothesis(active, best_at, best) < options_.reacquire_candidate_score)
     return lose(LossReason::low_score);
-  refine_hypothesis_by_log_polar(left, cv::Point2d(wl.x + 2.0 * best_at.x + (n - 1) / 2.0, wl.y + 2.0 * best_at.y + (n - 1) / 2.0),
-                                 best);
-  // Full resolution: the best NCC peaks of that hypothesis around the candidate, each aligned
-  // in both views from the hypothesis (not from the shape accepted before the loss).
+  // The candidate's template centre at full resolution.
   const double half = (n - 1) / 2.0;
   const cv::Point2d coarse(wl.x + 2.0 * best_at.x + half, wl.y + 2.0 * best_at.y + half);
+  refine_hypothesis_by_log_polar(left, coarse, best);
+  // Full resolution: the best NCC peaks of that hypothesis around the candidate, each aligned
+  // in both views from the hypothesis (not from the shape accepted before the loss).
   const int vm = std::max(2, options_.reacquire_verify_margin_px);
   const cv::Rect fl = window_around(coarse, vm, vm, left.size(), false);
   if (fl.empty()) return lose(LossReason::left_image);

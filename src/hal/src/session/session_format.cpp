@@ -268,40 +268,47 @@ Status read_scenario(const json::Value& s, SessionMetadata& m) {
   return Status::success();
 }
 
+// One annotations.NAME[] array: each entry an object whose fields `read` takes, its unknown
+// members kept index-matched.
+template <typename Entry, typename Read>
+Status read_annotation_entries(Fields& annotations, const char* name, std::vector<Entry>& entries,
+                               std::vector<json::Value>& unknown, Read read) {
+  const json::Value* array = annotations.array(name);
+  if (!array) return Status::success();
+  const std::string where = std::string("annotations.") + name + "[]";
+  for (const auto& e : *array) {
+    if (!e.is_object()) return Status::failure("session.json: " + where + " entries must be objects");
+    Entry entry;
+    Fields f(e, where + ".");
+    read(f, entry);
+    if (!f.ok()) return Status::failure(f.error());
+    entries.push_back(entry);
+    unknown.push_back(f.unknown());
+  }
+  return Status::success();
+}
+
 Status read_annotations(const json::Value& a, SessionMetadata& m) {
   UnknownMembers& u = m.unknown;
   Fields af(a, "annotations.");
-  if (const json::Value* t = af.array("templates")) {
-    for (const auto& e : *t) {
-      if (!e.is_object()) return Status::failure("session.json: annotations.templates[] entries must be objects");
-      TemplateAnnotation ta;
-      Fields f(e, "annotations.templates[].");
-      f.integer("frame", ta.frame);
-      f.string("eye", ta.eye);
-      f.number("x_px", ta.x_px);
-      f.number("y_px", ta.y_px);
-      f.integer("width_px", ta.width_px);
-      f.integer("height_px", ta.height_px);
-      f.string("label", ta.label);
-      if (!f.ok()) return Status::failure(f.error());
-      m.templates.push_back(ta);
-      u.templates.push_back(f.unknown());
-    }
-  }
-  if (const json::Value* p = af.array("palpated_points")) {
-    for (const auto& e : *p) {
-      if (!e.is_object()) return Status::failure("session.json: annotations.palpated_points[] entries must be objects");
-      PalpatedPointAnnotation pa;
-      Fields f(e, "annotations.palpated_points[].");
-      f.integer("frame", pa.frame);
-      f.number("x_px", pa.x_px);
-      f.number("y_px", pa.y_px);
-      f.string("label", pa.label);
-      if (!f.ok()) return Status::failure(f.error());
-      m.palpated_points.push_back(pa);
-      u.palpated_points.push_back(f.unknown());
-    }
-  }
+  Status st = read_annotation_entries(af, "templates", m.templates, u.templates, [](Fields& f, TemplateAnnotation& ta) {
+    f.integer("frame", ta.frame);
+    f.string("eye", ta.eye);
+    f.number("x_px", ta.x_px);
+    f.number("y_px", ta.y_px);
+    f.integer("width_px", ta.width_px);
+    f.integer("height_px", ta.height_px);
+    f.string("label", ta.label);
+  });
+  if (!st) return st;
+  st = read_annotation_entries(af, "palpated_points", m.palpated_points, u.palpated_points,
+                               [](Fields& f, PalpatedPointAnnotation& pa) {
+                                 f.integer("frame", pa.frame);
+                                 f.number("x_px", pa.x_px);
+                                 f.number("y_px", pa.y_px);
+                                 f.string("label", pa.label);
+                               });
+  if (!st) return st;
   if (!af.ok()) return Status::failure(af.error());
   u.annotations = af.unknown();
   return Status::success();
