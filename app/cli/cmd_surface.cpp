@@ -9,6 +9,7 @@
 #include <hal/session/json.h>
 #include <hal/session/session_reader.h>
 #include <surface/plots.h>
+#include <surface/scan_templates.h>
 #include <surface/surface_analysis.h>
 #include <surface/surface_tracker.h>
 #include <tracking/calibration_images.h>
@@ -181,32 +182,16 @@ cv::Mat stack(const cv::Mat& a, const cv::Mat& b) {
   return out;
 }
 
-// The scan region's lattice points that can be tracked (not at a click, not at the border,
-// textured) become templates after the clicks; their scan pairs follow the --pairs ones.
-Status add_scan_templates(const SurfaceTracker& tracker, const cv::Mat& grey, const cv::Rect2d& region,
-                          std::vector<cv::Point2d>& all_clicks, std::vector<TemplatePair>& pairs,
-                          std::vector<std::string>& warnings) {
-  const std::size_t pairs_before = pairs.size();
-  const ScanLayout layout = scan_layout(region);
-  std::vector<int> index(layout.points.size(), -1);
-  int skipped = 0;
-  for (std::size_t i = 0; i < layout.points.size(); ++i) {
-    bool near_click = false;
-    for (const auto& c : all_clicks) near_click |= cv::norm(c - layout.points[i]) < tracker.options().min_separation_px;
-    if (near_click || !tracker.check_template(grey, layout.points[i])) {
-      ++skipped;
-      continue;
-    }
-    index[i] = static_cast<int>(all_clicks.size());
-    all_clicks.push_back(layout.points[i]);
-  }
-  for (const auto& p : layout.pairs)
-    if (index[static_cast<std::size_t>(p.a)] >= 0 && index[static_cast<std::size_t>(p.b)] >= 0)
-      pairs.push_back({index[static_cast<std::size_t>(p.a)], index[static_cast<std::size_t>(p.b)]});
-  if (skipped > 0)
-    warnings.push_back("scan region: " + std::to_string(skipped) + " of " + std::to_string(layout.points.size()) +
+// The scan region's trackable lattice points become templates after the clicks; their scan
+// pairs follow the --pairs ones.
+Status add_scan_region(const SurfaceTracker& tracker, const cv::Mat& grey, const cv::Rect2d& region,
+                       std::vector<cv::Point2d>& all_clicks, std::vector<TemplatePair>& pairs,
+                       std::vector<std::string>& warnings) {
+  const ScanTemplates scan = add_scan_templates(tracker, grey, region, all_clicks, pairs);
+  if (scan.skipped > 0)
+    warnings.push_back("scan region: " + std::to_string(scan.skipped) + " of " + std::to_string(scan.lattice_points) +
                        " lattice points left out (border, no texture or highlight)");
-  if (pairs.size() == pairs_before)
+  if (scan.pairs_added == 0)
     return Status::failure("--scan-region: no trackable template pair fits in the region (lattice step 50 px)");
   return Status::success();
 }
@@ -397,7 +382,7 @@ int run_surface(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
                           numbers::format_general((*clicks)[i].y) + "): " + ok.error(),
                       2);
       if (region)
-        if (Status st = add_scan_templates(*tracker, grey, *region, all_clicks, pairs, warnings); !st)
+        if (Status st = add_scan_region(*tracker, grey, *region, all_clicks, pairs, warnings); !st)
           return fail(st.error(), 2);
       auto init = tracker->initialize(grey, all_clicks);
       if (!init.ok()) return fail("--click: " + init.error(), 2);

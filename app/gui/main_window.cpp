@@ -8,6 +8,7 @@
 #include "gui/palpation_panel.h"
 #include "gui/record_panel.h"
 #include "gui/replay_panel.h"
+#include "gui/surface_panel.h"
 #include "gui/tracking_panel.h"
 #include "gui/right_eye_output.h"
 #include "gui/video_panel.h"
@@ -19,9 +20,11 @@
 #include <QLabel>
 #include <QHBoxLayout>
 #include <QMenuBar>
+#include <QPushButton>
 #include <QShortcut>
 #include <QSignalBlocker>
 #include <QStatusBar>
+#include <QTabWidget>
 #include <QVBoxLayout>
 
 #include <pipeline/recording.h>
@@ -82,15 +85,20 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
   rc.clock = clock_;
   record_ = new RecordPanel(rc, central);
   replay_ = new ReplayPanel(central);
+  surface_ = new SurfacePanel(central);
   layout->addWidget(framed(controls_, central));
   layout->addWidget(framed(record_, central));
-  layout->addWidget(video_, 3);
+  layout->addWidget(video_, 4);
   layout->addWidget(framed(replay_, central));
   auto* signals_row = new QHBoxLayout;
   signals_row->addWidget(framed(force_, central), 1);
   signals_row->addWidget(framed(tracking_, central), 1);
   layout->addLayout(signals_row, 2);
-  layout->addWidget(framed(live_palpation_, central), 2);
+  // Palpation (the tool and its presses) and the lung surface share the space below the views.
+  auto* analyses = new QTabWidget(central);
+  analyses->addTab(live_palpation_, tr("Palpation"));
+  analyses->addTab(surface_, tr("Surface (strain)"));
+  layout->addWidget(analyses, 2);
   layout->addWidget(framed(palpation_, central));
   setCentralWidget(central);
 
@@ -117,10 +125,7 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
       const auto& m = palpation_->published_map();
       live_->set_reference_map(m ? m->left : stiffness::StiffnessMap{}, m ? m->mean_disparity_px : std::nan(""));
     }
-    if (last_shown_pair_ && !latest_pair_) {  // redraw now, also when capture is stopped
-      latest_pair_ = last_shown_pair_;
-      show_latest_pair();
-    }
+    redraw_views();  // now, also when capture is stopped
   });
 
   connect(session_.get(), &CaptureSession::pairReady, this, &MainWindow::on_pair, Qt::QueuedConnection);
@@ -136,6 +141,7 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
   build_menus();
   load_calibration();
   start_live_pipeline();
+  start_surface_pipeline();
   if (options_.right_eye_screen >= 0) {
     if (Status st = right_eye_->show_on_screen(options_.right_eye_screen); !st) error_label_->setText(QString::fromStdString(st.error()));
   } else if (options_.show_right_eye_window) {
@@ -180,6 +186,9 @@ Status MainWindow::open_session(const QString& dir) {
   connect(p, &SessionPlayer::forceSamples, live, [live](const std::vector<hal::ForceSample>& s) { live->submit_force(s); },
           Qt::DirectConnection);
   connect(p, &SessionPlayer::seeked, live, [live](qint64) { live->restart_stream(); }, Qt::DirectConnection);
+  // The surface's strain history does not survive a jump: tracking stops (Start again).
+  connect(p, &SessionPlayer::seeked, live_surface_.get(), [ls = live_surface_.get()](qint64) { ls->stop(); },
+          Qt::DirectConnection);
   connect(p, &SessionPlayer::positionChanged, replay_, &ReplayPanel::show_position, Qt::QueuedConnection);
   connect(p, &SessionPlayer::playingChanged, replay_, &ReplayPanel::show_playing, Qt::QueuedConnection);
   connect(p, &SessionPlayer::playingChanged, video_, [this](bool playing) { video_->set_paused(!playing); },
@@ -329,6 +338,10 @@ void MainWindow::annotate_click(cv::Point2d px, bool raw_px) {
 }
 
 void MainWindow::on_left_view_clicked(QPointF px, Qt::MouseButton button) {
+  if (button == Qt::LeftButton && surface_->wants_clicks()) {
+    surface_->add_click(to_live_px(px));
+    return;
+  }
   if (button == Qt::RightButton) {
     live_->stop_tracking();
     tracking_->show_click_result(false, tr("tracking stopped"));
@@ -365,8 +378,17 @@ void MainWindow::show_latest_live_frame() {
   if (!frame) return;
   shown_frame_ = std::move(frame);
   ++frames_shown_;
-  if (right_eye_->isVisible() && !shown_frame_->right_eye_bgr.empty())
-    right_eye_->show_composed(shown_frame_->right_eye_bgr, shown_frame_->time_s);
+  if (right_eye_->isVisible() && !shown_frame_->right_eye_bgr.empty()) {
+    const auto& sf = surface_snapshot_;
+    if (sf && sf->tracking && sf->rectified && shown_frame_->rectified && std::isfinite(sf->disparity_px)) {
+      // The surface's map and templates, moved to the right eye by their disparity.
+      shown_frame_->right_eye_bgr.copyTo(surface_eye_);
+      pipeline::draw_surface_overlay(surface_eye_, *sf, -sf->disparity_px, false);
+      right_eye_->show_composed(surface_eye_, shown_frame_->time_s);
+    } else {
+      right_eye_->show_composed(shown_frame_->right_eye_bgr, shown_frame_->time_s);
+    }
+  }
   if (rectified_view() && shown_frame_->rectified) {
     hal::StereoPair shown;
     shown.index = shown_frame_->pair_index;
@@ -376,6 +398,7 @@ void MainWindow::show_latest_live_frame() {
     shown.left.time_s = shown.right.time_s = shown_frame_->time_s;
     shown.right.index = shown_frame_->left_frame;
     draw_view_map(shown, true);
+    draw_surface(shown, true);
     video_->show_pair(shown);
   }
   tracking_->show_frame(shown_frame_);
@@ -393,6 +416,12 @@ std::optional<QPointF> MainWindow::to_view_px(cv::Point2d p, int side) const {
 
 void MainWindow::update_tool_markers(const pipeline::LiveFrame& f) {
   const auto& t = f.tool;
+  const bool surface_busy = surface_->wants_clicks() || (surface_snapshot_ && surface_snapshot_->tracking);
+  if (t.state == pipeline::ToolState::idle && surface_busy) {  // the view belongs to the surface templates
+    video_->eye(hal::SourceId::Left)->set_tool_marker(std::nullopt);
+    video_->eye(hal::SourceId::Right)->set_tool_marker(std::nullopt);
+    return;
+  }
   if (t.state == pipeline::ToolState::idle) {
     // The one thing a new user has to know, where they look.
     ToolMarker hint;
@@ -461,14 +490,8 @@ void MainWindow::build_menus() {
   show_map_action_ = view->addAction(tr("Show &stiffness map"));
   show_map_action_->setCheckable(true);
   show_map_action_->setChecked(options_.show_stiffness_map);
-  auto redraw = [this] {
-    if (last_shown_pair_ && !latest_pair_) {
-      latest_pair_ = last_shown_pair_;
-      show_latest_pair();
-    }
-  };
-  connect(rectify_action_, &QAction::toggled, this, redraw);
-  connect(show_map_action_, &QAction::toggled, this, redraw);
+  connect(rectify_action_, &QAction::toggled, this, &MainWindow::redraw_views);
+  connect(show_map_action_, &QAction::toggled, this, &MainWindow::redraw_views);
 }
 
 void MainWindow::set_calibration_error(const QString& message) {
@@ -535,6 +558,7 @@ void MainWindow::show_latest_pair() {
     shown.right.image = rect_right_;
   }
   draw_view_map(shown, rectified || !rectifier_);
+  draw_surface(shown, rectified || !rectifier_);
   video_->show_pair(shown);
   last_shown_pair_ = std::move(latest_pair_);  // raw, for calibration
   latest_pair_.reset();
@@ -556,6 +580,100 @@ void MainWindow::draw_view_map(hal::StereoPair& shown, bool map_coordinates) {
   else shown.right.image.copyTo(view_right_);
   view_map_.draw_map(view_right_);
   shown.right.image = view_right_;
+}
+
+void MainWindow::redraw_views() {
+  if (last_shown_pair_ && !latest_pair_) {
+    latest_pair_ = last_shown_pair_;
+    show_latest_pair();
+  }
+}
+
+void MainWindow::start_surface_pipeline() {
+  live_surface_ = std::make_unique<pipeline::LiveSurface>();
+  pipeline::LiveSurface* ls = live_surface_.get();
+  // Direct: the pipeline's tracking worker hands every processed frame over (it only queues).
+  connect(live_.get(), &pipeline::LivePipeline::frameReady, ls,
+          [ls](std::shared_ptr<const pipeline::LiveFrame> f) { ls->submit_frame(f); }, Qt::DirectConnection);
+  connect(ls, &pipeline::LiveSurface::snapshotAvailable, this, &MainWindow::show_latest_surface, Qt::QueuedConnection);
+  connect(ls, &pipeline::LiveSurface::startFinished, this, [this](bool ok, const QString& msg) {
+    surface_->show_start_result(ok, msg);
+    statusBar()->showMessage(msg, 8000);
+  }, Qt::QueuedConnection);
+  connect(surface_, &SurfacePanel::startRequested, this, &MainWindow::start_surface);
+  connect(surface_, &SurfacePanel::stopRequested, this, [this] { live_surface_->stop(); });
+  connect(surface_, &SurfacePanel::pendingChanged, this, &MainWindow::redraw_views);
+  // Templates are placed in the pixels the tracker sees: rectified ones when a calibration fits.
+  auto prefer_rectified = [this](bool on) {
+    if (on && rectify_action_->isEnabled()) rectify_action_->setChecked(true);
+  };
+  connect(surface_->place_button(), &QPushButton::toggled, this, prefer_rectified);
+  connect(surface_->region_button(), &QPushButton::toggled, this, prefer_rectified);
+}
+
+void MainWindow::start_surface() {
+  auto request = surface_->request();
+  if (!request) {
+    surface_->show_start_result(false, QString::fromStdString(request.error()));
+    return;
+  }
+  if (!live_frame_recent()) {
+    surface_->show_start_result(false, tr("no live frames: start capturing (or play the replay) first"));
+    return;
+  }
+  const auto clicks = request->clicks;
+  if (Status st = live_surface_->start(std::move(*request)); !st) {
+    surface_->show_start_result(false, QString::fromStdString(st.error()));
+    return;
+  }
+  if (auto* rec = record_ ? record_->recorder() : nullptr) {  // the templates go into the session's annotations
+    for (std::size_t i = 0; i < clicks.size(); ++i) {
+      hal::session::TemplateAnnotation t;
+      t.eye = "left";
+      t.x_px = clicks[i].x;
+      t.y_px = clicks[i].y;
+      t.width_px = t.height_px = live_surface_->options().tracker.template_size_px;
+      t.label = "surface template " + std::to_string(i) +
+                (shown_frame_ && shown_frame_->rectified ? " (rectified left pixel)" : " (raw left pixel)");
+      rec->add_template(latest_pair_time_s_, t);
+    }
+  }
+}
+
+void MainWindow::show_latest_surface() {
+  auto snap = live_surface_->take_latest();
+  if (!snap) return;
+  surface_snapshot_ = snap;
+  surface_->show_snapshot(snap);
+}
+
+cv::Point2d MainWindow::to_live_px(QPointF view_px) const {
+  const cv::Point2d p(view_px.x(), view_px.y());
+  // The live frames are rectified whenever a rectifier exists; a raw view's click is mapped.
+  if (!rectifier_ || rectified_view()) return p;
+  const auto r = rectifier_->rectify_points(0, {cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y))});
+  return r.empty() ? p : cv::Point2d(r[0].x, r[0].y);
+}
+
+void MainWindow::draw_surface(hal::StereoPair& shown, bool live_pixels) {
+  const auto& sf = surface_snapshot_;
+  const bool tracking = sf && sf->tracking;
+  const bool pending = !surface_->pending_clicks().empty() || surface_->pending_region();
+  // Drawn only on views in the tracker's pixels (a raw view of a distorting endoscope would
+  // put them in the wrong place).
+  if (!live_pixels || (!tracking && !pending) || shown.left.image.empty()) return;
+  if (shown.left.image.channels() == 1) cv::cvtColor(shown.left.image, surface_left_, cv::COLOR_GRAY2BGR);
+  else shown.left.image.copyTo(surface_left_);
+  if (tracking) pipeline::draw_surface_overlay(surface_left_, *sf, 0.0, true);
+  draw_pending_surface(surface_left_, surface_->pending_clicks(), surface_->pending_region(),
+                       live_surface_->options().tracker.template_size_px);
+  shown.left.image = surface_left_;
+  if (tracking && sf->rectified && std::isfinite(sf->disparity_px) && !shown.right.image.empty()) {
+    if (shown.right.image.channels() == 1) cv::cvtColor(shown.right.image, surface_right_, cv::COLOR_GRAY2BGR);
+    else shown.right.image.copyTo(surface_right_);
+    pipeline::draw_surface_overlay(surface_right_, *sf, -sf->disparity_px, false);
+    shown.right.image = surface_right_;
+  }
 }
 
 void MainWindow::show_analysed_map_on_view() {

@@ -14,6 +14,7 @@
 #include "gui/palpation_panel.h"
 
 #include <pipeline/live_pipeline.h>
+#include <pipeline/live_surface.h>
 #include <pipeline/right_eye_composer.h>
 
 #include <QMainWindow>
@@ -35,6 +36,7 @@ class ForcePanel;
 class LivePalpationPanel;
 class RecordPanel;
 class ReplayPanel;
+class SurfacePanel;
 class TrackingPanel;
 class RightEyeOutput;
 class VideoPanel;
@@ -82,6 +84,10 @@ class MainWindow final : public QMainWindow {
   TrackingPanel* tracking_panel() const { return tracking_; }
   RecordPanel* record_panel() const { return record_; }
   ReplayPanel* replay_panel() const { return replay_; }
+  SurfacePanel* surface_panel() const { return surface_; }
+  pipeline::LiveSurface& live_surface() { return *live_surface_; }
+  // The newest surface snapshot the views show (null before the first).
+  std::shared_ptr<const pipeline::SurfaceSnapshot> surface_snapshot() const { return surface_snapshot_; }
   // File > Open session...: stops capturing (and recording) and replays DIR through the
   // views and the live pipeline, paused on its first frame; the one-line error.
   Status open_session(const QString& dir);
@@ -121,6 +127,14 @@ class MainWindow final : public QMainWindow {
   bool live_frames_flowing() const;  // ... and it was rectified
   void show_analysed_map_on_view();  // the palpation panel's map (an analysed session) on the right view
   void draw_view_map(hal::StereoPair& shown, bool map_coordinates);
+  void start_surface_pipeline();
+  void start_surface();
+  void show_latest_surface();
+  // Surface templates, windows and map on the views; live_pixels: the views show the live
+  // frames' pixels (rectified when a calibration fits, else raw).
+  void draw_surface(hal::StereoPair& shown, bool live_pixels);
+  cv::Point2d to_live_px(QPointF view_px) const;  // a left-view pixel in the live frames' pixels
+  void redraw_views();
 
   std::shared_ptr<const Clock> clock_;
   MainWindowOptions options_;
@@ -165,6 +179,11 @@ class MainWindow final : public QMainWindow {
   double heartbeat_last_s_ = -1.0;
   double last_painted_time_s_ = std::numeric_limits<double>::quiet_NaN();
   bool live_finished_ = false;
+
+  SurfacePanel* surface_ = nullptr;
+  std::unique_ptr<pipeline::LiveSurface> live_surface_;  // fed by live_'s frames; finished after it
+  std::shared_ptr<const pipeline::SurfaceSnapshot> surface_snapshot_;
+  cv::Mat surface_left_, surface_right_, surface_eye_;  // reused per frame
 
   RecordPanel* record_ = nullptr;
   ReplayPanel* replay_ = nullptr;

@@ -3,7 +3,7 @@
 # its own worker threads), the session-loading and analysis glue, the track.csv format and
 # the command-line option parser. QtCore only: no widgets.
 set(CMAKE_AUTOMOC ON)
-palpation_library(pipeline DEPS palpation::hal palpation::acquisition palpation::tracking palpation::stiffness
+palpation_library(pipeline DEPS palpation::hal palpation::acquisition palpation::tracking palpation::stiffness palpation::surface
                   Qt5::Core)
 file(GLOB pipeline_qobject_headers CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/include/pipeline/*.h)
 target_sources(palpation_pipeline PRIVATE ${pipeline_qobject_headers})
