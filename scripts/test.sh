@@ -6,9 +6,12 @@
 #   3. the libFuzzer targets built with clang (their own folder, only those targets) and run
 #      for FUZZ_SECONDS (default 30) each from their seed corpora (scripts/ci-fuzz.sh);
 #   4. an AddressSanitizer + UndefinedBehaviorSanitizer build of the unit tests (only those
-#      targets), the unit tests again.
-# SKIP_SANITIZE=1, SKIP_PACKAGE=1, SKIP_FUZZ=1 skip steps 4, 2, 3 while iterating. Each step
-# prints how long it took.
+#      targets), the unit tests again;
+#   5. a ThreadSanitizer build of the threaded libraries' tests (acquisition: the capture
+#      threads, recorder, player; pipeline: the live pipeline's and the surface's workers),
+#      run with scripts/tsan.supp (third-party libraries only); any report fails the run.
+# SKIP_SANITIZE=1, SKIP_PACKAGE=1, SKIP_FUZZ=1, SKIP_TSAN=1 skip steps 4, 2, 3, 5 while
+# iterating. Each step prints how long it took.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
@@ -51,4 +54,18 @@ if [ "${SKIP_SANITIZE:-0}" != "1" ]; then
   export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
   (cd "$SAN_DIR" && ctest --output-on-failure -j"$JOBS" -L unit --timeout 600)
   step_done "sanitizer unit tests"
+fi
+
+if [ "${SKIP_TSAN:-0}" != "1" ]; then
+  TSAN_DIR="${TSAN_BUILD_DIR:-build-tsan}"
+  cmake -S . -B "$TSAN_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 $DEBUG_FLAG" -DPALPATION_TSAN=ON \
+        -DPALPATION_BUILD_GUI=OFF -DPALPATION_BUILD_BENCH=OFF >/dev/null
+  cmake --build "$TSAN_DIR" -j"$JOBS" --target acquisition_tests pipeline_tests
+  step_done "thread sanitizer build (acquisition and pipeline tests)"
+  export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$PWD/scripts/tsan.supp"
+  "$TSAN_DIR"/src/acquisition/acquisition_tests
+  # The surface's 3 s lung run renders 90 frames (minutes under ThreadSanitizer); its worker's
+  # locking is what FramesFromOneThreadControlFromAnother exercises.
+  "$TSAN_DIR"/src/pipeline/pipeline_tests --gtest_filter=-LiveSurface.GivesTheOfflineTrackersNumbersAndAMap
+  step_done "thread sanitizer tests"
 fi

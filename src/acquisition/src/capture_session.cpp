@@ -2,17 +2,14 @@
 #include <acquisition/force_history.h>
 #include <acquisition/stereo_round_buffer.h>
 
-#include <QMutex>
-#include <QMutexLocker>
-#include <QThread>
-#include <QTimer>
-#include <QWaitCondition>
-
 #include <atomic>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <exception>
 #include <mutex>
 #include <string>
+#include <thread>
 
 namespace palpation::acquisition {
 
@@ -53,6 +50,36 @@ int index_of(CaptureThread t) { return static_cast<int>(t); }
 }  // namespace
 
 // ---------------------------------------------------------------------------------------
+// The threads are std::threads and the locks std::mutex / std::condition_variable (not
+// QThread / QMutex): ThreadSanitizer sees pthread primitives, while Qt 5's QMutex is a futex
+// it cannot see, so with Qt's it would report every handover as a race (docs/acquisition.md).
+// A thread of the session: started and joined by the session.
+class SessionThread {
+ public:
+  virtual ~SessionThread() = default;  // the session joins its threads (stop()) before they go
+  void start() {
+    wait();
+    before_start();
+    thread_ = std::thread([this] { run(); });
+  }
+  // Asks run() to return (threads that wait on something of their own), then joins.
+  void stop() {
+    interrupt();
+    wait();
+  }
+  void wait() {
+    if (thread_.joinable()) thread_.join();
+  }
+
+ protected:
+  virtual void run() = 0;
+  virtual void before_start() {}
+  virtual void interrupt() {}
+
+ private:
+  std::thread thread_;
+};
+
 // Shared state of the threads. Lock order (never the other way round):
 //   round_trigger_mutex_ -> frame_buffer_mutex_ -> force_history_mutex_;
 //   pair_delivery_mutex_ -> frame_buffer_mutex_.
@@ -85,17 +112,17 @@ class CaptureSession::Impl {
   CaptureOptions options_;
   std::array<QString, kCaptureThreadCount> names_;
 
-  std::unique_ptr<QThread> left_thread_;
-  std::unique_ptr<QThread> right_thread_;
-  std::unique_ptr<QThread> force_thread_;
-  std::unique_ptr<QThread> timer_thread_;
+  std::unique_ptr<SessionThread> left_thread_;
+  std::unique_ptr<SessionThread> right_thread_;
+  std::unique_ptr<SessionThread> force_thread_;
+  std::unique_ptr<SessionThread> timer_thread_;
 
   std::atomic<bool> capturing_{false};
   std::array<std::atomic<ThreadState>, kCaptureThreadCount> states_;
 
   // Round trigger: the timer announces a round, the three threads wait for it.
-  mutable QMutex round_trigger_mutex_;
-  QWaitCondition round_triggered_;
+  mutable std::mutex round_trigger_mutex_;
+  std::condition_variable round_triggered_;
   std::int64_t latest_round_ = 0;
   bool stopping_ = false;
   double last_trigger_s_ = std::numeric_limits<double>::quiet_NaN();
@@ -105,18 +132,18 @@ class CaptureSession::Impl {
   double period_dev_max_s_ = 0.0;
 
   // The shared frame buffer the two grabbers serialise on (thesis 2.2).
-  mutable QMutex frame_buffer_mutex_;
+  mutable std::mutex frame_buffer_mutex_;
   StereoRoundBuffer frame_buffer_;
   // Keeps pairReady in round order while emitting outside frame_buffer_mutex_.
-  QMutex pair_delivery_mutex_;
+  std::mutex pair_delivery_mutex_;
 
-  mutable QMutex force_history_mutex_;
+  mutable std::mutex force_history_mutex_;
   ForceHistory force_history_;
   std::int64_t force_samples_ = 0;
   std::int64_t force_serial_gaps_ = 0;
   std::int64_t last_serial_ = -1;
 
-  mutable QMutex status_mutex_;
+  mutable std::mutex status_mutex_;
   std::array<QString, kCaptureThreadCount> status_;
 };
 
@@ -126,7 +153,7 @@ namespace {
 // what it read; a failed read is reported (once per distinct message) and the thread stays
 // Blocked until a read succeeds again; a device that closed itself (unplugged) ends the
 // thread. Any escaping exception becomes a status message; the thread always ends Terminated.
-class CaptureWorker : public QThread {
+class CaptureWorker : public SessionThread {
  public:
   CaptureWorker(CaptureSession::Impl& session, CaptureThread which) : session_(session), which_(which) {}
 
@@ -243,22 +270,45 @@ class ForceReaderThread final : public CaptureWorker {
   std::vector<hal::ForceSample> samples_;
 };
 
-// The 30 ms timer on its own event loop (thesis: the timer interrupts every 30 ms to
-// trigger a new capture round).
-class RoundTimerThread final : public QThread {
+// The 30 ms timer (thesis: the timer interrupts every 30 ms to trigger a new capture round):
+// absolute deadlines on the steady clock, so the period does not drift; a tick that comes
+// more than a period late is not caught up in a burst (the next one is a period later).
+class RoundTimerThread final : public SessionThread {
  public:
-  RoundTimerThread(CaptureSession::Impl& s) : session_(s) {}
+  explicit RoundTimerThread(CaptureSession::Impl& s) : session_(s) {}
+  ~RoundTimerThread() override { stop(); }
 
  private:
+  void before_start() override {
+    std::lock_guard<std::mutex> lock(timer_mutex_);
+    quit_ = false;
+  }
+  void interrupt() override {
+    {
+      std::lock_guard<std::mutex> lock(timer_mutex_);
+      quit_ = true;
+    }
+    timer_cv_.notify_all();
+  }
   void run() override {
-    QTimer timer;
-    timer.setTimerType(Qt::PreciseTimer);
-    timer.setInterval(static_cast<int>(std::lround(session_.options().round_period_s * 1000.0)));
-    QObject::connect(&timer, &QTimer::timeout, [this] { session_.trigger_round(); });
-    timer.start();
-    exec();
+    using clock = std::chrono::steady_clock;
+    const auto period = std::chrono::duration_cast<clock::duration>(
+        std::chrono::duration<double>(session_.options().round_period_s));
+    auto next = clock::now() + period;
+    for (;;) {
+      {
+        std::unique_lock<std::mutex> lock(timer_mutex_);
+        if (timer_cv_.wait_until(lock, next, [this] { return quit_; })) return;
+      }
+      session_.trigger_round();
+      next += period;
+      if (const auto now = clock::now(); next < now) next = now + period;
+    }
   }
   CaptureSession::Impl& session_;
+  std::mutex timer_mutex_;  // guards quit_
+  std::condition_variable timer_cv_;
+  bool quit_ = false;
 };
 
 }  // namespace
@@ -281,7 +331,7 @@ CaptureSession::Impl::~Impl() { stop(); }
 void CaptureSession::Impl::start() {
   if (capturing_.load()) return;
   {
-    QMutexLocker round_lock(&round_trigger_mutex_);
+    std::lock_guard<std::mutex> round_lock(round_trigger_mutex_);
     stopping_ = false;
     latest_round_ = 0;
     last_trigger_s_ = std::numeric_limits<double>::quiet_NaN();
@@ -289,11 +339,11 @@ void CaptureSession::Impl::start() {
     period_sum_s_ = period_dev_sq_sum_ = period_dev_max_s_ = 0.0;
   }
   {
-    QMutexLocker buffer_lock(&frame_buffer_mutex_);
+    std::lock_guard<std::mutex> buffer_lock(frame_buffer_mutex_);
     frame_buffer_.reset();
   }
   {
-    QMutexLocker force_lock(&force_history_mutex_);
+    std::lock_guard<std::mutex> force_lock(force_history_mutex_);
     force_history_.clear();
     force_samples_ = force_serial_gaps_ = 0;
     last_serial_ = -1;
@@ -306,27 +356,24 @@ void CaptureSession::Impl::start() {
   left_thread_->start();
   right_thread_->start();
   if (force_thread_) force_thread_->start();
-  if (timer_thread_) timer_thread_->start(QThread::HighPriority);
+  if (timer_thread_) timer_thread_->start();
   emit q_->capturingChanged(true);
 }
 
 void CaptureSession::Impl::stop() {
   if (!capturing_.exchange(false)) return;
-  if (timer_thread_) {
-    timer_thread_->quit();
-    timer_thread_->wait();
-  }
+  if (timer_thread_) timer_thread_->stop();
   {
-    QMutexLocker round_lock(&round_trigger_mutex_);
+    std::lock_guard<std::mutex> round_lock(round_trigger_mutex_);
     stopping_ = true;
-    round_triggered_.wakeAll();
+    round_triggered_.notify_all();
   }
   left_thread_->wait();
   right_thread_->wait();
   if (force_thread_) force_thread_->wait();
   deliver_ready_pairs(/*flush=*/true);
   {
-    QMutexLocker buffer_lock(&frame_buffer_mutex_);
+    std::lock_guard<std::mutex> buffer_lock(frame_buffer_mutex_);
     frame_buffer_.close_open_rounds();
   }
   emit q_->capturingChanged(false);
@@ -336,7 +383,7 @@ void CaptureSession::Impl::trigger_round() {
   if (!capturing_.load()) return;
   const double t_s = now_s();
   {
-    QMutexLocker round_lock(&round_trigger_mutex_);
+    std::lock_guard<std::mutex> round_lock(round_trigger_mutex_);
     if (stopping_) return;
     if (!std::isnan(last_trigger_s_)) {
       const double period_s = t_s - last_trigger_s_;
@@ -349,17 +396,17 @@ void CaptureSession::Impl::trigger_round() {
     last_trigger_s_ = t_s;
     const std::int64_t round = ++latest_round_;
     {
-      QMutexLocker buffer_lock(&frame_buffer_mutex_);
+      std::lock_guard<std::mutex> buffer_lock(frame_buffer_mutex_);
       frame_buffer_.open_round(round, t_s);
     }
-    round_triggered_.wakeAll();
+    round_triggered_.notify_all();
   }
   deliver_ready_pairs();  // pairs that waited long enough for their force sample
 }
 
 bool CaptureSession::Impl::wait_for_round(std::int64_t& last_round) {
-  QMutexLocker round_lock(&round_trigger_mutex_);
-  while (!stopping_ && latest_round_ <= last_round) round_triggered_.wait(&round_trigger_mutex_);
+  std::unique_lock<std::mutex> round_lock(round_trigger_mutex_);
+  round_triggered_.wait(round_lock, [&] { return stopping_ || latest_round_ > last_round; });
   if (stopping_) return false;
   // A thread still busy when rounds came goes straight to the newest one; the rounds it
   // skipped stay incomplete (counted) rather than queueing stale work.
@@ -377,7 +424,7 @@ void CaptureSession::Impl::report(CaptureThread t, const std::string& device_mes
                  QString::fromStdString(device_message);
   line.replace('\n', ' ');
   {
-    QMutexLocker lock(&status_mutex_);
+    std::lock_guard<std::mutex> lock(status_mutex_);
     if (status_[index_of(t)] == line) return;
     status_[index_of(t)] = line;
   }
@@ -386,7 +433,7 @@ void CaptureSession::Impl::report(CaptureThread t, const std::string& device_mes
 
 void CaptureSession::Impl::clear_report(CaptureThread t) {
   {
-    QMutexLocker lock(&status_mutex_);
+    std::lock_guard<std::mutex> lock(status_mutex_);
     if (status_[index_of(t)].isEmpty()) return;
     status_[index_of(t)].clear();
   }
@@ -396,15 +443,12 @@ void CaptureSession::Impl::clear_report(CaptureThread t) {
 void CaptureSession::Impl::store_frame(hal::SourceId eye, std::int64_t round, hal::Frame frame) {
   const CaptureThread t = eye == hal::SourceId::Left ? CaptureThread::Left : CaptureThread::Right;
   {
-    if (!frame_buffer_mutex_.tryLock()) {
+    std::unique_lock<std::mutex> buffer_lock(frame_buffer_mutex_, std::try_to_lock);
+    if (!buffer_lock.owns_lock()) {
       set_state(t, ThreadState::Blocked);  // the other grabber holds the buffer (thesis fig. 2.11)
-      frame_buffer_mutex_.lock();
+      buffer_lock.lock();
       set_state(t, ThreadState::Running);
     }
-    struct Unlock {
-      QMutex& m;
-      ~Unlock() { m.unlock(); }
-    } unlock{frame_buffer_mutex_};
     frame_buffer_.put(eye, round, std::move(frame), now_s());
   }
   deliver_ready_pairs();
@@ -413,7 +457,7 @@ void CaptureSession::Impl::store_frame(hal::SourceId eye, std::int64_t round, ha
 void CaptureSession::Impl::store_force(std::vector<hal::ForceSample> samples) {
   if (samples.empty()) return;
   {
-    QMutexLocker force_lock(&force_history_mutex_);
+    std::lock_guard<std::mutex> force_lock(force_history_mutex_);
     for (const auto& s : samples) {
       const auto serial = static_cast<std::int64_t>(s.serial);
       if (last_serial_ >= 0 && serial > last_serial_ + 1) force_serial_gaps_ += serial - last_serial_ - 1;
@@ -427,11 +471,11 @@ void CaptureSession::Impl::store_force(std::vector<hal::ForceSample> samples) {
 }
 
 void CaptureSession::Impl::deliver_ready_pairs(bool flush) {
-  QMutexLocker delivery_lock(&pair_delivery_mutex_);
+  std::lock_guard<std::mutex> delivery_lock(pair_delivery_mutex_);
   std::vector<hal::StereoPair> ready;
   {
-    QMutexLocker buffer_lock(&frame_buffer_mutex_);
-    QMutexLocker force_lock(&force_history_mutex_);
+    std::lock_guard<std::mutex> buffer_lock(frame_buffer_mutex_);
+    std::lock_guard<std::mutex> force_lock(force_history_mutex_);
     ready = frame_buffer_.take_ready(force_history_, force_live(), now_s(), flush);
   }
   for (const auto& pair : ready) emit q_->pairReady(pair);
@@ -455,14 +499,14 @@ const CaptureOptions& CaptureSession::options() const { return impl_->options_; 
 QString CaptureSession::device_name(CaptureThread thread) const { return impl_->names_[index_of(thread)]; }
 
 QString CaptureSession::device_status(CaptureThread thread) const {
-  QMutexLocker lock(&impl_->status_mutex_);
+  std::lock_guard<std::mutex> lock(impl_->status_mutex_);
   return impl_->status_[index_of(thread)];
 }
 
 CaptureCounters CaptureSession::counters() const {
   CaptureCounters c;
   {
-    QMutexLocker round_lock(&impl_->round_trigger_mutex_);
+    std::lock_guard<std::mutex> round_lock(impl_->round_trigger_mutex_);
     c.rounds = impl_->latest_round_;
     if (impl_->periods_ > 0) {
       const double n = static_cast<double>(impl_->periods_);
@@ -472,7 +516,7 @@ CaptureCounters CaptureSession::counters() const {
     }
   }
   {
-    QMutexLocker buffer_lock(&impl_->frame_buffer_mutex_);
+    std::lock_guard<std::mutex> buffer_lock(impl_->frame_buffer_mutex_);
     const RoundBufferCounters& b = impl_->frame_buffer_.counters();
     c.pairs = b.pairs;
     c.late_rounds = b.late_rounds;
@@ -486,7 +530,7 @@ CaptureCounters CaptureSession::counters() const {
     c.skew_max_abs_s = b.skew_max_abs_s;
   }
   {
-    QMutexLocker force_lock(&impl_->force_history_mutex_);
+    std::lock_guard<std::mutex> force_lock(impl_->force_history_mutex_);
     c.force_samples = impl_->force_samples_;
     c.force_serial_gaps = impl_->force_serial_gaps_;
   }

@@ -116,10 +116,14 @@ TEST(SessionPlayer, PacesPairsAtTheirRecordedTimesOnTheClockTimesTheSpeed) {
   auto clock = std::make_shared<ManualClock>(100.0);
   SessionPlayerOptions o;
   o.speed = 2.0;
+  // Paused until the consumer is attached: connecting while the player already emits is
+  // allowed by Qt, but its connection lock is invisible to ThreadSanitizer.
+  o.start_paused = true;
   auto p = SessionPlayer::open(dir, o, clock);
   ASSERT_TRUE(p) << p.error();
   Seen seen;
   seen.attach(**p);
+  (*p)->play();
   ASSERT_TRUE(wait_for([&] { return seen.count() >= 1; }));  // the first pair at once
   // Pair 1 is recorded 1/30 s later: due 1/60 s of clock time later at 2x.
   clock->advance_s(0.012);

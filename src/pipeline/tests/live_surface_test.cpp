@@ -13,6 +13,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <mutex>
@@ -201,6 +202,54 @@ TEST(LiveSurface, GivesTheOfflineTrackersNumbersAndAMap) {
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   EXPECT_FALSE(live.latest()->tracking);
   EXPECT_EQ(live.latest()->status, QString("stopped"));
+}
+
+
+// The locks, under load from several threads (what the ThreadSanitizer run checks; cheap
+// synthetic frames): frames submitted from one thread, start / stop / take_latest / stats from
+// another, while the worker tracks.
+TEST(LiveSurface, FramesFromOneThreadControlFromAnother) {
+  cv::Mat texture(300, 400, CV_8UC3);
+  cv::RNG rng(7);
+  rng.fill(texture, cv::RNG::UNIFORM, 20, 235);
+  cv::GaussianBlur(texture, texture, cv::Size(7, 7), 2.0);
+  auto frame_at = [&](std::int64_t k) {
+    auto f = std::make_shared<LiveFrame>();
+    const int dx = static_cast<int>(k % 5);  // a small back-and-forth shift
+    f->left_bgr = texture(cv::Rect(dx, 0, 320, 240)).clone();
+    f->right_bgr = f->left_bgr.clone();
+    f->time_s = static_cast<double>(k) / 30.0;
+    f->pair_index = f->left_frame = k;
+    return f;
+  };
+  LiveSurfaceOptions o;
+  o.analysis_every_s = 0.2;
+  o.tracker.threads = 2;
+  LiveSurface live(o);
+  std::atomic<bool> done{false};
+  std::thread producer([&] {
+    for (std::int64_t k = 0; k < 120 && !done; ++k) {
+      live.submit_frame(frame_at(k));
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    done = true;
+  });
+  SurfaceRequest req;
+  req.clicks = {{100, 100}, {160, 100}, {220, 120}};
+  int starts = 0, snapshots = 0;
+  while (!done) {
+    if (live.start(req)) ++starts;
+    for (int i = 0; i < 5 && !done; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      if (auto s = live.take_latest()) snapshots += s->tracking;
+      (void)live.stats();
+    }
+    live.stop();
+  }
+  producer.join();
+  EXPECT_GT(starts, 0);
+  EXPECT_GT(snapshots, 0);  // tracking happened between the starts and stops
+  EXPECT_EQ(live.stats().frames_received, 120);
 }
 
 }  // namespace
