@@ -3,6 +3,9 @@
 // >= 100), (2) 150x150 predicted windows against 500x500 windows at equal accuracy (target
 // >= 10x), (3) cv::TrackerCSRT on 6 templates beside ours. Prints a table with the load
 // average before each figure; not run by ctest. Run it alone (no build, no tests).
+// Options: --part 1|2|3 (one section only), --runs N (each figure is the median of N runs;
+// section 2 also prints the median of the per-run speed-ups), --templates N (section 1 at
+// this count only, 2 threads: for profiling).
 #include <hal/sim/sim_rig.h>
 #include <surface/surface_tracker.h>
 
@@ -17,6 +20,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -119,9 +123,50 @@ std::vector<cv::Point2d> many(const Frames& f, int n, const SurfaceTracker& chec
   return p;
 }
 
+struct Args {
+  int part = 0;  // 0: all
+  int runs = 1;
+  int templates = 0;  // 0: the 25-step sweep
+};
+
+bool parse(int argc, char** argv, Args& a) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string k = argv[i];
+    if (i + 1 >= argc) return false;
+    const int v = std::atoi(argv[++i]);
+    if (k == "--part" && v >= 1 && v <= 3) a.part = v;
+    else if (k == "--runs" && v >= 1) a.runs = v;
+    else if (k == "--templates" && v >= 1) a.templates = v;
+    else return false;
+  }
+  return true;
+}
+
+// The median over `runs` repetitions of run() (ms and p90 each the median; RMSE and losses
+// are the same every run: the tracker is deterministic).
+BenchRun run_median(const Frames& f, const std::vector<cv::Point2d>& clicks, const SurfaceTrackerOptions& o,
+                    int truth_count, int runs, std::vector<double>* each_ms = nullptr) {
+  std::vector<double> ms, p90;
+  BenchRun r;
+  for (int k = 0; k < runs; ++k) {
+    r = run(f, clicks, o, truth_count);
+    ms.push_back(r.ms);
+    p90.push_back(r.p90);
+  }
+  if (each_ms) *each_ms = ms;
+  r.ms = median(ms);
+  r.p90 = median(p90);
+  return r;
+}
+
 }  // namespace
 
-int main() {
+int main(int argc, char** argv) {
+  Args args;
+  if (!parse(argc, argv, args)) {
+    std::fprintf(stderr, "usage: bench_surface [--part 1|2|3] [--runs N] [--templates N]\n");
+    return 2;
+  }
   const int frames = 90;
   std::printf("bench_surface: simulated lung, 640x480 left view, %d frames, 50x50 templates\n", frames);
   const Frames f = render(frames);
@@ -130,52 +175,72 @@ int main() {
   for (const auto& l : f.truth[0]) landmarks.push_back(l.left_px);
   auto checker = SurfaceTracker::create({});
 
-  std::printf("\n(1) templates per frame, window 150x150 (ms per frame: median / p90)\n");
-  for (int threads : {1, 2}) {
-    cv::setNumThreads(threads);
-    for (bool refine : {true, false}) {
-      int best = 0;
-      for (int n : {25, 50, 75, 100, 125, 150, 175}) {
-        SurfaceTrackerOptions o;
-        o.threads = threads;
-        o.refine_alignment = refine;
-        const auto pts = many(f, n, *checker);
-        if (static_cast<int>(pts.size()) < n) break;
-        std::printf("  %s\n", load().c_str());
-        const BenchRun r = run(f, pts, o, 0);
-        std::printf("  threads %d, %s: %3d templates  %6.2f / %6.2f ms  (%d lost samples)\n", threads,
-                    refine ? "NCC + affine alignment" : "NCC + Fourier-Mellin (thesis)", n, r.ms, r.p90, r.lost);
-        if (r.ms <= 33.0) best = n;
-        if (r.ms > 45.0) break;
+  if (args.part == 0 || args.part == 1) {
+    std::printf("\n(1) templates per frame, window 150x150 (ms per frame: median / p90; median of %d run(s))\n",
+                args.runs);
+    const std::vector<int> thread_counts = args.templates ? std::vector<int>{2} : std::vector<int>{1, 2};
+    const std::vector<bool> refines = args.templates ? std::vector<bool>{true} : std::vector<bool>{true, false};
+    const std::vector<int> counts =
+        args.templates ? std::vector<int>{args.templates} : std::vector<int>{25, 50, 75, 100, 125, 150, 175};
+    for (int threads : thread_counts) {
+      cv::setNumThreads(threads);
+      for (bool refine : refines) {
+        int best = 0;
+        for (int n : counts) {
+          SurfaceTrackerOptions o;
+          o.threads = threads;
+          o.refine_alignment = refine;
+          const auto pts = many(f, n, *checker);
+          if (static_cast<int>(pts.size()) < n) break;
+          std::printf("  %s\n", load().c_str());
+          const BenchRun r = run_median(f, pts, o, 0, args.runs);
+          std::printf("  threads %d, %s: %3d templates  %6.2f / %6.2f ms  (%d lost samples)\n", threads,
+                      refine ? "NCC + affine alignment" : "NCC + Fourier-Mellin (thesis)", n, r.ms, r.p90, r.lost);
+          if (r.ms <= 33.0) best = n;
+          if (r.ms > 45.0) break;
+        }
+        std::printf("  => threads %d, %s: %d templates within 33 ms (median)\n", threads,
+                    refine ? "NCC + affine alignment" : "NCC + Fourier-Mellin", best);
       }
-      std::printf("  => threads %d, %s: %d templates within 33 ms (median)\n", threads,
-                  refine ? "NCC + affine alignment" : "NCC + Fourier-Mellin", best);
     }
   }
 
-  cv::setNumThreads(2);
-  std::printf("\n(2) 16 landmarks, window 150x150 (BMFLC-predicted) vs 500x500, 2 threads\n");
-  for (bool refine : {true, false}) {
-    SurfaceTrackerOptions o150, o500;
-    o150.refine_alignment = o500.refine_alignment = refine;
-    o500.window_px = 500;
-    o500.max_window_px = 500;
-    std::printf("  %s\n", load().c_str());
-    const BenchRun a = run(f, landmarks, o150, 16);
-    std::printf("  %s\n", load().c_str());
-    const BenchRun b = run(f, landmarks, o500, 16);
-    std::printf("  %s: 150x150 %.2f ms RMSE %.3f px lost %d | 500x500 %.2f ms RMSE %.3f px lost %d | speed-up %.1fx\n",
-                refine ? "NCC + affine alignment" : "NCC + Fourier-Mellin", a.ms, a.rmse, a.lost, b.ms, b.rmse, b.lost,
-                b.ms / a.ms);
+  if (args.part == 0 || args.part == 2) {
+    cv::setNumThreads(2);
+    std::printf("\n(2) 16 landmarks, window 150x150 (BMFLC-predicted) vs 500x500, 2 threads (%d run(s), "
+                "alternating)\n", args.runs);
+    for (bool refine : {true, false}) {
+      SurfaceTrackerOptions o150, o500;
+      o150.refine_alignment = o500.refine_alignment = refine;
+      o500.window_px = 500;
+      o500.max_window_px = 500;
+      // Alternate the two so that a change of load hits both; the speed-up is the median of
+      // the per-run ratios.
+      std::vector<double> ms_a, ms_b, ratio;
+      BenchRun a, b;
+      for (int k = 0; k < args.runs; ++k) {
+        std::printf("  %s\n", load().c_str());
+        a = run(f, landmarks, o150, 16);
+        b = run(f, landmarks, o500, 16);
+        ms_a.push_back(a.ms);
+        ms_b.push_back(b.ms);
+        ratio.push_back(b.ms / a.ms);
+      }
+      std::printf("  %s: 150x150 %.2f ms RMSE %.3f px lost %d | 500x500 %.2f ms RMSE %.3f px lost %d | speed-up %.1fx"
+                  " (median of per-run ratios; ratio of medians %.1fx)\n",
+                  refine ? "NCC + affine alignment" : "NCC + Fourier-Mellin", median(ms_a), a.rmse, a.lost,
+                  median(ms_b), b.rmse, b.lost, median(ratio), median(ms_b) / median(ms_a));
+    }
   }
 
+  if (args.part != 0 && args.part != 3) return 0;
   std::printf("\n(3) 6 landmarks: ours vs cv::TrackerCSRT (one thread each, same frames)\n");
   cv::setNumThreads(1);
   const std::vector<cv::Point2d> six(landmarks.begin(), landmarks.begin() + 6);
   SurfaceTrackerOptions o1;
   o1.threads = 1;
   std::printf("  %s\n", load().c_str());
-  const BenchRun ours = run(f, six, o1, 6);
+  const BenchRun ours = run_median(f, six, o1, 6, args.runs);
   std::printf("  SurfaceTracker, 6 templates: %.2f ms per frame, RMSE %.3f px\n", ours.ms, ours.rmse);
 #ifdef PALPATION_HAVE_OPENCV_TRACKING
   {
