@@ -1,6 +1,7 @@
 #include "surface/surface_tracker.h"
 
 #include <core/numbers.h>
+#include <tracking/ncc_matcher.h>
 
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
@@ -8,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <mutex>
 #include <optional>
 
 namespace palpation::surface {
@@ -29,13 +31,17 @@ cv::Rect window_around(cv::Point2d centre, int side, cv::Size image) {
   return cv::Rect(x, y, side, side) & cv::Rect(0, 0, image.width, image.height);
 }
 
-// Fraction of saturated pixels in the template area (specular highlight).
+// Fraction of saturated pixels in the template area (specular highlight). Counted in place:
+// no mask image per template and frame.
 double saturated_fraction(const cv::Mat& grey, const cv::Rect& r, double level) {
   const cv::Rect t = r & cv::Rect(0, 0, grey.cols, grey.rows);
   if (t.area() == 0) return 1.0;
-  cv::Mat mask;
-  cv::compare(grey(t), level, mask, cv::CMP_GE);
-  return static_cast<double>(cv::countNonZero(mask)) / t.area();
+  int count = 0;
+  for (int y = t.y; y < t.br().y; ++y) {
+    const uchar* row = grey.ptr<uchar>(y);
+    for (int x = t.x; x < t.br().x; ++x) count += row[x] >= level;
+  }
+  return static_cast<double>(count) / t.area();
 }
 }  // namespace
 
@@ -48,18 +54,54 @@ const char* to_string(PredictorKind p) {
   return "?";
 }
 
-// One template's state: its references, predictors and work buffers (nothing shared, so
-// templates run in parallel without locks).
+// Work buffers of one template's step: the window's gradient, the updated template and the
+// NCC's DFT buffers (about 0.5 MB for a 150 px window). Shared through a pool by the templates
+// a thread runs one after the other, so they stay in that core's cache instead of 100
+// templates each dragging their own through it every frame; every step overwrites what it
+// reads, so which buffer a template gets does not change its numbers.
+struct Scratch {
+  tracking::GradientMagnitude gradient;
+  tracking::NccMatcher ncc;
+  cv::Mat window_gradient, templ;
+  explicit Scratch(const tracking::GradientOptions& o) : gradient(o) {}
+};
+
+class ScratchPool {
+ public:
+  explicit ScratchPool(const tracking::GradientOptions& o) : options_(o) {}
+  std::unique_ptr<Scratch> take() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!free_.empty()) {
+        auto s = std::move(free_.back());
+        free_.pop_back();
+        return s;
+      }
+    }
+    return std::make_unique<Scratch>(options_);
+  }
+  void give(std::unique_ptr<Scratch> s) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    free_.push_back(std::move(s));
+  }
+
+ private:
+  tracking::GradientOptions options_;
+  std::mutex mutex_;
+  std::vector<std::unique_ptr<Scratch>> free_;
+};
+
+// One template's state: its references and predictors (nothing shared, so templates run in
+// parallel without locks; work buffers come from the ScratchPool).
 struct Template {
   cv::Point2d reference_px;
   cv::Mat reference_grey;      // CV_32F 2n x 2n centred on the click
   cv::Mat reference_gradient;  // CV_32F 2n x 2n, Ori of eq. 2.12
   tracking::TemplateAligner aligner;
   tracking::LogPolarRegistration log_polar;
-  tracking::GradientMagnitude gradient;
   BmflcKalman bmflc;
   ConstantVelocityKalman cvk;
-  cv::Mat templ, window_gradient, surface, current_patch;
+  cv::Mat current_patch;
   cv::Point2d position;        // last measured centre (NaN while lost)
   cv::Point2d last_good;       // last measured centre
   double scale = 1.0, rotation_deg = 0.0;
@@ -78,12 +120,15 @@ struct SurfaceTracker::Impl {
   long long frame = 0;
   cv::Size image_size;
   std::vector<TemplateSample> samples;
+  std::unique_ptr<ScratchPool> scratch;  // a pointer: the mutex does not move
 
-  Impl(const SurfaceTrackerOptions& o, BmflcKalman b) : options(o), bmflc_prototype(std::move(b)) {}
+  Impl(const SurfaceTrackerOptions& o, BmflcKalman b)
+      : options(o), bmflc_prototype(std::move(b)), scratch(std::make_unique<ScratchPool>(o.gradient)) {}
 
-  TemplateSample step(Template& t, const cv::Mat& grey) const;
+  TemplateSample step(Template& t, const cv::Mat& grey, Scratch& w) const;
   // Gradient NCC of t's updated template in `window`; centre in image px.
-  tracking::NccMatch match(Template& t, const cv::Mat& grey, const cv::Rect& window, cv::Point2d& centre) const;
+  tracking::NccMatch match(const Template& t, const cv::Mat& grey, const cv::Rect& window, Scratch& w,
+                           cv::Point2d& centre) const;
 };
 
 Result<SurfaceTracker> SurfaceTracker::create(const SurfaceTrackerOptions& o) {
@@ -161,13 +206,12 @@ Result<std::vector<TemplateSample>> SurfaceTracker::initialize(const cv::Mat& gr
                           " px apart)");
     auto t = std::make_unique<Template>(m.bmflc_prototype, o.constant_velocity);
     t->index = static_cast<int>(i);
-    t->gradient = tracking::GradientMagnitude(o.gradient);
     // References: 2n patches centred on the click (room for a shrunk or rotated template).
     cv::Mat big;
     cv::getRectSubPix(grey, cv::Size(2 * n + 2 * margin, 2 * n + 2 * margin), c, big, CV_32F);
     t->reference_grey = big(cv::Rect(margin, margin, 2 * n, 2 * n)).clone();
     cv::Mat g;
-    t->gradient.compute(big, cv::Rect(margin, margin, 2 * n, 2 * n), g);
+    tracking::GradientMagnitude(o.gradient).compute(big, cv::Rect(margin, margin, 2 * n, 2 * n), g);
     t->reference_gradient = g.clone();
     if (o.refine_alignment) {
       tracking::TemplateAlignmentOptions a = o.alignment;
@@ -204,20 +248,20 @@ Result<std::vector<TemplateSample>> SurfaceTracker::initialize(const cv::Mat& gr
   return m.samples;
 }
 
-tracking::NccMatch SurfaceTracker::Impl::match(Template& t, const cv::Mat& grey, const cv::Rect& window,
-                                               cv::Point2d& centre) const {
+tracking::NccMatch SurfaceTracker::Impl::match(const Template& t, const cv::Mat& grey, const cv::Rect& window,
+                                               Scratch& w, cv::Point2d& centre) const {
   const int n = options.template_size_px;
-  t.gradient.compute(grey, window, t.window_gradient);
+  w.gradient.compute(grey, window, w.window_gradient);
   // Template update (eq. 2.9-2.10): the reference gradient scaled and rotated, drift-free.
-  tracking::warp_reference(t.reference_gradient, t.scale, t.rotation_deg, n, t.templ);
+  tracking::warp_reference(t.reference_gradient, t.scale, t.rotation_deg, n, w.templ);
   // Matching (eq. 2.13-2.16).
-  const tracking::NccMatch mt = tracking::match_ncc(t.window_gradient, t.templ, t.surface, options.ncc);
+  const tracking::NccMatch mt = w.ncc.match(w.window_gradient, w.templ, options.ncc);
   const double half = (n - 1) / 2.0;
   centre = mt.found ? cv::Point2d(window.x + mt.position.x + half, window.y + mt.position.y + half) : kNoPoint;
   return mt;
 }
 
-TemplateSample SurfaceTracker::Impl::step(Template& t, const cv::Mat& grey) const {
+TemplateSample SurfaceTracker::Impl::step(Template& t, const cv::Mat& grey, Scratch& work) const {
   const auto& o = options;
   const int n = o.template_size_px;
   const double half = (n - 1) / 2.0;
@@ -244,7 +288,7 @@ TemplateSample SurfaceTracker::Impl::step(Template& t, const cv::Mat& grey) cons
       reason = LossReason::left_image;
     } else {
       cv::Point2d c;
-      const tracking::NccMatch mt = match(t, grey, w, c);
+      const tracking::NccMatch mt = match(t, grey, w, work, c);
       if (mt.found && mt.score >= need) {
         found = c;
         score = mt.score;
@@ -267,7 +311,7 @@ TemplateSample SurfaceTracker::Impl::step(Template& t, const cv::Mat& grey) cons
       found = kNoPoint, reason = LossReason::specular;
     } else {
       const cv::Rect inner = (trect - s.window.tl()) & cv::Rect(0, 0, s.window.width, s.window.height);
-      if (tracking::mean_gradient(t.window_gradient(inner)) < o.min_mean_gradient)
+      if (tracking::mean_gradient(work.window_gradient(inner)) < o.min_mean_gradient)
         found = kNoPoint, reason = LossReason::low_texture;
     }
   }
@@ -342,17 +386,18 @@ std::vector<TemplateSample> SurfaceTracker::track(const cv::Mat& grey) {
     return m.samples;
   }
   const int count = static_cast<int>(m.templates.size());
+  const auto steps = [&](const cv::Range& r) {
+    std::unique_ptr<Scratch> work = m.scratch->take();
+    for (int i = r.start; i < r.end; ++i)
+      m.samples[static_cast<std::size_t>(i)] = m.step(*m.templates[static_cast<std::size_t>(i)], grey, *work);
+    m.scratch->give(std::move(work));
+  };
   if (m.options.threads <= 1 || count <= 1) {
-    for (int i = 0; i < count; ++i) m.samples[static_cast<std::size_t>(i)] = m.step(*m.templates[static_cast<std::size_t>(i)], grey);
+    steps(cv::Range(0, count));
   } else {
-    // One stripe per template: OpenCV's pool balances them; each touches only its own state.
-    cv::parallel_for_(
-        cv::Range(0, count),
-        [&](const cv::Range& r) {
-          for (int i = r.start; i < r.end; ++i)
-            m.samples[static_cast<std::size_t>(i)] = m.step(*m.templates[static_cast<std::size_t>(i)], grey);
-        },
-        count);
+    // One stripe per template: OpenCV's pool balances them; each touches only its own state
+    // (and a work buffer no other stripe holds at the time).
+    cv::parallel_for_(cv::Range(0, count), steps, count);
   }
   ++m.frame;
   return m.samples;
