@@ -1,6 +1,8 @@
 #include <acquisition/device_factory.h>
 
 #include <hal/force_calibration.h>
+#include <hal/imon_emulator.h>
+#include <hal/imon_sensor.h>
 #include <hal/sim/sim_devices.h>
 #include <hal/sm130_sensor.h>
 #if __has_include(<hal/replay.h>)
@@ -51,8 +53,22 @@ Result<DeviceName> parse_sm130(const std::string& name) {
   return d;
 }
 
+Result<int> parse_small_int(const std::string& text, const std::string& what, const std::string& name, int max) {
+  bool digits = !text.empty() && text.size() <= 3;
+  for (char c : text) digits = digits && std::isdigit(static_cast<unsigned char>(c));
+  const int v = digits ? std::stoi(text) : -1;
+  if (v < 0 || v > max) return Error{"force device '" + name + "': " + what + " '" + text + "' is not 0-" + std::to_string(max)};
+  return v;
+}
+
+// usb:VID:PID[,bus=N,address=N,serial=S]
 Result<DeviceName> parse_usb(const std::string& name) {
-  const std::string rest = name.substr(4);
+  std::string rest = name.substr(4);
+  std::string options;
+  if (const auto comma = rest.find(','); comma != std::string::npos) {
+    options = rest.substr(comma + 1);
+    rest = rest.substr(0, comma);
+  }
   const auto colon = rest.find(':');
   if (colon == std::string::npos) return Error{"force device '" + name + "': expected usb:VID:PID (hex)"};
   auto vid = parse_hex16(rest.substr(0, colon), "VID", name);
@@ -64,7 +80,74 @@ Result<DeviceName> parse_usb(const std::string& name) {
   d.text = name;
   d.vid = *vid;
   d.pid = *pid;
+  std::size_t a = 0;
+  while (a < options.size()) {
+    auto c = options.find(',', a);
+    if (c == std::string::npos) c = options.size();
+    const std::string item = options.substr(a, c - a);
+    a = c + 1;
+    const auto eq = item.find('=');
+    const std::string key = item.substr(0, eq), value = eq == std::string::npos ? "" : item.substr(eq + 1);
+    if (key == "bus" || key == "address") {
+      auto v = parse_small_int(value, key, name, key == "bus" ? 255 : 127);
+      if (!v) return Error{v.error()};
+      (key == "bus" ? d.usb_bus : d.usb_address) = *v;
+    } else if (key == "serial" && !value.empty()) {
+      d.usb_serial = value;
+    } else {
+      return Error{"force device '" + name + "': unknown option '" + item + "' (bus=N,address=N,serial=S)"};
+    }
+  }
+  if ((d.usb_bus < 0) != (d.usb_address < 0))
+    return Error{"force device '" + name + "': give bus= and address= together"};
   return d;
+}
+
+Result<DeviceName> parse_imon_emulator(const std::string& name) {
+  DeviceName d;
+  d.kind = DeviceKind::ImonEmulator;
+  d.text = name;
+  d.options = name.substr(std::string("imon-emulator:").size());
+  if (auto o = hal::parse_imon_emulator_options(d.options); !o) return Error{"force device '" + name + "': " + o.error()};
+  return d;
+}
+
+// An I-MON spectrometer on the real USB (usb:) or the emulator (imon-emulator:).
+Result<std::unique_ptr<hal::ForceSensor>> make_imon_sensor(const DeviceName& force, const DeviceSelection& sel,
+                                                           std::shared_ptr<const Clock> clock, std::string& text) {
+  hal::ImonOptions o;
+  o.name = force.text;
+  o.safety_max_n = 12.0;
+  if (!sel.force_calib.empty()) {
+    auto cal = hal::load_fbg_calibration(sel.force_calib);
+    if (!cal) return Error{"--force-calib " + cal.error()};
+    o.calibration = *cal;
+    o.calibrated = true;
+  }
+  hal::FtdiPortOptions p;
+  std::shared_ptr<hal::UsbBackend> backend;
+  if (force.kind == DeviceKind::ImonEmulator) {
+    auto eo = hal::parse_imon_emulator_options(force.options);
+    if (!eo) return Error{"force device '" + force.text + "': " + eo.error()};
+    o.nominal_rate_hz = eo->rate_hz;
+    p.selector.vid = eo->vid;
+    p.selector.pid = eo->pid;
+    backend = hal::ImonEmulator::create(*eo);
+    text = "I-MON emulator";
+  } else {
+    p.selector.vid = force.vid;
+    p.selector.pid = force.pid;
+    if (force.usb_bus >= 0) {
+      p.selector.bus = force.usb_bus;
+      p.selector.address = force.usb_address;
+    }
+    p.selector.serial = force.usb_serial;
+    backend = hal::make_libusb_backend();
+    text = "I-MON USB spectrometer " + hal::usb_id_text(force.vid, force.pid);
+  }
+  text += o.calibrated ? " (calibration " + sel.force_calib + ")" : " (no --force-calib: wavelengths only)";
+  auto port = std::make_unique<hal::FtdiSerialPort>(std::move(backend), p);
+  return std::unique_ptr<hal::ForceSensor>(std::make_unique<hal::ImonForceSensor>(o, std::move(clock), std::move(port)));
 }
 
 Error not_supported(const std::string& role, const DeviceName& d, const std::string& what) {
@@ -96,13 +179,14 @@ Result<DeviceName> parse_force_name(const std::string& name) {
   if (name == "sim") return d;
   if (starts_with(name, "sm130://")) return parse_sm130(name);
   if (starts_with(name, "usb:")) return parse_usb(name);
+  if (starts_with(name, "imon-emulator:")) return parse_imon_emulator(name);
   if (is_directory(name)) {
     d.kind = DeviceKind::Session;
     d.path = name;
     return d;
   }
   return Error{"force device '" + name +
-               "': unknown device (expected sim, sm130://HOST[:PORT], usb:VID:PID, a session folder, or none)"};
+               "': unknown device (expected sim, sm130://HOST[:PORT], usb:VID:PID, imon-emulator:, a session folder, or none)"};
 }
 
 Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<const Clock> clock) {
@@ -121,12 +205,13 @@ Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<
   // Devices that are not built yet say so before anything is opened.
   for (const auto* cam : {&*left, &*right})
     if (cam->kind == DeviceKind::V4l2) return not_supported("camera", *cam, "V4L2 capture backend");
-  if (with_force && force.kind == DeviceKind::Usb) return not_supported("force device", force, "USB interrogator backend");
-  if (!sel.force_calib.empty() && !(with_force && force.kind == DeviceKind::Sm130))
-    return Error{"--force-calib " + sel.force_calib + ": applies to an sm130://HOST[:PORT] interrogator (the simulated rig and "
-                 "a replay carry their own force)"};
-  std::unique_ptr<hal::ForceSensor> sm130;
-  std::string sm130_text;
+  const bool is_interrogator = with_force && (force.kind == DeviceKind::Sm130 || force.kind == DeviceKind::Usb ||
+                                          force.kind == DeviceKind::ImonEmulator);
+  if (!sel.force_calib.empty() && !is_interrogator)
+    return Error{"--force-calib " + sel.force_calib + ": applies to an interrogator (sm130://HOST[:PORT], usb:VID:PID, "
+                 "imon-emulator:); the simulated rig and a replay carry their own force"};
+  std::unique_ptr<hal::ForceSensor> interrogator;
+  std::string interrogator_text;
   if (with_force && force.kind == DeviceKind::Sm130) {
     hal::Sm130Options o;
     o.host = force.host;
@@ -138,9 +223,14 @@ Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<
       o.calibration = *cal;
       o.calibrated = true;
     }
-    sm130_text = "sm130 interrogator " + force.host + ":" + std::to_string(force.port) +
+    interrogator_text = "sm130 interrogator " + force.host + ":" + std::to_string(force.port) +
                  (o.calibrated ? " (calibration " + sel.force_calib + ")" : " (no --force-calib: wavelengths only)");
-    sm130 = std::make_unique<hal::Sm130ForceSensor>(o, clock);
+    interrogator = std::make_unique<hal::Sm130ForceSensor>(o, clock);
+  }
+  if (with_force && (force.kind == DeviceKind::Usb || force.kind == DeviceKind::ImonEmulator)) {
+    auto imon = make_imon_sensor(force, sel, clock, interrogator_text);
+    if (!imon) return Error{imon.error()};
+    interrogator = std::move(*imon);
   }
 
   const bool any_session = left->kind == DeviceKind::Session || right->kind == DeviceKind::Session ||
@@ -172,14 +262,14 @@ Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<
   out.sim_rig = *rig;
   out.devices.left = std::make_unique<hal::sim::SimCamera>(out.sim_rig, hal::SourceId::Left, clock);
   out.devices.right = std::make_unique<hal::sim::SimCamera>(out.sim_rig, hal::SourceId::Right, clock);
-  if (sm130) out.devices.force = std::move(sm130);
+  if (interrogator) out.devices.force = std::move(interrogator);
   else if (with_force) out.devices.force = std::make_unique<hal::sim::SimForceSensor>(out.sim_rig, clock);
   std::ostringstream d;
   d.imbue(std::locale::classic());
   d << "simulated rig: " << hal::sim::to_string(sel.sim.scenario);
   if (sel.sim.scenario == hal::sim::Scenario::Phantom) d << ", " << hal::sim::to_string(sel.sim.tumor) << " tumour";
   d << ", seed " << sel.sim.seed << ", " << sel.sim.seconds << " s looped";
-  if (!sm130_text.empty()) d << "; force: " << sm130_text;
+  if (!interrogator_text.empty()) d << "; force: " << interrogator_text;
   out.description = d.str();
   return out;
 }

@@ -384,10 +384,11 @@ ForceSensorInfo Sm130ForceSensor::info() const {
   return info;
 }
 
-void Sm130ForceSensor::tare(int samples) {
+Status Sm130ForceSensor::tare(int samples) {
   std::lock_guard<std::mutex> lock(impl_->m);
   impl_->tare_total = impl_->tare_wanted = std::clamp(samples, 1, 100'000);
   impl_->tare_sum = {};
+  return Status::success();
 }
 
 bool Sm130ForceSensor::tare_pending() const {

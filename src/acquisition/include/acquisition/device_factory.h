@@ -5,8 +5,9 @@
 // acquisition, not in app/, because both programs (the GUI and `palpation record`/`devices`)
 // need the same names and acquisition is the layer that owns devices; it uses only hal.
 //
-// Only what exists is built: `sim`, `sm130://` (hal::Sm130ForceSensor) and session folders
-// (replay); the other names parse and then fail with "not supported yet: ...".
+// Only what exists is built: `sim`, `sm130://` (hal::Sm130ForceSensor), `usb:` and
+// `imon-emulator:` (hal::ImonForceSensor) and session folders (replay); the other names parse
+// and then fail with "not supported yet: ...".
 
 #include <acquisition/capture_session.h>
 #include <core/clock.h>
@@ -23,7 +24,7 @@ class ReplayTimeline;
 
 namespace palpation::acquisition {
 
-enum class DeviceKind { Sim, V4l2, Sm130, Usb, Session };
+enum class DeviceKind { Sim, V4l2, Sm130, Usb, ImonEmulator, Session };
 
 struct DeviceName {
   DeviceKind kind = DeviceKind::Sim;
@@ -33,6 +34,10 @@ struct DeviceName {
   int port = 1852;          // sm130 (default port of the sm130 protocol)
   std::uint16_t vid = 0;    // usb
   std::uint16_t pid = 0;
+  int usb_bus = -1;         // usb: bus=, address= (both or neither); -1 when not given
+  int usb_address = -1;
+  std::string usb_serial;   // usb: serial=
+  std::string options;      // imon-emulator: the text after the colon
 };
 
 // Syntax only (plus "is it a folder" for session names); errors name the bad part.
@@ -43,7 +48,7 @@ struct DeviceSelection {
   std::string camera_left = "sim";
   std::string camera_right = "sim";
   std::string force = "sim";        // "none": video only
-  std::string force_calib;          // FBG calibration YAML (palpation force-calibrate) for an sm130 interrogator;
+  std::string force_calib;          // FBG calibration YAML (palpation force-calibrate) for an interrogator (sm130, usb, imon-emulator);
                                     // empty: wavelengths only, no force
   hal::sim::SimRigOptions sim;      // the simulated rig behind every `sim` device
 };

@@ -46,6 +46,13 @@ class ForceSensor {
   virtual void close() = 0;
   virtual bool is_open() const = 0;
   virtual ForceSensorInfo info() const = 0;
+  // Tare (tool in air): from the next `samples` samples on, the reading is zero there. Returns at
+  // once (the device averages on its own). Called by the thread that reads the device.
+  virtual bool supports_tare() const { return false; }
+  virtual Status tare(int samples) {
+    (void)samples;
+    return Status::failure(info().name + ": this force sensor cannot tare");
+  }
 };
 
 }  // namespace palpation::hal

@@ -104,7 +104,8 @@ class Sm130ForceSensor final : public ForceSensor {
 
   // Tare (tool in air): the mean of the next `samples` samples' wavelengths becomes the rest
   // wavelengths; from then on their force is zero. Thread-safe; returns at once.
-  void tare(int samples = 200);
+  Status tare(int samples = 200) override;
+  bool supports_tare() const override { return true; }
   bool tare_pending() const;
   FbgCalibration calibration() const;
   Sm130Stats stats() const;

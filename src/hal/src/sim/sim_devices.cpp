@@ -117,6 +117,15 @@ Result<std::vector<ForceSample>> SimForceSensor::read(double timeout_s) {
         ForceSample s = rig_->force_sample(k % loop);
         s.serial = k;
         s.time_s = static_cast<double>(k) / rate;
+        if (tare_wanted_ > 0) {
+          for (std::size_t i = 0; i < 4; ++i) tare_sum_[i] += s.wavelength_nm[i];
+          if (--tare_wanted_ == 0) {
+            tared_cal_ = rig_->fbg_calibration();
+            for (std::size_t i = 0; i < 4; ++i) tared_cal_.rest_wavelength_nm[i] = tare_sum_[i] / tare_total_;
+            tared_ = true;
+          }
+        }
+        if (tared_) apply_force_model(tared_cal_, s);
         out.push_back(s);
       }
       next_serial_ = newest + 1;
@@ -130,6 +139,12 @@ Result<std::vector<ForceSample>> SimForceSensor::read(double timeout_s) {
 }
 
 void SimForceSensor::close() { open_ = false; }
+
+Status SimForceSensor::tare(int samples) {
+  tare_total_ = tare_wanted_ = std::clamp(samples, 1, 100'000);
+  tare_sum_ = {};
+  return Status::success();
+}
 bool SimForceSensor::is_open() const { return open_; }
 
 ForceSensorInfo SimForceSensor::info() const {

@@ -42,11 +42,20 @@ class SimForceSensor final : public ForceSensor {
   void close() override;
   bool is_open() const override;
   ForceSensorInfo info() const override;
+  // As an interrogator's: the mean wavelengths of the next `samples` samples become the rest
+  // wavelengths of the rig's calibration (the current reading is subtracted from then on; the
+  // rig's ground truth is untouched). Called by the reading thread.
+  bool supports_tare() const override { return true; }
+  Status tare(int samples) override;
 
  private:
   std::shared_ptr<const SimRig> rig_;
   std::shared_ptr<const Clock> clock_;
   bool open_ = false;
+  int tare_wanted_ = 0, tare_total_ = 0;
+  std::array<double, 4> tare_sum_{};
+  bool tared_ = false;
+  FbgCalibration tared_cal_;
   double last_time_s_ = 0.0;       // time of the newest sample delivered
   std::uint64_t next_serial_ = 0;  // first serial not yet delivered
 };
