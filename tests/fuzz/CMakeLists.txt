@@ -4,6 +4,8 @@
 #   fuzz_ros_camera_info  ROS camera_info YAML (tracking::parse_ros_camera_info, yaml-cpp)
 #   fuzz_sm130         sm130 interrogator replies (hal/sm130_protocol.h: framing, #GET_DATA decoder);
 #                      corpus replayed in hal_tests (Sm130FuzzCorpus.*)
+#   fuzz_imon          I-MON USB spectrometer replies (hal/imon_protocol.h decoder and parsers,
+#                      hal/imon_peaks.h peak fit); corpus replayed in hal_tests (ImonFuzzCorpus.*)
 # The parsers (json.cpp, session_format.cpp) are compiled again here with coverage
 # instrumentation; the seed corpora are in corpus/. The normal build runs every corpus file
 # through the same entry functions (fuzz_entries.h) in hal_tests (SessionFuzzCorpus.*), and
@@ -56,3 +58,15 @@ add_executable(fuzz_sm130 fuzz_sm130.cpp)
 target_link_libraries(fuzz_sm130 PRIVATE palpation_fuzz_sm130)
 target_compile_options(fuzz_sm130 PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers} ${palpation_fuzz_warnings})
 target_link_options(fuzz_sm130 PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers})
+
+# The I-MON reply decoder, answer parsers and FBG peak fit (pure, no dependencies beyond core).
+add_library(palpation_fuzz_imon STATIC ${PALPATION_SOURCE_DIR}/src/hal/src/imon_protocol.cpp
+                                       ${PALPATION_SOURCE_DIR}/src/hal/src/imon_peaks.cpp)
+target_include_directories(palpation_fuzz_imon PUBLIC ${PALPATION_SOURCE_DIR}/src/hal/include)
+target_link_libraries(palpation_fuzz_imon PUBLIC palpation::core)
+target_compile_options(palpation_fuzz_imon PUBLIC -fsanitize=fuzzer-no-link ${palpation_fuzz_sanitizers} -g)
+target_compile_options(palpation_fuzz_imon PRIVATE ${palpation_fuzz_warnings})
+add_executable(fuzz_imon fuzz_imon.cpp)
+target_link_libraries(fuzz_imon PRIVATE palpation_fuzz_imon)
+target_compile_options(fuzz_imon PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers} ${palpation_fuzz_warnings})
+target_link_options(fuzz_imon PRIVATE -fsanitize=fuzzer ${palpation_fuzz_sanitizers})
