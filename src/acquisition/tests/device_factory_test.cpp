@@ -57,11 +57,6 @@ TEST(DeviceFactory, UnbuiltBackendsSayNotSupportedYet) {
   auto r = make_rig_devices(sel, clock);
   ASSERT_FALSE(r);
   EXPECT_NE(r.error().find("camera '/dev/video0': not supported yet"), std::string::npos) << r.error();
-  sel = DeviceSelection{};
-  sel.force = "usb:1234:5678";
-  r = make_rig_devices(sel, clock);
-  ASSERT_FALSE(r);
-  EXPECT_NE(r.error().find("not supported yet"), std::string::npos) << r.error();
 }
 
 TEST(DeviceFactory, SessionFolderMustNotBeMixedWithLiveDevices) {
@@ -143,7 +138,78 @@ TEST(DeviceFactory, Sm130StreamsFromTheSimulatedInterrogator) {
   sel.force_calib = calib;
   bad = make_rig_devices(sel, std::make_shared<MonotonicClock>());
   ASSERT_FALSE(bad);
-  EXPECT_NE(bad.error().find("applies to an sm130"), std::string::npos) << bad.error();
+  EXPECT_NE(bad.error().find("applies to an interrogator"), std::string::npos) << bad.error();
+}
+
+TEST(DeviceNames, UsbOptionsAndTheImonEmulatorParse) {
+  auto usb = parse_force_name("usb:0403:6001,bus=3,address=17,serial=FT9X");
+  ASSERT_TRUE(usb) << usb.error();
+  EXPECT_EQ(usb->kind, DeviceKind::Usb);
+  EXPECT_EQ(usb->vid, 0x0403);
+  EXPECT_EQ(usb->usb_bus, 3);
+  EXPECT_EQ(usb->usb_address, 17);
+  EXPECT_EQ(usb->usb_serial, "FT9X");
+  auto emu = parse_force_name("imon-emulator:");
+  ASSERT_TRUE(emu) << emu.error();
+  EXPECT_EQ(emu->kind, DeviceKind::ImonEmulator);
+  emu = parse_force_name("imon-emulator:pixels=256,rate=500,unplug=1.5,replug=2.5");
+  ASSERT_TRUE(emu) << emu.error();
+  EXPECT_EQ(emu->options, "pixels=256,rate=500,unplug=1.5,replug=2.5");
+  for (const char* bad : {"usb:0403:6001,bus=1", "usb:0403:6001,speed=2", "usb:0403:6001,bus=x,address=1",
+                          "imon-emulator:pixels=300", "imon-emulator:rate", "imon-emulator:unplug=2,replug=1",
+                          "imon-emulator:colour=red"}) {
+    auto r = parse_force_name(bad);
+    ASSERT_FALSE(r) << bad;
+    EXPECT_NE(r.error().find(std::string("'") + bad + "'"), std::string::npos) << r.error();
+  }
+}
+
+// usb:VID:PID is the real libusb backend: here there is no such device, and opening says so in one line.
+TEST(DeviceFactory, UsbWithoutTheDeviceFailsWithOneLine) {
+  DeviceSelection sel;
+  sel.sim.seconds = 2.0;
+  sel.force = "usb:1234:5678";
+  auto r = make_rig_devices(sel, std::make_shared<MonotonicClock>());
+  ASSERT_TRUE(r) << r.error();
+  ASSERT_TRUE(r->devices.force);
+  EXPECT_EQ(r->devices.force->info().name, "usb:1234:5678");
+  EXPECT_NE(r->description.find("I-MON USB spectrometer 1234:5678"), std::string::npos) << r->description;
+  const Status s = r->devices.force->open();
+  ASSERT_FALSE(s);
+  EXPECT_NE(s.error().find("no USB device 1234:5678 found"), std::string::npos) << s.error();
+  EXPECT_EQ(s.error().find('\n'), std::string::npos);
+  EXPECT_FALSE(r->devices.force->is_open());
+}
+
+// imon-emulator: the byte-level I-MON emulator behind the real backend, with --force-calib.
+TEST(DeviceFactory, ImonEmulatorStreamsForceThroughTheUsbBackend) {
+  QTemporaryDir dir;
+  const std::string calib = dir.path().toStdString() + "/force_calib.yaml";
+  palpation::hal::FbgCalibration cal;
+  cal.rest_wavelength_nm = {1530.0, 1540.0, 1550.0, 1560.0};
+  cal.matrix_n_per_nm << 10, 0, -10, 0, 0, 10, 0, -10;
+  ASSERT_TRUE(palpation::hal::save_fbg_calibration(calib, cal));
+  DeviceSelection sel;
+  sel.sim.seconds = 2.0;
+  sel.force = "imon-emulator:pixels=256";
+  sel.force_calib = calib;
+  auto r = make_rig_devices(sel, std::make_shared<MonotonicClock>());
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_NE(r->description.find("I-MON emulator (calibration"), std::string::npos) << r->description;
+  ASSERT_TRUE(r->devices.force->supports_tare());
+  ASSERT_TRUE(r->devices.force->open());
+  std::vector<palpation::hal::ForceSample> all;
+  for (int i = 0; i < 100 && all.size() < 50; ++i) {
+    auto s = r->devices.force->read(0.05);
+    if (s) all.insert(all.end(), s->begin(), s->end());
+  }
+  r->devices.force->close();
+  ASSERT_GE(all.size(), 50u);
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    EXPECT_EQ(all[i].serial, i);
+    EXPECT_TRUE(all[i].force_valid);
+    EXPECT_NEAR(all[i].wavelength_nm[0], 1530.0, 0.16);  // the default trajectory: +/- 150 pm
+  }
 }
 
 }  // namespace
