@@ -13,10 +13,12 @@
 
 #include <QCoreApplication>
 
+#include <algorithm>
 #include <chrono>
 #include <clocale>
 #include <csignal>
 #include <memory>
+#include <mutex>
 #include <ostream>
 #include <thread>
 
@@ -98,6 +100,19 @@ int run_record(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
 
   acquisition::CaptureSession session(std::move(devices->devices), clock);
   const auto connections = pipeline::connect_recorder(session, **recorder);
+  // Device problems (an interrogator that cannot be opened, an unplug) go to events.csv; the
+  // distinct ones are also said on stderr at the end, so "0 force samples" comes with its reason.
+  std::mutex problems_mutex;
+  std::vector<std::string> problems;
+  const auto problem_connection = QObject::connect(
+      &session, &acquisition::CaptureSession::deviceStatusChanged, &session,
+      [&](acquisition::CaptureThread, const QString& message) {
+        if (message.isEmpty()) return;
+        std::lock_guard<std::mutex> lock(problems_mutex);
+        const std::string m = message.toStdString();
+        if (problems.size() < 10 && std::find(problems.begin(), problems.end(), m) == problems.end()) problems.push_back(m);
+      },
+      Qt::DirectConnection);
   g_interrupted = 0;
   auto old_int = std::signal(SIGINT, on_interrupt);
   auto old_term = std::signal(SIGTERM, on_interrupt);
@@ -120,6 +135,7 @@ int run_record(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   }
   session.stop_capturing();
   for (const auto& c : connections) QObject::disconnect(c);
+  QObject::disconnect(problem_connection);
   const Status closed = (*recorder)->stop();
   std::signal(SIGINT, old_int);
   std::signal(SIGTERM, old_term);
@@ -130,6 +146,10 @@ int run_record(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
       << " dropped by the recorder, " << counters.dropped_left << "/" << counters.dropped_right
       << " frames lost by the grabbers, " << (st.bytes_on_disk >> 20) << " MB in " << pipeline::format_fixed(st.elapsed_s, 2)
       << " s -> " << dir << "\n";
+  {
+    std::lock_guard<std::mutex> lock(problems_mutex);
+    for (const auto& p : problems) err << "palpation record: " << p << "\n";
+  }
   if (!stopped_by_itself.empty()) return fail(stopped_by_itself, 1);
   if (!closed) return fail(closed.error(), 1);
   return 0;
