@@ -6,6 +6,7 @@
 #include <QHBoxLayout>
 #include <QLabel>
 #include <QProgressBar>
+#include <QPushButton>
 #include <QVBoxLayout>
 
 #include <algorithm>
@@ -46,6 +47,12 @@ ForcePanel::ForcePanel(std::shared_ptr<const Clock> clock, QWidget* parent) : QW
   target_row->addWidget(new QLabel(tr("Target"), readout));
   target_row->addWidget(target_);
   target_row->addStretch(1);
+  tare_ = new QPushButton(tr("Tare"), readout);
+  tare_->setObjectName("tareButton");
+  target_row->addWidget(tare_);
+  tare_status_ = new QLabel(readout);
+  tare_status_->setStyleSheet("color: #555;");
+  tare_status_->setWordWrap(true);
   bar_ = new QProgressBar(readout);
   bar_->setRange(0, 1000);
   bar_->setTextVisible(false);
@@ -58,6 +65,7 @@ ForcePanel::ForcePanel(std::shared_ptr<const Clock> clock, QWidget* parent) : QW
   column->addLayout(target_row);
   column->addWidget(bar_);
   column->addWidget(cue_);
+  column->addWidget(tare_status_);
   column->addStretch(1);
   readout->setFixedWidth(std::max(230, value_->minimumWidth() + 20));
   layout->addWidget(readout);
@@ -68,6 +76,11 @@ ForcePanel::ForcePanel(std::shared_ptr<const Clock> clock, QWidget* parent) : QW
     refresh();
     emit targetChanged(v);
   });
+  connect(tare_, &QPushButton::clicked, this, [this] {
+    tare_status_->setText(tr("taring: keep the tool in air..."));
+    emit tareRequested();
+  });
+  refresh_tare_button();
   refresh_timer_.setInterval(50);  // 20 Hz: readable, and cheap next to 1 kHz data
   connect(&refresh_timer_, &QTimer::timeout, this, &ForcePanel::refresh);
   refresh_timer_.start();
@@ -92,8 +105,32 @@ void ForcePanel::add_samples(const std::vector<hal::ForceSample>& samples) {
   latest_arrival_s_ = clock_->now_s();
 }
 
+void ForcePanel::set_tare_available(bool available, const QString& why_not) {
+  tare_available_ = available;
+  tare_why_not_ = why_not;
+  refresh_tare_button();
+}
+
+QString ForcePanel::tare_status() const { return tare_status_->text(); }
+
+void ForcePanel::tare_started(bool ok, const QString& message) {
+  // The device averages the next samples itself; its readings go to zero once it has them.
+  tare_status_->setText(ok ? tr("tare: averaging the next 200 samples (tool in air)") : message);
+}
+
+void ForcePanel::refresh_tare_button() {
+  tare_->setEnabled(tare_available_ && capturing_);
+  if (!tare_available_)
+    tare_->setToolTip(tare_why_not_.isEmpty() ? tr("This force sensor cannot tare") : tare_why_not_);
+  else if (!capturing_)
+    tare_->setToolTip(tr("Start capturing first: the tare averages the next samples"));
+  else
+    tare_->setToolTip(tr("Tare with the tool in air: the mean of the next 200 samples (0.2 s at 1 kHz) becomes zero force"));
+}
+
 void ForcePanel::set_capturing(bool capturing) {
   capturing_ = capturing;
+  refresh_tare_button();
   if (capturing) {
     plot_->clear();
     latest_.reset();

@@ -68,6 +68,13 @@ MainWindow::MainWindow(acquisition::RigDevices devices, std::shared_ptr<const Cl
   video_ = new VideoPanel(clock_, central);
   force_ = new ForcePanel(clock_, central);
   force_->set_target_n(options_.target_force_n);
+  // Tare: the button asks, the capture session's force thread (which owns the device) does it.
+  force_->set_tare_available(session_->force_supports_tare(),
+                             session_->has_force() ? tr("%1 cannot tare (a replayed session's force is what was recorded)")
+                                                         .arg(session_->device_name(CaptureThread::Force))
+                                                   : tr("No force sensor"));
+  connect(force_, &ForcePanel::tareRequested, session_.get(), [this] { session_->request_tare(200); });
+  connect(session_.get(), &CaptureSession::tareStarted, force_, &ForcePanel::tare_started, Qt::QueuedConnection);
   palpation_ = new PalpationPanel(central);
   palpation_->set_target_force_n(options_.target_force_n);
   tracking_ = new TrackingPanel(central);

@@ -8,6 +8,7 @@
 #include <QTimer>
 #include <QWaitCondition>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <exception>
@@ -118,6 +119,11 @@ class CaptureSession::Impl {
 
   mutable QMutex status_mutex_;
   std::array<QString, kCaptureThreadCount> status_;
+
+  // Tare: the GUI asks (any thread), the force reader carries it out on its own thread, where
+  // the device lives (0 = nothing asked).
+  bool force_supports_tare_ = false;
+  std::atomic<int> tare_request_{0};
 };
 
 namespace {
@@ -229,6 +235,10 @@ class ForceReaderThread final : public CaptureWorker {
   bool device_open() const override { return sensor_->is_open(); }
   void close_device() override { sensor_->close(); }
   Status read_device() override {
+    if (const int n = session_.tare_request_.exchange(0); n > 0) {
+      const Status st = sensor_->tare(n);
+      emit session_.q_->tareStarted(st.ok(), st.ok() ? QString() : QString::fromStdString(st.error()));
+    }
     auto samples = sensor_->read(session_.options().force_read_timeout_s);
     if (!samples) return Status::failure(samples.error());
     samples_ = std::move(*samples);
@@ -270,6 +280,7 @@ CaptureSession::Impl::Impl(CaptureSession* q, CaptureDevices devices, std::share
   names_[index_of(CaptureThread::Left)] = QString::fromStdString(devices.left->info().name);
   names_[index_of(CaptureThread::Right)] = QString::fromStdString(devices.right->info().name);
   if (devices.force) names_[index_of(CaptureThread::Force)] = QString::fromStdString(devices.force->info().name);
+  force_supports_tare_ = devices.force && devices.force->supports_tare();
   left_thread_ = std::make_unique<FrameGrabberThread>(*this, CaptureThread::Left, std::move(devices.left));
   right_thread_ = std::make_unique<FrameGrabberThread>(*this, CaptureThread::Right, std::move(devices.right));
   if (devices.force) force_thread_ = std::make_unique<ForceReaderThread>(*this, std::move(devices.force));
@@ -298,6 +309,7 @@ void CaptureSession::Impl::start() {
     force_samples_ = force_serial_gaps_ = 0;
     last_serial_ = -1;
   }
+  tare_request_.store(0);  // a request from before this start is stale
   for (int i = 0; i < kCaptureThreadCount; ++i) {
     clear_report(static_cast<CaptureThread>(i));
     if (i != index_of(CaptureThread::Force) || force_thread_) set_state(static_cast<CaptureThread>(i), ThreadState::Initialised);
@@ -450,6 +462,23 @@ CaptureSession::~CaptureSession() { impl_->stop(); }
 
 bool CaptureSession::is_capturing() const { return impl_->capturing_.load(); }
 bool CaptureSession::has_force() const { return impl_->force_thread_ != nullptr; }
+bool CaptureSession::force_supports_tare() const { return impl_->force_supports_tare_; }
+
+void CaptureSession::request_tare(int samples) {
+  if (!impl_->force_thread_) {
+    emit tareStarted(false, tr("tare: no force sensor"));
+    return;
+  }
+  if (!impl_->force_supports_tare_) {
+    emit tareStarted(false, tr("tare: %1 cannot tare").arg(impl_->names_[static_cast<std::size_t>(CaptureThread::Force)]));
+    return;
+  }
+  if (!impl_->capturing_.load()) {
+    emit tareStarted(false, tr("tare: start capturing first (the force sensor is read only while capturing)"));
+    return;
+  }
+  impl_->tare_request_.store(std::clamp(samples, 1, 100'000));
+}
 ThreadState CaptureSession::state(CaptureThread thread) const { return impl_->state(thread); }
 const CaptureOptions& CaptureSession::options() const { return impl_->options_; }
 QString CaptureSession::device_name(CaptureThread thread) const { return impl_->names_[index_of(thread)]; }

@@ -48,6 +48,8 @@ class CaptureSession final : public QObject {
 
   bool is_capturing() const;
   bool has_force() const;
+  // The force sensor can tare (ForceSensor::supports_tare): the workstation's Tare button.
+  bool force_supports_tare() const;
   ThreadState state(CaptureThread thread) const;
   CaptureCounters counters() const;
   const CaptureOptions& options() const;
@@ -68,6 +70,10 @@ class CaptureSession final : public QObject {
   // One capture round now. The timer calls it every round_period_s; with timer_enabled =
   // false only explicit calls trigger rounds (tests, stepping). Ignored when not capturing.
   void trigger_round();
+  // Tare (tool in air): the force reader thread, which owns the device, calls
+  // ForceSensor::tare(samples) before its next read; tareStarted says whether it could. Safe
+  // from any thread. Refused (tareStarted(false, why)) when not capturing or not supported.
+  void request_tare(int samples = 200);
 
  signals:
   void pairReady(const palpation::hal::StereoPair& pair);
@@ -78,6 +84,9 @@ class CaptureSession final : public QObject {
   // message means the device works again.
   void deviceStatusChanged(palpation::acquisition::CaptureThread thread, const QString& message);
   void capturingChanged(bool capturing);
+  // The answer to request_tare: ok, or the one-line reason it could not (emitted on the force
+  // reader's thread or the caller's).
+  void tareStarted(bool ok, const QString& message);
 
 
  private:
