@@ -185,13 +185,24 @@ void bench_end_to_end(double seconds) {
     std::this_thread::sleep_for(std::chrono::milliseconds(30));  // the capture round
   }
   const double el = since(t0);
+  emu->hold(true);  // no new measurements: drain what is on its way, then compare counts
+  for (int quiet = 0; quiet < 3;) {
+    auto r = sensor.read(0.05);
+    if (r) {
+      for (const auto& s : *r) in_order = in_order && s.serial == expect_serial++;
+      got += r->size();
+      quiet = 0;
+    } else {
+      ++quiet;
+    }
+  }
   sensor.close();
   const auto st = sensor.stats();
   std::printf("end to end (emulator at 1 kHz, read every 30 ms, %.1f s): %zu samples, %.0f samples/s, delivered by the emulator "
-              "%llu, lost %lld, in order %s, naks %llu, timeouts %llu\n",
+              "%llu, lost %lld, in order %s, naks %llu\n",
               el, got, got / el, static_cast<unsigned long long>(emu->spectra_delivered()),
               static_cast<long long>(emu->spectra_delivered()) - static_cast<long long>(got), in_order ? "yes" : "NO",
-              static_cast<unsigned long long>(st.naks), static_cast<unsigned long long>(st.timeouts));
+              static_cast<unsigned long long>(st.naks));
 }
 
 }  // namespace

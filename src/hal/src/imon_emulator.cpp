@@ -58,6 +58,7 @@ struct ImonEmulator::State {
   std::uint64_t delivered = 0;   // spectra handed over whole: the trajectory index
   std::uint64_t queued_spectra = 0;
   int naks = 0, garbage = 0, truncations = 0;
+  bool held = false;
   std::mt19937_64 rng;
 
   // The reader (one open handle at a time).
@@ -198,7 +199,7 @@ struct ImonEmulator::State {
         }
       }
       const auto now = Steady::now();
-      if (present && measuring && now >= done_at) {
+      if (present && measuring && !held && now >= done_at) {
         measuring = false;
         have_measurement = true;
         last_done = done_at;
@@ -384,6 +385,11 @@ void ImonEmulator::replug() {
     s_->present = true;
     s_->reset_device();
   }
+}
+void ImonEmulator::hold(bool held) {
+  std::lock_guard<std::mutex> lock(s_->m);
+  s_->held = held;
+  s_->cv.notify_all();
 }
 void ImonEmulator::set_permission_denied(bool denied) {
   std::lock_guard<std::mutex> lock(s_->m);

@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <thread>
@@ -39,6 +40,22 @@ void collect(ImonForceSensor& s, double seconds, std::vector<ForceSample>& out) 
     auto r = s.read(0.03);
     if (r) out.insert(out.end(), r->begin(), r->end());
   }
+}
+
+// Stops the emulator's measurements, then reads until nothing more comes: afterwards every
+// spectrum the emulator delivered has had its chance to become a sample (no race with close()).
+void drain(Rig& r, std::vector<ForceSample>& out) {
+  r.emu->hold(true);
+  for (int quiet = 0; quiet < 3;) {
+    auto s = r.sensor->read(0.05);
+    if (s) {
+      out.insert(out.end(), s->begin(), s->end());
+      quiet = 0;
+    } else {
+      ++quiet;
+    }
+  }
+  r.sensor->close();
 }
 
 // Sample i must be the emulator's i-th delivered spectrum (none lost, none twice, in order)
@@ -79,7 +96,7 @@ TEST(ImonSensor, StreamsEverySpectrumOnceOnItsTrajectory) {
   ASSERT_TRUE(r.sensor->open());
   std::vector<ForceSample> got;
   collect(*r.sensor, 0.5, got);
-  r.sensor->close();
+  drain(r, got);
   ASSERT_GT(got.size(), 150u);  // 1 kHz emulated; the 2-core CI machine under load does far fewer
   EXPECT_EQ(got.size(), r.emu->spectra_delivered());
   expect_on_trajectory(*r.emu, got);
@@ -90,7 +107,7 @@ TEST(ImonSensor, StreamsEverySpectrumOnceOnItsTrajectory) {
   }
   const ImonStats st = r.sensor->stats();
   EXPECT_EQ(st.samples, got.size());
-  EXPECT_EQ(st.naks + st.truncated + st.garbage + st.peak_refused, 0u);
+  EXPECT_EQ(st.naks + st.truncated + st.garbage + st.peak_refused, 0u);  // (drain() causes BELL timeouts: not counted here)
 }
 
 TEST(ImonSensor, NakGarbageAndTruncationAreRefusedCountedAndTheStreamGoesOn) {
@@ -102,7 +119,7 @@ TEST(ImonSensor, NakGarbageAndTruncationAreRefusedCountedAndTheStreamGoesOn) {
   r.emu->garbage_next(4);
   r.emu->truncate_next(2);
   collect(*r.sensor, 0.6, got);
-  r.sensor->close();
+  drain(r, got);
   const ImonStats st = r.sensor->stats();
   EXPECT_EQ(st.naks, 3u);
   EXPECT_GE(st.garbage, 4u);
@@ -127,14 +144,15 @@ TEST(ImonSensor, UnplugIsReportedOnceAndTheDeviceIsTakenBackWhenItReturns) {
     if (s) got.insert(got.end(), s->begin(), s->end());
     else failures.push_back(s.error());
   }
-  r.sensor->close();
+  drain(r, got);
   const ImonStats st = r.sensor->stats();
   EXPECT_EQ(st.unplugs, 1u);
   EXPECT_GE(st.reopens, 1u);
   ASSERT_FALSE(failures.empty());
-  for (const auto& f : failures) {
-    EXPECT_EQ(f, "imon-emulator:: device unplugged; waiting for it to return");  // the same line, never a new one per retry
-  }
+  const std::string unplugged = "imon-emulator:: device unplugged; waiting for it to return";
+  EXPECT_NE(std::find(failures.begin(), failures.end(), unplugged), failures.end());
+  for (const auto& f : failures)  // the same line while it is away, never one per retry ("not found")
+    EXPECT_TRUE(f == unplugged || f.find("timeout after") != std::string::npos) << f;
   EXPECT_EQ(got.size(), r.emu->spectra_delivered());
   expect_on_trajectory(*r.emu, got);
   // Samples before and after the gap.

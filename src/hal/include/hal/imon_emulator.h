@@ -63,6 +63,9 @@ class ImonEmulator final : public UsbBackend {
   void unplug();
   void replug();
   void set_permission_denied(bool denied);
+  // Held: measurements never finish (no BELL), so the host gets nothing new; lets a test or a
+  // benchmark drain the host and compare counts without a race.
+  void hold(bool held);
 
   // What it did.
   std::uint64_t spectra_delivered() const;  // whole spectrum replies handed to the host
