@@ -6,7 +6,7 @@ std::vector<OptionSpec> device_option_specs(const std::string& left, const std::
   return {
       {left, "NAME", "left camera: sim (default) or a V4L2 path, or a session folder"},
       {right, "NAME", "right camera: sim (default) or a V4L2 path, or a session folder"},
-      {"force", "NAME", "force sensor: sim (default), sm130://HOST[:PORT], usb:VID:PID, a session folder, or none"},
+      {"force", "NAME", "force sensor: sim (default), sm130://HOST[:PORT], usb:VID:PID[,bus=N,address=N,serial=S], imon-emulator:[OPTIONS], a session folder, or none"},
       {"force-calib", "FILE", "FBG calibration (palpation force-calibrate --out) for an sm130 interrogator; without it: wavelengths only"},
       {"scenario", "NAME", "simulated rig scenario: phantom (default), lung, stage"},
       {"tumor", "SHAPE", "phantom inclusion: oval (default), arbitrary, multi, none"},
