@@ -88,6 +88,23 @@ double gaussian_offset(const std::vector<std::uint16_t>& c, int lo, int hi, int 
 
 }  // namespace
 
+Status check_windows(const PeakFitOptions& o, const WavelengthPolynomial& poly, int pixels) {
+  for (int f = 0; f < kFbgs; ++f) {
+    const PeakWindow& w = o.windows_nm[static_cast<std::size_t>(f)];
+    const std::string name = "FBG " + std::to_string(f + 1) + " window " + nm_text(w.min_nm) + "-" + nm_text(w.max_nm) + " nm";
+    const double p0 = poly.pixel_of(std::max(w.min_nm, poly.at(0.0)), pixels);
+    const double p1 = poly.pixel_of(std::min(w.max_nm, poly.at(pixels - 1.0)), pixels);
+    if (!(w.max_nm > w.min_nm) || !std::isfinite(p0) || !std::isfinite(p1) || p1 - p0 < 3.0)
+      return Status::failure(name + " is outside the spectrometer's range (" + nm_text(poly.at(0.0)) + "-" +
+                             nm_text(poly.at(pixels - 1.0)) + " nm)");
+    for (int g = 0; g < f; ++g) {
+      const PeakWindow& v = o.windows_nm[static_cast<std::size_t>(g)];
+      if (w.min_nm < v.max_nm && v.min_nm < w.max_nm) return Status::failure(name + " overlaps FBG " + std::to_string(g + 1) + "'s");
+    }
+  }
+  return Status::success();
+}
+
 PeakFit find_fbg_peaks(const std::vector<std::uint16_t>& counts, const WavelengthPolynomial& poly,
                        const PeakFitOptions& o) {
   PeakFit out;

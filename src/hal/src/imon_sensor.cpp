@@ -60,11 +60,6 @@ struct ImonForceSensor::Impl {
   FbgCalibration worker_cal;
   std::uint64_t worker_cal_version = ~0ull;
 
-  void problem(const std::string& p) {
-    std::lock_guard<std::mutex> lock(m);
-    stats.last_problem = p;
-  }
-
   void sync_reader() {
     std::lock_guard<std::mutex> lock(m);
     stats.garbage += reader.garbage_events() - seen_garbage;
@@ -170,8 +165,7 @@ struct ImonForceSensor::Impl {
       return fail(UsbFault::Other, "wavelength polynomial (" + std::to_string(id.polynomial.at(0.0)) + "-" +
                                        std::to_string(id.polynomial.at(id.pixels - 1.0)) + " nm) disagrees with *CONFigure:WRANge? '" +
                                        imon::printable(range) + "'");
-    const auto fit = imon::find_fbg_peaks(std::vector<std::uint16_t>(static_cast<std::size_t>(id.pixels), 0), id.polynomial, o.peaks);
-    if (!fit.ok && fit.message.find("outside the spectrometer") != std::string::npos) return fail(UsbFault::Other, fit.message);
+    if (Status w = imon::check_windows(o.peaks, id.polynomial, id.pixels); !w) return fail(UsbFault::Other, w.error());
     id.idn = imon::printable(id.idn, 200);
     id.serial = imon::printable(id.serial, 64);
     reader.set_options(imon::ReaderOptions{id.pixels, 256});

@@ -112,6 +112,16 @@ TEST(ImonPeaks, WindowOutsideTheSpectrometerIsRefused) {
   const PeakFit fit = find_fbg_peaks(std::vector<std::uint16_t>(512, 1000), poly, o);
   EXPECT_FALSE(fit.ok);
   EXPECT_NE(fit.message.find("outside the spectrometer's range"), std::string::npos) << fit.message;
+  Status w = check_windows(o, poly, 512);
+  ASSERT_FALSE(w);
+  EXPECT_NE(w.error().find("FBG 1 window 1400-1410 nm is outside the spectrometer's range"), std::string::npos) << w.error();
+  EXPECT_TRUE(check_windows(PeakFitOptions{}, poly, 512));
+  EXPECT_TRUE(check_windows(PeakFitOptions{}, example_polynomial(256), 256));
+  o = PeakFitOptions{};
+  o.windows_nm[3] = {1552.0, 1560.0};  // overlaps FBG 3's 1546-1554
+  w = check_windows(o, poly, 512);
+  ASSERT_FALSE(w);
+  EXPECT_NE(w.error().find("overlaps FBG 3"), std::string::npos) << w.error();
 }
 
 }  // namespace

@@ -57,6 +57,9 @@ struct PeakFit {
   bool at_window_edge = false;               // a brightest pixel on its window's edge (the grating may be leaving it)
 };
 
+// Every window inside the spectrometer's range (at least 3 pixels wide) and no two overlapping.
+Status check_windows(const PeakFitOptions& options, const WavelengthPolynomial& poly, int pixels);
+
 // `counts.size()` pixels; the polynomial must have passed check_polynomial.
 PeakFit find_fbg_peaks(const std::vector<std::uint16_t>& counts, const WavelengthPolynomial& poly,
                        const PeakFitOptions& options);
