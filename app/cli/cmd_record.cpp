@@ -128,10 +128,16 @@ int run_record(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   if (progress) out << progress_line(st) << std::endl;
   out << st.pairs_written << " pairs, " << st.force_samples_written << " force samples, " << st.pairs_dropped
       << " dropped by the recorder, " << counters.dropped_left << "/" << counters.dropped_right
-      << " frames lost by the grabbers, " << (st.bytes_on_disk >> 20) << " MB in " << pipeline::format_fixed(st.elapsed_s, 2)
+      << " frames skipped or lost by the grabbers (device index gaps), " << (st.bytes_on_disk >> 20) << " MB in " << pipeline::format_fixed(st.elapsed_s, 2)
       << " s -> " << dir << "\n";
-  if (!stopped_by_itself.empty()) return fail(stopped_by_itself, 1);
-  if (!closed) return fail(closed.error(), 1);
+  // A device that is still failing (e.g. a camera that could not be opened) says why.
+  std::string device_problems;
+  for (auto t : {acquisition::CaptureThread::Left, acquisition::CaptureThread::Right, acquisition::CaptureThread::Force}) {
+    const QString m = session.device_status(t);
+    if (!m.isEmpty()) device_problems += "; " + m.toStdString();
+  }
+  if (!stopped_by_itself.empty()) return fail(stopped_by_itself + device_problems, 1);
+  if (!closed) return fail(closed.error() + device_problems, 1);
   return 0;
 }
 

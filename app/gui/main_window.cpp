@@ -2,6 +2,7 @@
 
 #include "gui/calibration_dialog.h"
 #include "gui/control_bar.h"
+#include "gui/device_dialog.h"
 #include "gui/eye_view.h"
 #include "gui/force_panel.h"
 #include "gui/live_palpation_panel.h"
@@ -437,6 +438,8 @@ void MainWindow::build_menus() {
   };
   connect(session_.get(), &CaptureSession::capturingChanged, this, sync);
   sync();
+  capture->addSeparator();
+  capture->addAction(tr("&Devices..."), this, &MainWindow::open_device_dialog);
   QMenu* tools = menuBar()->addMenu(tr("&Tools"));
   tools->addAction(tr("Stereo &calibration..."), this, &MainWindow::open_calibration);
   tools->addAction(tr("&Add current pair to calibration"), this, &MainWindow::add_pair_to_calibration,
@@ -469,6 +472,52 @@ void MainWindow::build_menus() {
   };
   connect(rectify_action_, &QAction::toggled, this, redraw);
   connect(show_map_action_, &QAction::toggled, this, redraw);
+}
+
+void MainWindow::open_device_dialog() {
+  if (!device_dialog_) {
+    device_dialog_ = new DeviceDialog(options_.device_syscalls, options_.selection.camera_left,
+                                      options_.selection.camera_right, this);
+    connect(device_dialog_, &DeviceDialog::devicesChosen, this, [this](const QString& l, const QString& r) {
+      if (Status s = use_devices(l.toStdString(), r.toStdString()); !s) device_dialog_->set_error(QString::fromStdString(s.error()));
+      else device_dialog_->accept();
+    });
+  } else {
+    device_dialog_->refresh();
+  }
+  device_dialog_->show();
+  device_dialog_->raise();
+}
+
+Status MainWindow::use_devices(const std::string& camera_left, const std::string& camera_right) {
+  acquisition::DeviceSelection sel = options_.selection;
+  sel.camera_left = camera_left;
+  sel.camera_right = camera_right;
+  for (const auto* name : {&camera_left, &camera_right}) {
+    auto n = acquisition::parse_camera_name(*name);
+    if (n && n->kind == acquisition::DeviceKind::Session)
+      return Status::failure("a session folder is opened with File > Open session..., not as a camera");
+  }
+  auto devices = acquisition::make_rig_devices(sel, clock_);
+  if (!devices) return Status::failure(devices.error());
+  if (record_->recording()) (void)record_->stop_recording();
+  close_session();
+  session_->stop_capturing();
+  const auto metadata = pipeline::recording_metadata(sel, *devices);
+  if (Status s = session_->replace_devices(std::move(devices->devices)); !s) return s;
+  rig_ = std::move(*devices);
+  options_.selection = sel;
+  record_->set_metadata(metadata);
+  source_label_->setText(QString::fromStdString(rig_.description));
+  error_label_->clear();
+  // The new cameras may have another size: check the calibration against their first pair.
+  calibration_checked_ = false;
+  rectifier_.reset();
+  latest_pair_.reset();
+  last_shown_pair_.reset();
+  live_->restart_stream();
+  session_->start_capturing();
+  return Status::success();
 }
 
 void MainWindow::set_calibration_error(const QString& message) {

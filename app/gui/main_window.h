@@ -7,6 +7,7 @@
 #include <acquisition/capture_session.h>
 #include <acquisition/device_factory.h>
 #include <acquisition/session_player.h>
+#include <hal/v4l2_syscalls.h>
 #include <core/clock.h>
 #include <tracking/calibration.h>
 #include <tracking/rectifier.h>
@@ -31,6 +32,7 @@ namespace palpation::gui {
 
 class CalibrationDialog;
 class ControlBar;
+class DeviceDialog;
 class ForcePanel;
 class LivePalpationPanel;
 class RecordPanel;
@@ -54,6 +56,7 @@ struct MainWindowOptions {
   acquisition::DeviceSelection selection;  // the device names (what a recording writes into session.json)
   std::string record_folder;        // Record puts sessions into record_folder/NAME (empty: ./sessions)
   std::string open_session;         // --open-session DIR: open this recording for replay on launch
+  std::shared_ptr<hal::V4l2Syscalls> device_syscalls;  // where Capture > Devices... looks (null: the real system calls)
 };
 
 // Frame-to-screen and GUI-thread figures of the live loop (--print-stats).
@@ -99,6 +102,14 @@ class MainWindow final : public QMainWindow {
   QAction* show_map_action() const { return show_map_action_; }
   // Empty while the active calibration fits the cameras, else the one-line reason.
   QString calibration_error() const { return calibration_error_; }
+  // Capture > Devices...: stops capturing (and recording), builds the devices `selection` names
+  // (the simulated-rig options stay), puts them into the capture session and starts capturing
+  // again; on failure the old devices stay and the one-line error is returned.
+  Status use_devices(const std::string& camera_left, const std::string& camera_right);
+  void open_device_dialog();
+  DeviceDialog* device_dialog() const { return device_dialog_; }
+  // The device names in use.
+  const acquisition::DeviceSelection& selection() const { return options_.selection; }
   // The simulated rig when running on it (ground truth for overlays/tests), else null.
   std::shared_ptr<const hal::sim::SimRig> sim_rig() const { return rig_.sim_rig; }
 
@@ -138,6 +149,7 @@ class MainWindow final : public QMainWindow {
   std::optional<hal::StereoPair> latest_pair_;
   std::optional<hal::StereoPair> last_shown_pair_;
   CalibrationDialog* calibration_ = nullptr;  // created on first use
+  DeviceDialog* device_dialog_ = nullptr;     // created on first use
   bool pair_scheduled_ = false;
   QTimer right_eye_timer_;
 

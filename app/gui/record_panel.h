@@ -52,6 +52,8 @@ class RecordPanel final : public QWidget {
   QLabel* status_label() const { return status_; }
   QLabel* indicator() const { return indicator_; }
   std::string last_session_dir() const { return last_dir_; }
+  // The devices changed (Capture > Devices...): what the next recording writes into session.json.
+  void set_metadata(hal::session::SessionMetadata metadata) { context_.metadata = std::move(metadata); }
 
  signals:
   void recordingChanged(bool recording);

@@ -1,6 +1,7 @@
 # Benchmarks print their figures; they are built with the tests but not run by ctest.
 # Each bench_*.cpp is one executable; run them with scripts/bench.sh.
 # (bench_sm130: sm130 decode throughput and server-to-application latency at 1 kHz, docs/force.md.)
+# (bench_v4l2: the V4L2 backend through the emulator at 30 and 60 Hz, docs/acquisition.md.)
 find_package(benchmark QUIET)
 file(GLOB benches CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
 foreach(b ${benches})
@@ -47,4 +48,9 @@ if(TARGET bench_surface)
     target_link_libraries(bench_surface PRIVATE opencv_tracking)
     target_compile_definitions(bench_surface PRIVATE PALPATION_HAVE_OPENCV_TRACKING=1)
   endif()
+endif()
+
+# bench_v4l2 runs the V4L2 backend over the emulator inside a capture session (QtCore).
+if(TARGET bench_v4l2)
+  target_link_libraries(bench_v4l2 PRIVATE palpation::acquisition)
 endif()

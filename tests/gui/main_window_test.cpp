@@ -169,11 +169,19 @@ class MainWindowTest : public QObject {
     QVERIFY(!r);
     r = palpation::gui::parse_workstation_options({"--frobnicate"});
     QVERIFY(!r);
-    auto ok = palpation::gui::parse_workstation_options({"--camera-left", "/dev/video0"});
-    QVERIFY(ok);  // syntax is fine; the device factory says "not supported yet"
-    auto devices = palpation::acquisition::make_rig_devices(ok->devices, clock_);
+    auto unknown = palpation::gui::parse_workstation_options({"--camera-left", "webcam"});
+    QVERIFY(unknown);  // syntax is fine; the device factory refuses the name
+    auto devices = palpation::acquisition::make_rig_devices(unknown->devices, clock_);
     QVERIFY(!devices);
-    QVERIFY2(QString::fromStdString(devices.error()).contains("not supported yet"), devices.error().c_str());
+    QVERIFY2(QString::fromStdString(devices.error()).contains("unknown device"), devices.error().c_str());
+    // A V4L2 path is built; a missing one fails when its thread opens it (a status line, not an exit).
+    auto v4l2 = palpation::gui::parse_workstation_options({"--camera-left", "/dev/video-palpation-missing"});
+    QVERIFY(v4l2);
+    auto built = palpation::acquisition::make_rig_devices(v4l2->devices, clock_);
+    QVERIFY2(built, built ? "" : built.error().c_str());
+    const auto open = built->devices.left->open();
+    QVERIFY(!open);
+    QVERIFY2(QString::fromStdString(open.error()).contains("no such device"), open.error().c_str());
   }
 
  private:

@@ -170,8 +170,9 @@ TEST_F(LiveCli, BadInputIsAOneLineErrorWithExitCode2) {
   EXPECT_EQ(cli::run_live({"--click", "1,2", "--seconds", "1", "--out", o, "--calib", "/no/such.yaml"}, out, err), 2);
   EXPECT_NE(err.str().find("--calib /no/such.yaml"), std::string::npos) << err.str();
   err.str("");
-  EXPECT_EQ(cli::run_live({"--click", "1,2", "--seconds", "1", "--out", o, "--left", "/dev/nonexistent9"}, out, err), 2);
-  EXPECT_FALSE(err.str().empty());
+  // A V4L2 camera that is not there: a runtime failure (exit 1) that says why.
+  EXPECT_EQ(cli::run_live({"--click", "1,2", "--seconds", "1", "--out", o, "--left", "/dev/nonexistent9"}, out, err), 1);
+  EXPECT_NE(err.str().find("no such device"), std::string::npos) << err.str();
   // A click outside the picture is refused as soon as the first pair arrives.
   err.str("");
   EXPECT_EQ(cli::run_live({"--click", "700,100@0", "--seconds", "5", "--out", o}, out, err), 2);

@@ -64,6 +64,7 @@ class CaptureSession::Impl {
   void start();
   void stop();
   void trigger_round();
+  void set_devices(CaptureDevices devices);  // not while capturing
 
   // Called by the threads.
   bool wait_for_round(std::int64_t& last_round);
@@ -266,17 +267,23 @@ class RoundTimerThread final : public QThread {
 CaptureSession::Impl::Impl(CaptureSession* q, CaptureDevices devices, std::shared_ptr<const Clock> clock,
                            CaptureOptions options)
     : q_(q), clock_(std::move(clock)), options_(options), frame_buffer_(options), force_history_(options.force_history_s) {
+  set_devices(std::move(devices));
+  if (options_.timer_enabled && options_.round_period_s > 0.0) timer_thread_ = std::make_unique<RoundTimerThread>(*this);
+}
+
+CaptureSession::Impl::~Impl() { stop(); }
+
+void CaptureSession::Impl::set_devices(CaptureDevices devices) {
   for (auto& s : states_) s.store(ThreadState::Initialised);
+  for (auto& n : names_) n.clear();
   names_[index_of(CaptureThread::Left)] = QString::fromStdString(devices.left->info().name);
   names_[index_of(CaptureThread::Right)] = QString::fromStdString(devices.right->info().name);
   if (devices.force) names_[index_of(CaptureThread::Force)] = QString::fromStdString(devices.force->info().name);
   left_thread_ = std::make_unique<FrameGrabberThread>(*this, CaptureThread::Left, std::move(devices.left));
   right_thread_ = std::make_unique<FrameGrabberThread>(*this, CaptureThread::Right, std::move(devices.right));
+  force_thread_.reset();
   if (devices.force) force_thread_ = std::make_unique<ForceReaderThread>(*this, std::move(devices.force));
-  if (options_.timer_enabled && options_.round_period_s > 0.0) timer_thread_ = std::make_unique<RoundTimerThread>(*this);
 }
-
-CaptureSession::Impl::~Impl() { stop(); }
 
 void CaptureSession::Impl::start() {
   if (capturing_.load()) return;
@@ -491,6 +498,17 @@ CaptureCounters CaptureSession::counters() const {
     c.force_serial_gaps = impl_->force_serial_gaps_;
   }
   return c;
+}
+
+Status CaptureSession::replace_devices(CaptureDevices devices) {
+  if (impl_->capturing_.load()) return Status::failure("stop capturing before changing the devices");
+  if (!devices.left || !devices.right) return Status::failure("both cameras are needed");
+  impl_->set_devices(std::move(devices));
+  for (int i = 0; i < kCaptureThreadCount; ++i) {
+    impl_->clear_report(static_cast<CaptureThread>(i));
+    emit threadStateChanged(static_cast<CaptureThread>(i), ThreadState::Initialised);
+  }
+  return Status::success();
 }
 
 void CaptureSession::start_capturing() { impl_->start(); }

@@ -3,6 +3,10 @@
 #include <hal/force_calibration.h>
 #include <hal/sim/sim_devices.h>
 #include <hal/sm130_sensor.h>
+#include <hal/v4l2_camera.h>
+#include <hal/v4l2_emulator.h>
+
+#include <linux/videodev2.h>
 #if __has_include(<hal/replay.h>)
 #include <hal/replay.h>
 #define PALPATION_HAVE_REPLAY 1
@@ -11,6 +15,7 @@
 #include <QDir>
 #include <QFileInfo>
 
+#include <algorithm>
 #include <locale>
 #include <cctype>
 #include <sstream>
@@ -67,19 +72,78 @@ Result<DeviceName> parse_usb(const std::string& name) {
   return d;
 }
 
+// `v4l2:card=TEXT,bus=TEXT,serial=TEXT,path=PATH,size=WxH,fps=N,format=YUYV|BGR3|RGB3|MJPG`.
+Result<DeviceName> parse_v4l2_match(const std::string& name) {
+  DeviceName d;
+  d.kind = DeviceKind::V4l2;
+  d.text = name;
+  d.v4l2.name = name;
+  const std::string keys = " (v4l2:card=TEXT,bus=TEXT,serial=TEXT,path=PATH,size=WxH,fps=N,format=YUYV|BGR3|RGB3|MJPG)";
+  std::string rest = name.substr(5);
+  if (rest.empty()) return Error{"camera '" + name + "': give card=, bus=, serial= or path=" + keys};
+  while (!rest.empty()) {
+    const auto comma = rest.find(',');
+    const std::string item = rest.substr(0, comma);
+    rest = comma == std::string::npos ? std::string() : rest.substr(comma + 1);
+    const auto eq = item.find('=');
+    if (eq == std::string::npos || eq == 0 || eq + 1 == item.size())
+      return Error{"camera '" + name + "': '" + item + "' is not KEY=VALUE" + keys};
+    const std::string k = item.substr(0, eq), v = item.substr(eq + 1);
+    if (k == "card") d.v4l2.match_card = v;
+    else if (k == "bus") d.v4l2.match_bus = v;
+    else if (k == "serial") d.v4l2.match_serial = v;
+    else if (k == "path") d.v4l2.path = v;
+    else if (k == "size") {
+      const auto x = v.find('x');
+      const bool digits = x != std::string::npos && x > 0 && x + 1 < v.size() && x <= 5 && v.size() - x <= 6 &&
+                          std::all_of(v.begin(), v.end(), [&](char c) { return c == 'x' || std::isdigit(static_cast<unsigned char>(c)); });
+      if (!digits) return Error{"camera '" + name + "': size=" + v + ": expected WxH"};
+      d.v4l2.width = std::stoi(v.substr(0, x));
+      d.v4l2.height = std::stoi(v.substr(x + 1));
+    } else if (k == "fps") {
+      const bool digits = v.size() <= 3 && std::all_of(v.begin(), v.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
+      if (!digits || std::stoi(v) < 1) return Error{"camera '" + name + "': fps=" + v + ": expected a rate in Hz (1-999)"};
+      d.v4l2.fps = std::stoi(v);
+    } else if (k == "format") {
+      if (v == "YUYV") d.v4l2.fourcc = V4L2_PIX_FMT_YUYV;
+      else if (v == "BGR3") d.v4l2.fourcc = V4L2_PIX_FMT_BGR24;
+      else if (v == "RGB3") d.v4l2.fourcc = V4L2_PIX_FMT_RGB24;
+      else if (v == "MJPG") d.v4l2.fourcc = V4L2_PIX_FMT_MJPEG;
+      else return Error{"camera '" + name + "': format=" + v + ": use YUYV, BGR3, RGB3 or MJPG"};
+    } else {
+      return Error{"camera '" + name + "': unknown key '" + k + "'" + keys};
+    }
+  }
+  if (d.v4l2.path.empty() && d.v4l2.match_card.empty() && d.v4l2.match_bus.empty() && d.v4l2.match_serial.empty())
+    return Error{"camera '" + name + "': give card=, bus=, serial= or path=" + keys};
+  d.path = d.v4l2.path;
+  return d;
+}
+
 Error not_supported(const std::string& role, const DeviceName& d, const std::string& what) {
   return Error{role + " '" + d.text + "': not supported yet: " + what + " (use sim or a session folder)"};
 }
 
 }  // namespace
 
-Result<DeviceName> parse_camera_name(const std::string& name) {
+Result<DeviceName> parse_camera_name(const std::string& name, int ordinal) {
   DeviceName d;
   d.text = name;
   if (name == "sim") return d;
   if (starts_with(name, "/dev/")) {
     d.kind = DeviceKind::V4l2;
     d.path = name;
+    d.v4l2.path = name;
+    d.v4l2.name = name;
+    return d;
+  }
+  if (starts_with(name, "v4l2:")) return parse_v4l2_match(name);
+  if (starts_with(name, hal::kV4l2EmulatorPrefix)) {
+    auto e = hal::parse_v4l2_emulator_name(name, ordinal);
+    if (!e) return Error{e.error()};
+    d.kind = DeviceKind::V4l2Emulator;
+    d.v4l2 = e->camera;
+    d.emulated = e->grabber;
     return d;
   }
   if (is_directory(name)) {
@@ -87,7 +151,9 @@ Result<DeviceName> parse_camera_name(const std::string& name) {
     d.path = name;
     return d;
   }
-  return Error{"camera '" + name + "': unknown device (expected sim, a V4L2 path like /dev/video0, or a session folder)"};
+  return Error{"camera '" + name +
+               "': unknown device (expected sim, a V4L2 path like /dev/video0, v4l2:serial=..., v4l2-emulator:..., or a "
+               "session folder)"};
 }
 
 Result<DeviceName> parse_force_name(const std::string& name) {
@@ -106,9 +172,9 @@ Result<DeviceName> parse_force_name(const std::string& name) {
 }
 
 Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<const Clock> clock) {
-  auto left = parse_camera_name(sel.camera_left);
+  auto left = parse_camera_name(sel.camera_left, 0);
   if (!left) return Error{left.error()};
-  auto right = parse_camera_name(sel.camera_right);
+  auto right = parse_camera_name(sel.camera_right, 1);
   if (!right) return Error{right.error()};
   const bool with_force = sel.force != "none";
   DeviceName force;
@@ -119,8 +185,6 @@ Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<
   }
 
   // Devices that are not built yet say so before anything is opened.
-  for (const auto* cam : {&*left, &*right})
-    if (cam->kind == DeviceKind::V4l2) return not_supported("camera", *cam, "V4L2 capture backend");
   if (with_force && force.kind == DeviceKind::Usb) return not_supported("force device", force, "USB interrogator backend");
   if (!sel.force_calib.empty() && !(with_force && force.kind == DeviceKind::Sm130))
     return Error{"--force-calib " + sel.force_calib + ": applies to an sm130://HOST[:PORT] interrogator (the simulated rig and "
@@ -167,18 +231,50 @@ Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<
 #endif
   }
 
-  auto rig = hal::sim::SimRig::create(sel.sim);
-  if (!rig) return Error{"simulated rig: " + rig.error()};
-  out.sim_rig = *rig;
-  out.devices.left = std::make_unique<hal::sim::SimCamera>(out.sim_rig, hal::SourceId::Left, clock);
-  out.devices.right = std::make_unique<hal::sim::SimCamera>(out.sim_rig, hal::SourceId::Right, clock);
+  const bool sim_left = left->kind == DeviceKind::Sim, sim_right = right->kind == DeviceKind::Sim;
+  const bool sim_force = with_force && force.kind == DeviceKind::Sim;
+  if (sim_left || sim_right || sim_force) {
+    auto rig = hal::sim::SimRig::create(sel.sim);
+    if (!rig) return Error{"simulated rig: " + rig.error()};
+    out.sim_rig = *rig;
+  }
+  out.cameras_simulated = sim_left && sim_right;
+  // Emulated grabbers of one selection share one emulated kernel (and so their USB buses).
+  std::shared_ptr<hal::V4l2Emulator> emulator;
+  auto camera = [&](const DeviceName& n, hal::SourceId eye) -> std::unique_ptr<hal::CameraDevice> {
+    switch (n.kind) {
+      case DeviceKind::V4l2:
+        return std::make_unique<hal::V4l2Camera>(n.v4l2, hal::linux_v4l2_syscalls(), clock);
+      case DeviceKind::V4l2Emulator:
+        if (!emulator) emulator = std::make_shared<hal::V4l2Emulator>();
+        emulator->add(n.emulated);
+        return std::make_unique<hal::V4l2Camera>(n.v4l2, emulator, clock);
+      default:
+        return std::make_unique<hal::sim::SimCamera>(out.sim_rig, eye, clock);
+    }
+  };
+  out.devices.left = camera(*left, hal::SourceId::Left);
+  out.devices.right = camera(*right, hal::SourceId::Right);
   if (sm130) out.devices.force = std::move(sm130);
   else if (with_force) out.devices.force = std::make_unique<hal::sim::SimForceSensor>(out.sim_rig, clock);
   std::ostringstream d;
   d.imbue(std::locale::classic());
-  d << "simulated rig: " << hal::sim::to_string(sel.sim.scenario);
-  if (sel.sim.scenario == hal::sim::Scenario::Phantom) d << ", " << hal::sim::to_string(sel.sim.tumor) << " tumour";
-  d << ", seed " << sel.sim.seed << ", " << sel.sim.seconds << " s looped";
+  auto camera_text = [](const DeviceName& n) {
+    if (n.kind == DeviceKind::Sim) return std::string("sim");
+    if (n.kind == DeviceKind::V4l2Emulator)
+      return "emulated grabber " + n.text.substr(std::string(hal::kV4l2EmulatorPrefix).size());
+    return "V4L2 " + n.text;
+  };
+  if (!out.cameras_simulated) {
+    d << "cameras: " << camera_text(*left) << " | " << camera_text(*right);
+    if (!with_force) d << "; no force";
+    if (sim_force) d << "; force: ";
+  }
+  if (out.sim_rig && (out.cameras_simulated || sim_force)) {
+    d << (out.cameras_simulated ? "simulated rig: " : "simulated ") << hal::sim::to_string(sel.sim.scenario);
+    if (sel.sim.scenario == hal::sim::Scenario::Phantom) d << ", " << hal::sim::to_string(sel.sim.tumor) << " tumour";
+    d << ", seed " << sel.sim.seed << ", " << sel.sim.seconds << " s looped";
+  }
   if (!sm130_text.empty()) d << "; force: " << sm130_text;
   out.description = d.str();
   return out;

@@ -50,18 +50,70 @@ TEST(DeviceNames, ForceSensorsParse) {
   }
 }
 
+TEST(DeviceNames, V4l2NamesParse) {
+  auto emu = parse_camera_name("v4l2-emulator:fps=60,format=YUYV,unplug=2,replug=3", 1);
+  ASSERT_TRUE(emu) << emu.error();
+  EXPECT_EQ(emu->kind, DeviceKind::V4l2Emulator);
+  EXPECT_EQ(emu->v4l2.match_serial, "EMU0002");
+  EXPECT_DOUBLE_EQ(emu->emulated.unplug_at_s, 2.0);
+  auto bad = parse_camera_name("v4l2-emulator:fps=50");
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().find("fps=50: use 30 or 60"), std::string::npos) << bad.error();
+  auto match = parse_camera_name("v4l2:serial=V2U123,size=1920x1080,fps=60,format=YUYV");
+  ASSERT_TRUE(match) << match.error();
+  EXPECT_EQ(match->kind, DeviceKind::V4l2);
+  EXPECT_EQ(match->v4l2.match_serial, "V2U123");
+  EXPECT_EQ(match->v4l2.width, 1920);
+  EXPECT_DOUBLE_EQ(match->v4l2.fps, 60.0);
+  for (const char* b : {"v4l2:", "v4l2:colour=red", "v4l2:serial", "v4l2:size=big", "v4l2:fps=0,serial=1"}) {
+    auto r = parse_camera_name(b);
+    ASSERT_FALSE(r) << b;
+    EXPECT_NE(r.error().find(std::string("camera '") + b + "'"), std::string::npos) << r.error();
+  }
+}
+
+TEST(DeviceFactory, V4l2DevicesAreBuiltAndAMissingOneFailsAtOpen) {
+  auto clock = std::make_shared<MonotonicClock>();
+  DeviceSelection sel;
+  sel.camera_left = "/dev/video-palpation-test-missing";
+  sel.force = "none";
+  auto r = make_rig_devices(sel, clock);
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_FALSE(r->cameras_simulated);
+  Status s = r->devices.left->open();
+  ASSERT_FALSE(s);
+  EXPECT_NE(s.error().find("no such device"), std::string::npos) << s.error();
+}
+
 TEST(DeviceFactory, UnbuiltBackendsSayNotSupportedYet) {
   auto clock = std::make_shared<MonotonicClock>();
   DeviceSelection sel;
-  sel.camera_left = "/dev/video0";
+  sel.force = "usb:1234:5678";
   auto r = make_rig_devices(sel, clock);
   ASSERT_FALSE(r);
-  EXPECT_NE(r.error().find("camera '/dev/video0': not supported yet"), std::string::npos) << r.error();
-  sel = DeviceSelection{};
-  sel.force = "usb:1234:5678";
-  r = make_rig_devices(sel, clock);
-  ASSERT_FALSE(r);
   EXPECT_NE(r.error().find("not supported yet"), std::string::npos) << r.error();
+}
+
+TEST(DeviceFactory, EmulatedGrabbersStreamTheTestPattern) {
+  auto clock = std::make_shared<MonotonicClock>();
+  DeviceSelection sel;
+  sel.camera_left = "v4l2-emulator:fps=60";
+  sel.camera_right = "v4l2-emulator:fps=60,format=MJPG,size=320x240";
+  sel.force = "none";
+  auto r = make_rig_devices(sel, clock);
+  ASSERT_TRUE(r) << r.error();
+  EXPECT_FALSE(r->sim_rig);  // nothing simulated: no rig built
+  EXPECT_NE(r->description.find("emulated grabber"), std::string::npos) << r->description;
+  EXPECT_DOUBLE_EQ(r->devices.left->info().fps, 60.0);
+  for (auto* cam : {r->devices.left.get(), r->devices.right.get()}) {
+    ASSERT_TRUE(cam->open());
+    auto f = cam->grab(0.5);
+    ASSERT_TRUE(f) << f.error();
+    EXPECT_TRUE(palpation::hal::read_test_pattern(f->image).ok);
+    EXPECT_NEAR(f->time_s, clock->now_s(), 0.05);  // the buffer's CLOCK_MONOTONIC time on the session clock
+    cam->close();
+  }
+  EXPECT_EQ(r->devices.right->info().width, 320);
 }
 
 TEST(DeviceFactory, SessionFolderMustNotBeMixedWithLiveDevices) {

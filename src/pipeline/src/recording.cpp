@@ -70,7 +70,8 @@ Result<std::string> recording_calibration_yaml(const std::string& calib_file, co
     if (!cal) return Result<std::string>::failure("--calib " + calib_file + ": " + cal.error());
     return slurp(calib_file);
   }
-  if (devices.sim_rig) return sim_rig_calibration_yaml(*devices.sim_rig);
+  // The simulated rig's calibration describes its own cameras only (not V4L2 or emulated ones).
+  if (devices.sim_rig && devices.cameras_simulated) return sim_rig_calibration_yaml(*devices.sim_rig);
   return std::string();
 }
 

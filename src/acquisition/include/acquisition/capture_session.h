@@ -13,6 +13,7 @@
 
 #include <acquisition/capture_types.h>
 #include <core/clock.h>
+#include <core/result.h>
 #include <hal/devices.h>
 #include <hal/types.h>
 
@@ -55,6 +56,11 @@ class CaptureSession final : public QObject {
   QString device_name(CaptureThread thread) const;
   // Last one-line error of a thread's device; empty while it is healthy.
   QString device_status(CaptureThread thread) const;
+
+  // Puts other devices in (the workstation's device dialog): only while not capturing; the old
+  // devices are closed and destroyed, the threads are made anew (state Initialised). Left and
+  // right must be non-null; force may be null.
+  Status replace_devices(CaptureDevices devices);
 
   class Impl;  // opaque; public only so the thread classes in the .cpp can name it
 

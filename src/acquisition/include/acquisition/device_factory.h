@@ -1,17 +1,22 @@
 #pragma once
 // Devices from their names, the same everywhere (design.md "Interfaces"): cameras `sim`
-// (default) or a V4L2 path (/dev/video0); force `sim`, `sm130://HOST[:PORT]` (Micron Optics
+// (default), a V4L2 path (/dev/video0, /dev/v4l/by-id/...), `v4l2:KEY=VALUE,...` (a V4L2 device
+// matched by card / bus / serial, with size / fps / format), `v4l2-emulator:OPTIONS` (the real
+// V4L2 backend over the emulated kernel, hal/v4l2_emulator.h); force `sim`, `sm130://HOST[:PORT]` (Micron Optics
 // sm130, default port 1852), `usb:VID:PID` (hex), or a session folder (replay). It lives in
 // acquisition, not in app/, because both programs (the GUI and `palpation record`/`devices`)
 // need the same names and acquisition is the layer that owns devices; it uses only hal.
 //
-// Only what exists is built: `sim`, `sm130://` (hal::Sm130ForceSensor) and session folders
-// (replay); the other names parse and then fail with "not supported yet: ...".
+// Only what exists is built: `sim`, V4L2 cameras (hal::V4l2Camera), `sm130://`
+// (hal::Sm130ForceSensor) and session folders (replay); `usb:` parses and then fails with
+// "not supported yet: ...".
 
 #include <acquisition/capture_session.h>
 #include <core/clock.h>
 #include <core/result.h>
 #include <hal/sim/sim_rig.h>
+#include <hal/v4l2_camera.h>
+#include <hal/v4l2_emulator.h>
 
 #include <cstdint>
 #include <memory>
@@ -23,7 +28,7 @@ class ReplayTimeline;
 
 namespace palpation::acquisition {
 
-enum class DeviceKind { Sim, V4l2, Sm130, Usb, Session };
+enum class DeviceKind { Sim, V4l2, V4l2Emulator, Sm130, Usb, Session };
 
 struct DeviceName {
   DeviceKind kind = DeviceKind::Sim;
@@ -33,10 +38,13 @@ struct DeviceName {
   int port = 1852;          // sm130 (default port of the sm130 protocol)
   std::uint16_t vid = 0;    // usb
   std::uint16_t pid = 0;
+  hal::V4l2Options v4l2;               // V4l2 / V4l2Emulator: how the camera opens it
+  hal::EmulatedGrabber emulated;       // V4l2Emulator: the emulated grabber
 };
 
 // Syntax only (plus "is it a folder" for session names); errors name the bad part.
-Result<DeviceName> parse_camera_name(const std::string& name);
+// `ordinal` (0 left, 1 right) numbers an emulated grabber (its default serial and USB port).
+Result<DeviceName> parse_camera_name(const std::string& name, int ordinal = 0);
 Result<DeviceName> parse_force_name(const std::string& name);
 
 struct DeviceSelection {
@@ -54,6 +62,7 @@ struct RigDevices {
   CaptureDevices devices;
   std::shared_ptr<const hal::sim::SimRig> sim_rig;
   std::shared_ptr<hal::ReplayTimeline> replay;
+  bool cameras_simulated = false;  // both cameras are the simulated rig's (its calibration describes them)
   std::string description;  // one line, e.g. "simulated rig: phantom, oval tumour, seed 1"
 };
 

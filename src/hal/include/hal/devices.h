@@ -22,8 +22,8 @@ class CameraDevice {
  public:
   virtual ~CameraDevice() = default;
   virtual Status open() = 0;
-  // Blocks until the next frame is available or `timeout_s` elapses (then an error
-  // mentioning "timeout"). A device that was unplugged reports it and stays closed.
+  // Blocks until the next frame or `timeout_s` (then an error mentioning "timeout"). An unplug is
+  // reported: closed for good (is_open false), or open and failing unchanged until back (V4L2).
   virtual Result<Frame> grab(double timeout_s) = 0;
   virtual void close() = 0;
   virtual bool is_open() const = 0;

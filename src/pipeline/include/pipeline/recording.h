@@ -21,7 +21,7 @@ hal::session::SessionMetadata recording_metadata(const acquisition::DeviceSelect
                                                  const acquisition::RigDevices& devices);
 
 // The text of the calibration a recording carries: `calib_file` if given (it must load as
-// a stereo calibration); else, for the simulated rig, default_calibration_file() when it
+// a stereo calibration); else, when both cameras are the simulated rig's, default_calibration_file() when it
 // describes the rig, otherwise the rig's own (regenerated); else empty (no calibration).
 Result<std::string> recording_calibration_yaml(const std::string& calib_file, const acquisition::RigDevices& devices);
 
