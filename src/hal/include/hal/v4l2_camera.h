@@ -22,7 +22,8 @@
 // After a source mode change (V4L2_EVENT_SOURCE_CHANGE) the next settle_frames frames are dropped
 // (the Epiphan grabbers deliver a few frames of the old mode).
 //
-// Used by one thread at a time (the grabber thread); stats() may be read from any thread.
+// Used by one thread at a time (the grabber thread); stats() and info() may be read from any
+// thread, device() only from the grabbing one.
 
 #include <core/clock.h>
 #include <core/result.h>

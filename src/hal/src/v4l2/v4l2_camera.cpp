@@ -91,6 +91,7 @@ struct V4l2Camera::Impl {
 
   mutable std::mutex stats_m;
   V4l2Stats stats;
+  CameraInfo shown;  // size and rate for info(), under stats_m
 
   template <typename F>
   void with_stats(F f) {
@@ -367,6 +368,12 @@ struct V4l2Camera::Impl {
     const std::string fmt = fourcc_text(fourcc) + " " + std::to_string(width) + "x" + std::to_string(height) + " @ " + num(fps) +
                             " Hz, " + std::to_string(rb.count) + " buffers";
     with_stats([&](V4l2Stats& s) { s.format = fmt; });
+    {
+      std::lock_guard<std::mutex> l(stats_m);  // info() may be asked from another thread
+      shown.width = width;
+      shown.height = height;
+      shown.fps = fps;
+    }
     return Status::success();
   }
 
@@ -699,11 +706,12 @@ void V4l2Camera::close() {
 bool V4l2Camera::is_open() const { return impl_->state != Impl::State::Closed; }
 
 CameraInfo V4l2Camera::info() const {
-  CameraInfo c;
+  std::lock_guard<std::mutex> l(impl_->stats_m);
+  CameraInfo c = impl_->shown;
   c.name = impl_->name;
-  c.width = impl_->width > 0 ? impl_->width : impl_->o.width;
-  c.height = impl_->height > 0 ? impl_->height : impl_->o.height;
-  c.fps = impl_->fps > 0 ? impl_->fps : impl_->o.fps;
+  if (c.width <= 0) c.width = impl_->o.width;
+  if (c.height <= 0) c.height = impl_->o.height;
+  if (!(c.fps > 0)) c.fps = impl_->o.fps;
   return c;
 }
 
