@@ -1,5 +1,7 @@
 #include <acquisition/device_factory.h>
 
+#include <acquisition/device_latency.h>
+
 #include <hal/force_calibration.h>
 #include <hal/imon_emulator.h>
 #include <hal/imon_sensor.h>
@@ -203,9 +205,6 @@ Result<DeviceName> parse_v4l2_match(const std::string& name) {
   return d;
 }
 
-Error not_supported(const std::string& role, const DeviceName& d, const std::string& what) {
-  return Error{role + " '" + d.text + "': not supported yet: " + what + " (use sim or a session folder)"};
-}
 
 }  // namespace
 
@@ -255,7 +254,9 @@ Result<DeviceName> parse_force_name(const std::string& name) {
                "': unknown device (expected sim, sm130://HOST[:PORT], usb:VID:PID, imon-emulator:, a session folder, or none)"};
 }
 
-Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<const Clock> clock) {
+namespace {
+
+Result<RigDevices> make_named_devices(const DeviceSelection& sel, std::shared_ptr<const Clock> clock) {
   auto left = parse_camera_name(sel.camera_left, 0);
   if (!left) return Error{left.error()};
   auto right = parse_camera_name(sel.camera_right, 1);
@@ -316,7 +317,7 @@ Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<
     out.description = "replay of " + dir;
     return out;
 #else
-    return not_supported("session", *left, "replay devices");
+    return Error{"session '" + left->text + "': this build has no replay devices"};
 #endif
   }
 
@@ -366,6 +367,31 @@ Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<
   }
   if (!interrogator_text.empty()) d << "; force: " << interrogator_text;
   out.description = d.str();
+  return out;
+}
+
+}  // namespace
+
+Result<RigDevices> make_rig_devices(const DeviceSelection& sel, std::shared_ptr<const Clock> clock) {
+  const bool latency = sel.latency_left_s != 0.0 || sel.latency_right_s != 0.0 || sel.latency_force_s != 0.0;
+  if (latency) {
+    auto l = parse_camera_name(sel.camera_left);
+    auto r = parse_camera_name(sel.camera_right);
+    auto f = sel.force == "none" ? Result<DeviceName>(DeviceName{}) : parse_force_name(sel.force);
+    for (const auto* n : {&l, &r, &f})
+      if (*n && (*n)->kind == DeviceKind::Session)
+        return Error{"device latency: a replay's times are what was recorded; give no latency with a session folder"};
+  }
+  auto out = make_named_devices(sel, std::move(clock));
+  if (!out || !latency) return out;
+  out->devices.left = with_latency(std::move(out->devices.left), sel.latency_left_s);
+  out->devices.right = with_latency(std::move(out->devices.right), sel.latency_right_s);
+  out->devices.force = with_latency(std::move(out->devices.force), sel.latency_force_s);
+  std::ostringstream d;
+  d.imbue(std::locale::classic());
+  d << "; latency left " << sel.latency_left_s * 1000.0 << " ms, right " << sel.latency_right_s * 1000.0 << " ms, force "
+    << sel.latency_force_s * 1000.0 << " ms";
+  out->description += d.str();
   return out;
 }
 

@@ -101,7 +101,11 @@ TEST(DeviceFactory, EmulatedGrabbersStreamTheTestPattern) {
     auto f = cam->grab(0.5);
     ASSERT_TRUE(f) << f.error();
     EXPECT_TRUE(palpation::hal::read_test_pattern(f->image).ok);
-    EXPECT_NEAR(f->time_s, clock->now_s(), 0.05);  // the buffer's CLOCK_MONOTONIC time on the session clock
+    // The buffer's CLOCK_MONOTONIC time on the session clock: not after now, and not another
+    // time base (those differ by hours or decades). Not tighter: under a sanitizer the first
+    // MJPEG frame takes a few tenths of a second from its timestamp to grab().
+    EXPECT_LE(f->time_s, clock->now_s());
+    EXPECT_NEAR(f->time_s, clock->now_s(), 1.0);
     cam->close();
   }
   EXPECT_EQ(r->devices.right->info().width, 320);

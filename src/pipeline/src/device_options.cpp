@@ -15,6 +15,11 @@ std::vector<OptionSpec> device_option_specs(const std::string& left, const std::
       {right, "NAME", "right camera: as the left one"},
       {"force", "NAME", "force sensor: sim (default), sm130://HOST[:PORT], usb:VID:PID[,bus=N,address=N,serial=S], imon-emulator:[OPTIONS], a session folder, or none"},
       {"force-calib", "FILE", "FBG calibration (palpation force-calibrate --out) for an sm130 interrogator; without it: wavelengths only"},
+      {left + "-latency-ms", "MS", "fixed latency of the left camera: its frame times are moved back by MS (default 0; "
+                                    "-1000..1000)"},
+      {right + "-latency-ms", "MS", "fixed latency of the right camera (as the left one)"},
+      {"force-latency-ms", "MS", "fixed latency of the force sensor: its sample times are moved back by MS (default 0; "
+                                 "palpation time-calibrate measures the camera-to-force offset)"},
       {"scenario", "NAME", "simulated rig scenario: phantom (default), lung, stage"},
       {"tumor", "SHAPE", "phantom inclusion: oval (default), arbitrary, multi, none"},
       {"seed", "N", "simulated rig seed, 0 .. 2^63-1 (default 1)"},
@@ -31,6 +36,13 @@ Result<acquisition::DeviceSelection> parse_device_selection(const Args& args, co
   d.camera_right = args.get_or(right, "sim");
   d.force = args.get_or("force", "sim");
   d.force_calib = args.get_or("force-calib", "");
+  double* latency[] = {&d.latency_left_s, &d.latency_right_s, &d.latency_force_s};
+  const std::string latency_option[] = {left + "-latency-ms", right + "-latency-ms", "force-latency-ms"};
+  for (int i = 0; i < 3; ++i) {
+    auto ms = args.get_double(latency_option[i], 0.0, -1000.0, 1000.0);
+    if (!ms) return R::failure(ms.error());
+    *latency[i] = *ms / 1000.0;
+  }
   auto scenario = hal::sim::parse_scenario(args.get_or("scenario", "phantom"));
   if (!scenario) return R::failure("--scenario: " + scenario.error());
   d.sim.scenario = *scenario;

@@ -58,6 +58,9 @@ struct DeviceSelection {
   std::string force_calib;          // FBG calibration YAML (palpation force-calibrate) for an interrogator (sm130, usb, imon-emulator);
                                     // empty: wavelengths only, no force
   hal::sim::SimRigOptions sim;      // the simulated rig behind every `sim` device
+  // Fixed latency per device (acquisition/device_latency.h): its timestamps are moved back by
+  // this much. Not for a session folder (a replay's times are what was recorded).
+  double latency_left_s = 0.0, latency_right_s = 0.0, latency_force_s = 0.0;
 };
 
 // The devices plus what they share: the simulated rig (ground truth, calibration) or the
