@@ -3,6 +3,7 @@
 
 #include <Eigen/Dense>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -111,6 +112,19 @@ Result<ForceCalibrationFit> fit_force_calibration(const std::array<double, 4>& r
     return Result<ForceCalibrationFit>::failure("force calibration: least-squares solution is not finite");
   }
   return fit;
+}
+
+void WavelengthTare::start(int samples) {
+  total_ = wanted_ = std::clamp(samples, 1, 100'000);
+  sum_ = {};
+}
+
+bool WavelengthTare::add(const std::array<double, 4>& wavelength_nm, FbgCalibration& cal) {
+  if (wanted_ <= 0) return false;
+  for (std::size_t i = 0; i < 4; ++i) sum_[i] += wavelength_nm[i];
+  if (--wanted_ > 0) return false;
+  for (std::size_t i = 0; i < 4; ++i) cal.rest_wavelength_nm[i] = sum_[i] / total_;
+  return true;
 }
 
 }  // namespace palpation::hal

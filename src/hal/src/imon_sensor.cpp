@@ -45,8 +45,7 @@ struct ImonForceSensor::Impl {
   ImonIdentity ident;
   FbgCalibration cal;
   std::uint64_t cal_version = 0;
-  int tare_wanted = 0, tare_total = 0;
-  std::array<double, 4> tare_sum{};
+  WavelengthTare tare;
   bool open = false;
 
   std::thread worker;
@@ -215,13 +214,7 @@ struct ImonForceSensor::Impl {
     out.serial = serial;
     out.time_s = time_s;
     out.wavelength_nm = fit.wavelength_nm;
-    if (tare_wanted > 0) {
-      for (std::size_t i = 0; i < 4; ++i) tare_sum[i] += out.wavelength_nm[i];
-      if (--tare_wanted == 0) {
-        for (std::size_t i = 0; i < 4; ++i) cal.rest_wavelength_nm[i] = tare_sum[i] / tare_total;
-        ++cal_version;
-      }
-    }
+    if (tare.add(out.wavelength_nm, cal)) ++cal_version;
     if (worker_cal_version != cal_version) {
       worker_cal = cal;
       worker_cal_version = cal_version;
@@ -390,14 +383,13 @@ ForceSensorInfo ImonForceSensor::info() const {
 
 Status ImonForceSensor::tare(int samples) {
   std::lock_guard<std::mutex> lock(impl_->m);
-  impl_->tare_total = impl_->tare_wanted = std::clamp(samples, 1, 100'000);
-  impl_->tare_sum = {};
+  impl_->tare.start(samples);
   return Status::success();
 }
 
 bool ImonForceSensor::tare_pending() const {
   std::lock_guard<std::mutex> lock(impl_->m);
-  return impl_->tare_wanted > 0;
+  return impl_->tare.pending();
 }
 
 FbgCalibration ImonForceSensor::calibration() const {

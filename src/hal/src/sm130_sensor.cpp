@@ -56,9 +56,7 @@ struct Sm130ForceSensor::Impl {
   Sm130Stats stats;
   FbgCalibration cal;
   std::uint64_t cal_version = 0;
-  int tare_wanted = 0;  // samples still to average
-  int tare_total = 0;
-  std::array<double, 4> tare_sum{};
+  WavelengthTare tare;  // tare(): the next samples' mean becomes the rest wavelengths
   bool open = false;
   std::string identity;
 
@@ -202,14 +200,7 @@ struct Sm130ForceSensor::Impl {
     out.serial = s + serial_base;
     out.time_s = clock_map.map(d.reply.header.timestamp_s_total(), receive_s);
     out.wavelength_nm = d.reply.wavelength_nm;
-    if (tare_wanted > 0) {
-      for (int i = 0; i < 4; ++i) tare_sum[static_cast<std::size_t>(i)] += out.wavelength_nm[static_cast<std::size_t>(i)];
-      if (--tare_wanted == 0) {
-        for (int i = 0; i < 4; ++i)
-          cal.rest_wavelength_nm[static_cast<std::size_t>(i)] = tare_sum[static_cast<std::size_t>(i)] / tare_total;
-        ++cal_version;
-      }
-    }
+    if (tare.add(out.wavelength_nm, cal)) ++cal_version;
     if (worker_cal_version != cal_version) {
       worker_cal = cal;
       worker_cal_version = cal_version;
@@ -386,14 +377,13 @@ ForceSensorInfo Sm130ForceSensor::info() const {
 
 Status Sm130ForceSensor::tare(int samples) {
   std::lock_guard<std::mutex> lock(impl_->m);
-  impl_->tare_total = impl_->tare_wanted = std::clamp(samples, 1, 100'000);
-  impl_->tare_sum = {};
+  impl_->tare.start(samples);
   return Status::success();
 }
 
 bool Sm130ForceSensor::tare_pending() const {
   std::lock_guard<std::mutex> lock(impl_->m);
-  return impl_->tare_wanted > 0;
+  return impl_->tare.pending();
 }
 
 FbgCalibration Sm130ForceSensor::calibration() const {

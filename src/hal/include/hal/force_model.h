@@ -42,4 +42,19 @@ struct ForceCalibrationFit {
 Result<ForceCalibrationFit> fit_force_calibration(const std::array<double, 4>& rest_wavelength_nm,
                                                   const std::vector<ForceCalibrationPoint>& points);
 
+// Tare (tool in air): the mean of the next `samples` wavelength readings becomes the
+// calibration's rest wavelengths, so the force reads zero there. One per interrogator backend;
+// not thread-safe (its owner locks).
+class WavelengthTare {
+ public:
+  void start(int samples);  // 1..100000 (clamped); restarts a tare in progress
+  bool pending() const { return wanted_ > 0; }
+  // One reading; true when it completed the average (cal's rest wavelengths are then set).
+  bool add(const std::array<double, 4>& wavelength_nm, FbgCalibration& cal);
+
+ private:
+  int wanted_ = 0, total_ = 0;
+  std::array<double, 4> sum_{};
+};
+
 }  // namespace palpation::hal

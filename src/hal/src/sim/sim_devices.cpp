@@ -117,14 +117,7 @@ Result<std::vector<ForceSample>> SimForceSensor::read(double timeout_s) {
         ForceSample s = rig_->force_sample(k % loop);
         s.serial = k;
         s.time_s = static_cast<double>(k) / rate;
-        if (tare_wanted_ > 0) {
-          for (std::size_t i = 0; i < 4; ++i) tare_sum_[i] += s.wavelength_nm[i];
-          if (--tare_wanted_ == 0) {
-            tared_cal_ = rig_->fbg_calibration();
-            for (std::size_t i = 0; i < 4; ++i) tared_cal_.rest_wavelength_nm[i] = tare_sum_[i] / tare_total_;
-            tared_ = true;
-          }
-        }
+        if (tare_.add(s.wavelength_nm, tared_cal_)) tared_ = true;
         if (tared_) apply_force_model(tared_cal_, s);
         out.push_back(s);
       }
@@ -141,8 +134,8 @@ Result<std::vector<ForceSample>> SimForceSensor::read(double timeout_s) {
 void SimForceSensor::close() { open_ = false; }
 
 Status SimForceSensor::tare(int samples) {
-  tare_total_ = tare_wanted_ = std::clamp(samples, 1, 100'000);
-  tare_sum_ = {};
+  if (!tared_) tared_cal_ = rig_->fbg_calibration();  // the rig's matrix; the tare sets the rest wavelengths
+  tare_.start(samples);
   return Status::success();
 }
 bool SimForceSensor::is_open() const { return open_; }

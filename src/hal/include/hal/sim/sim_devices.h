@@ -52,8 +52,7 @@ class SimForceSensor final : public ForceSensor {
   std::shared_ptr<const SimRig> rig_;
   std::shared_ptr<const Clock> clock_;
   bool open_ = false;
-  int tare_wanted_ = 0, tare_total_ = 0;
-  std::array<double, 4> tare_sum_{};
+  WavelengthTare tare_;
   bool tared_ = false;
   FbgCalibration tared_cal_;
   double last_time_s_ = 0.0;       // time of the newest sample delivered
