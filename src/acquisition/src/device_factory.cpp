@@ -119,18 +119,24 @@ Result<DeviceName> parse_imon_emulator(const std::string& name) {
   return d;
 }
 
+// --force-calib for an interrogator: loads the calibration into `cal` (calibrated = true), or
+// leaves it (wavelengths only) when none was given.
+Status apply_force_calib(const DeviceSelection& sel, hal::FbgCalibration& cal, bool& calibrated) {
+  if (sel.force_calib.empty()) return Status::success();
+  auto loaded = hal::load_fbg_calibration(sel.force_calib);
+  if (!loaded) return Status::failure("--force-calib " + loaded.error());
+  cal = *loaded;
+  calibrated = true;
+  return Status::success();
+}
+
 // An I-MON spectrometer on the real USB (usb:) or the emulator (imon-emulator:).
 Result<std::unique_ptr<hal::ForceSensor>> make_imon_sensor(const DeviceName& force, const DeviceSelection& sel,
                                                            std::shared_ptr<const Clock> clock, std::string& text) {
   hal::ImonOptions o;
   o.name = force.text;
   o.safety_max_n = 12.0;
-  if (!sel.force_calib.empty()) {
-    auto cal = hal::load_fbg_calibration(sel.force_calib);
-    if (!cal) return Error{"--force-calib " + cal.error()};
-    o.calibration = *cal;
-    o.calibrated = true;
-  }
+  if (Status st = apply_force_calib(sel, o.calibration, o.calibrated); !st) return Error{st.error()};
   hal::FtdiPortOptions p;
   std::shared_ptr<hal::UsbBackend> backend;
   if (force.kind == DeviceKind::ImonEmulator) {
@@ -281,12 +287,7 @@ Result<RigDevices> make_named_devices(const DeviceSelection& sel, std::shared_pt
     o.host = force.host;
     o.port = force.port;
     o.safety_max_n = 12.0;
-    if (!sel.force_calib.empty()) {
-      auto cal = hal::load_fbg_calibration(sel.force_calib);
-      if (!cal) return Error{"--force-calib " + cal.error()};
-      o.calibration = *cal;
-      o.calibrated = true;
-    }
+    if (Status st = apply_force_calib(sel, o.calibration, o.calibrated); !st) return Error{st.error()};
     interrogator_text = "sm130 interrogator " + force.host + ":" + std::to_string(force.port) +
                         (o.calibrated ? " (calibration " + sel.force_calib + ")" : " (no --force-calib: wavelengths only)");
     interrogator = std::make_unique<hal::Sm130ForceSensor>(o, clock);
