@@ -46,7 +46,11 @@ const std::vector<OptionSpec> kSpecs = {
     {"operator", "NAME", "phantom: steady (default) or variable (per press: loading 2-3 s, unloading 0.6-1 s, "
                          "lambda 4-10 % of K, n 1.2-1.6, depth at the target +/-10 %)", false},
     {"operator-error", "N", "phantom: peak force error of the operator, uniform +/- N (default 1; a bad day: 2)", false},
+    {"hc-lambda-ratio", "R", "phantom: Hunt-Crossley damping lambda / K in s/mm, 0 .. 0.5 (default 0.05; 0: an "
+                              "elastic target, as temporal calibration wants)", false},
     {"seconds", "S", "length of the run, 0 < S <= 600 (default 30)", false},
+    {"force-offset-ms", "MS", "shift the force stream's timestamps: its clock runs MS ahead of the cameras' "
+                              "(-1000 .. 1000, default 0; session.json scenario.force_offset_s says so)", false},
     {"out", "DIR", "session folder to create", true},
     {"force", "", "replace DIR if it exists and is not empty", false},
 };
@@ -155,6 +159,12 @@ Result<SimulateOptions> parse_options(const Args& args) {
     if (!err) return R::failure(err.error());
     o.rig.operator_error_n = *err;
   }
+  if (args.get("hc-lambda-ratio")) {
+    if (!phantom) return R::failure("--hc-lambda-ratio applies to --scenario phantom only, not " + std::string(hal::sim::to_string(*scenario)));
+    auto ratio = args.get_double("hc-lambda-ratio", o.rig.hc_lambda_ratio, 0.0, 0.5);
+    if (!ratio) return R::failure(ratio.error());
+    o.rig.hc_lambda_ratio = *ratio;
+  }
   auto seed = args.get_int("seed", 1, 0, pipeline::kMaxSeed);
   if (!seed) return R::failure(seed.error());
   o.rig.seed = static_cast<std::uint64_t>(*seed);
@@ -164,6 +174,9 @@ Result<SimulateOptions> parse_options(const Args& args) {
     return R::failure("--seconds: " + args.get_or("seconds", "") + " is shorter than one frame (1/" +
                       std::to_string(static_cast<int>(o.rig.fps)) + " s)");
   o.rig.seconds = *seconds;
+  auto offset_ms = args.get_double("force-offset-ms", 0.0, -1000.0, 1000.0);
+  if (!offset_ms) return R::failure(offset_ms.error());
+  o.rig.force_time_offset_s = *offset_ms / 1000.0;
   const std::string out = *args.get("out");
   if (out.empty()) return R::failure("--out: empty path");
   o.out = fs::path(out);
@@ -227,6 +240,7 @@ Result<RunFigures> write_session(const SimRig& rig, const fs::path& dir) {
   if (opt.scenario == hal::sim::Scenario::Phantom) sc.tumor = hal::sim::to_string(opt.tumor);
   sc.seed = opt.seed;
   sc.seconds = opt.seconds;
+  sc.force_offset_s = opt.force_time_offset_s;
   wo.calibration_yaml = *cal;
 
   std::vector<std::string>& truth_files = sc.truth_files;
@@ -308,7 +322,7 @@ int run_simulate(const CommandArgs& argv, std::ostream& out, std::ostream& err) 
     return 2;
   }
   if (args->help_requested()) {
-    out << usage("simulate", "--scenario phantom|lung|stage [--tumor SHAPE] [--operator steady|variable] [--operator-error N] [--seed N] [--seconds S] --out DIR",
+    out << usage("simulate", "--scenario phantom|lung|stage [--tumor SHAPE] [--operator steady|variable] [--operator-error N] [--hc-lambda-ratio R] [--seed N] [--seconds S] [--force-offset-ms MS] --out DIR",
                  "Renders a simulated-rig scenario into a session folder (session.json, left/right FFV1\n"
                  "video, frames.csv, force.csv) with its ground truth files beside them.",
                  kSpecs);

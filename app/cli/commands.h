@@ -30,6 +30,7 @@ int run_export(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_info(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_devices(const CommandArgs& args, std::ostream& out, std::ostream& err);
 int run_force_calibrate(const CommandArgs& args, std::ostream& out, std::ostream& err);
+int run_time_calibrate(const CommandArgs& args, std::ostream& out, std::ostream& err);
 
 // Dispatches argv[1] to a subcommand; prints the overview for no arguments or --help.
 int run_main(const CommandArgs& argv_after_program, std::ostream& out, std::ostream& err);

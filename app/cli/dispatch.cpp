@@ -26,6 +26,7 @@ const Command kCommands[] = {
     {"info", "print what a session folder holds", run_info},
     {"devices", "list cameras and force sensors", run_devices},
     {"force-calibrate", "fit the FBG force calibration against a reference sensor", run_force_calibrate},
+    {"time-calibrate", "estimate the camera-to-force clock offset from a session of presses", run_time_calibrate},
 };
 
 void overview(std::ostream& out) {

@@ -177,6 +177,7 @@ json::Value to_json(const SessionMetadata& m) {
     s["tumor"] = m.scenario->tumor.empty() ? json::Value() : json::Value(m.scenario->tumor);
     s["seed"] = static_cast<unsigned long long>(m.scenario->seed);
     s["seconds"] = m.scenario->seconds;
+    if (m.scenario->force_offset_s != 0.0) s["force_offset_s"] = m.scenario->force_offset_s;
     json::Value files = json::Value::array();
     for (const auto& f : m.scenario->truth_files) files.push_back(f);
     s["truth_files"] = files;
@@ -256,6 +257,7 @@ Status read_scenario(const json::Value& s, SessionMetadata& m) {
   f.string("tumor", rec.tumor);
   f.integer("seed", rec.seed, 0);
   f.number("seconds", rec.seconds);
+  f.number("force_offset_s", rec.force_offset_s);
   if (!f.ok()) return Status::failure(f.error());
   if (const json::Value* tf = f.array("truth_files"))
     for (const auto& e : *tf) {

@@ -75,6 +75,7 @@ Status validate(const SimRigOptions& o) {
   }
   if (!(o.image_noise_sigma >= 0) || o.image_noise_sigma > 100) return bad("image_noise_sigma must be in [0, 100]");
   if (!(o.force_noise_n >= 0)) return bad("force_noise_n must be >= 0");
+  if (!(std::abs(o.force_time_offset_s) <= 1.0)) return bad("force_time_offset_s must be in [-1, 1] s");
   if (!(o.soft_k > 0) || !(o.stiff_k > 0)) return bad("soft_k and stiff_k must be > 0");
   if (!(o.hc_n > 0) || o.hc_n > 5) return bad("hc_n must be in (0, 5]");
   if (!(o.hc_lambda_ratio >= 0)) return bad("hc_lambda_ratio must be >= 0");
@@ -129,7 +130,9 @@ class SimRigImpl final : public SimRig {
 
   ForceSample force_sample(std::uint64_t serial) const override {
     const double t = static_cast<double>(serial) / options_.force_rate_hz;
-    return fbg_.sample(serial, t, scene_->contact_force_n(t));
+    ForceSample s = fbg_.sample(serial, t, scene_->contact_force_n(t));
+    s.time_s = t + options_.force_time_offset_s;  // the interrogator's clock (see SimRigOptions)
+    return s;
   }
 
   std::vector<ForceSample> force_samples(double t0_s, double t1_s) const override {
@@ -143,7 +146,9 @@ class SimRigImpl final : public SimRig {
       while (static_cast<double>(k) / rate < t) ++k;
       return k;
     };
-    const std::int64_t k0 = first_at_or_after(t0_s), k1 = first_at_or_after(t1_s);
+    // Selected by stamped time: serial k is stamped k / rate + offset (never before t = 0).
+    const double off = options_.force_time_offset_s;
+    const std::int64_t k0 = first_at_or_after(std::max(0.0, t0_s) - off), k1 = first_at_or_after(t1_s - off);
     out.reserve(static_cast<std::size_t>(std::max<std::int64_t>(0, k1 - k0)));
     for (std::int64_t k = k0; k < k1; ++k) out.push_back(force_sample(static_cast<std::uint64_t>(k)));
     return out;

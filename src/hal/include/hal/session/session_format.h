@@ -47,6 +47,9 @@ struct ScenarioRecord {
   std::string tumor;                      // phantom only, else empty
   std::uint64_t seed = 0;
   double seconds = 0.0;
+  // Known shift of the force stream's clock against the cameras' (simulate --force-offset-ms):
+  // a force sample of scene time t is stamped t + force_offset_s. Written only when not 0.
+  double force_offset_s = 0.0;
   std::vector<std::string> truth_files;   // file names beside session.json
 };
 

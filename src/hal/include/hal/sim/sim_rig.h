@@ -69,6 +69,11 @@ struct SimRigOptions {
   int presses = 0;                      // palpation points; 0 = as many as fit in `seconds`
   double image_noise_sigma = 2.0;       // Gaussian pixel noise, grey levels
   double force_noise_n = 0.02;          // force-equivalent wavelength noise
+  // Temporal-calibration tests (issue 14 item 5): the interrogator's clock runs this far ahead
+  // of the cameras' (s, |.| <= 1): the sample measuring the scene at time t is stamped
+  // t + force_time_offset_s (its serial stays t * force_rate_hz). force_samples() selects by
+  // the stamped time, so a session written from it really carries the offset. 0 = in step.
+  double force_time_offset_s = 0.0;
   double soft_k = 0.25;                 // HC K of healthy tissue, N / mm^n
   double stiff_k = 0.72;                // HC K inside an inclusion, N / mm^n
   double hc_n = 1.5;                    // HC exponent
