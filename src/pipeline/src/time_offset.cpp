@@ -217,7 +217,8 @@ TimeSeries press_depth_mm(const std::vector<double>& time_s, const std::vector<c
 // the search range; the offset is the parabolic-refined peak of the presses' mean curve.
 //
 // Uncertainty: the spread of the per-press peaks, as the half-width of the 95 % Student-t
-// interval of their mean (with the grid's quantisation, step / sqrt(12), in quadrature).
+// interval of their mean (with a camera-phase floor and the grid's quantisation, step /
+// sqrt(12), in quadrature).
 // Chosen over the mean curve's peak curvature because the curvature only says how sharp a
 // press's shape is, not how well the camera's 33 ms sampling, the tracker's noise and each
 // press's own dynamics pin its timing; the per-press estimates are independent measurements
@@ -299,7 +300,16 @@ TimeOffsetResult estimate_time_offset(const TimeSeries& depth, const TimeSeries&
   for (double v : used) ss += (v - mean) * (v - mean);
   const double se = std::sqrt(ss / static_cast<double>(used.size() - 1) / static_cast<double>(used.size()));
   const double half_width = student_t95(r.presses_used - 1) * se;
-  r.uncertainty_s = std::sqrt(half_width * half_width + o.grid_step_s * o.grid_step_s / 12.0);
+  // A floor the spread cannot show: presses sampled at the same camera phase (a steady
+  // operator pressing every whole number of frames, as the simulator's does) share the error
+  // of interpolating the depth between frames. Over all phases of a frame it stays below 0.01
+  // of the frame interval on the simulator (time_offset_test, CameraPhase); the floor is 5x that.
+  std::vector<double> dt;
+  for (std::size_t i = 1; i < depth.time_s.size(); ++i) dt.push_back(depth.time_s[i] - depth.time_s[i - 1]);
+  std::nth_element(dt.begin(), dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2), dt.end());
+  const double phase_floor = 0.05 * dt[dt.size() / 2];
+  r.uncertainty_s = std::sqrt(half_width * half_width + phase_floor * phase_floor +
+                              o.grid_step_s * o.grid_step_s / 12.0);
   r.status = S::ok;
   return r;
 }

@@ -61,6 +61,21 @@ TEST(TimeOffset, RecoversKnownOffsetsOnAnElasticTarget) {
   }
 }
 
+// The camera samples the depth every 33 ms; an offset anywhere within one frame interval
+// (8 phases) is recovered to 0.01 frame, below the reported uncertainty's camera-phase floor.
+TEST(TimeOffset, CameraPhase) {
+  double worst_s = 0;
+  for (int k = 0; k < 8; ++k) {
+    const double truth_s = 0.010 + k * (1.0 / 30.0) / 8.0;
+    const TimeOffsetResult r = estimate(simulate(truth_s, 0.0, 10.0));
+    ASSERT_TRUE(r.ok()) << r.message;
+    worst_s = std::max(worst_s, std::abs(r.offset_s - truth_s));
+    EXPECT_LE(std::abs(r.offset_s - truth_s), r.uncertainty_s) << "truth " << truth_s;
+  }
+  std::printf("worst error over one frame's phases: %.5f s\n", worst_s);
+  EXPECT_LE(worst_s, 0.01 / 30.0);
+}
+
 // Tissue damping (Hunt-Crossley lambda) makes the force lead the indentation: what the
 // correlation sees is the clock offset plus that mechanical lead, so on the default viscous
 // phantom the estimate is earlier than the clock offset (docs/acquisition.md).
