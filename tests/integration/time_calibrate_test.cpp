@@ -1,9 +1,9 @@
 // `palpation time-calibrate` end to end on simulated sessions with a known force-clock offset
 // (issue 14 item 5): an elastic phantom (--hc-lambda-ratio 0, "sharp presses") simulated with
-// --force-offset-ms 40, tracked from the clicked tool tip; the same recording with its
-// force.csv times shifted back by 40 and 65 ms (offsets 0 and -25 ms) through --track, so
-// the 5.8 s video is rendered and tracked only once each; a session without presses; the
-// one-line errors of bad options.
+// --force-offset-ms 40 and tracked once; the same recording with its force.csv times shifted
+// back by 40 and 65 ms (offsets 0 and -25 ms), so the 6 s video (2 presses) is rendered and
+// tracked only once; a session without presses, tracked from the click by time-calibrate
+// itself; the one-line errors of bad options.
 #include "cli/commands.h"
 #include "file_text.h"
 
@@ -81,32 +81,29 @@ TEST(TimeCalibrate, RecoversKnownOffsetsOfSimulatedSessions) {
   const fs::path root = temp_dir("offsets");
   const fs::path s40 = root / "plus40";
   std::string out, err;
-  ASSERT_EQ(run({"simulate", "--scenario", "phantom", "--hc-lambda-ratio", "0", "--seconds", "5.8", "--force-offset-ms",
+  ASSERT_EQ(run({"simulate", "--scenario", "phantom", "--hc-lambda-ratio", "0", "--seconds", "6", "--force-offset-ms",
                  "40", "--out", s40.string()},
                 out, err),
             0)
       << err;
   EXPECT_NE(test::slurp(s40 / "session.json").find("\"force_offset_s\": 0.04"), std::string::npos);
 
-  // The default path: the session tracked from a click.
-  ASSERT_EQ(run({"time-calibrate", "--session", s40.string(), "--click", first_click(s40), "--json"}, out, err), 0) << err;
-  const double est40 = json_number(out, "offset_s"), u40 = json_number(out, "uncertainty_s");
-  std::printf("truth +0.040 s: estimate %+.4f s +/- %.4f s (tracked)\n", est40, u40);
-  EXPECT_LE(std::abs(est40 - 0.040), 0.005) << out;
-  EXPECT_LE(std::abs(est40 - 0.040), u40) << out;
-  EXPECT_EQ(json_number(out, "presses_used"), 2) << out;
-
-  // The same video tracked once more into track.csv; the force clock moved to 0 and -25 ms.
+  // Tracked once (palpation track, the code path time-calibrate runs without --track, which
+  // the no-press test below takes); the force clock then moved to 0 and -25 ms in copies.
   const std::string track = (root / "track.csv").string();
   ASSERT_EQ(run({"track", "--session", s40.string(), "--click", first_click(s40), "--out", track}, out, err), 0) << err;
-  for (const double truth_s : {0.0, -0.025}) {
-    const fs::path s = root / ("shifted" + std::to_string(static_cast<int>(std::lround(truth_s * 1000))));
-    copy_with_force_shift(s40, s, truth_s - 0.040);
+  for (const double truth_s : {0.040, 0.0, -0.025}) {
+    fs::path s = s40;
+    if (truth_s != 0.040) {
+      s = root / ("shifted" + std::to_string(static_cast<int>(std::lround(truth_s * 1000))));
+      copy_with_force_shift(s40, s, truth_s - 0.040);
+    }
     ASSERT_EQ(run({"time-calibrate", "--session", s.string(), "--track", track, "--json"}, out, err), 0) << err;
     const double est = json_number(out, "offset_s"), u = json_number(out, "uncertainty_s");
-    std::printf("truth %+.3f s: estimate %+.4f s +/- %.4f s (--track)\n", truth_s, est, u);
+    std::printf("truth %+.3f s: estimate %+.4f s +/- %.4f s\n", truth_s, est, u);
     EXPECT_LE(std::abs(est - truth_s), 0.005) << out;
     EXPECT_LE(std::abs(est - truth_s), u) << out;
+    EXPECT_EQ(json_number(out, "presses_used"), 2) << out;
   }
   // Plain text: the offset and the sign convention.
   ASSERT_EQ(run({"time-calibrate", "--session", s40.string(), "--track", track}, out, err), 0) << err;
