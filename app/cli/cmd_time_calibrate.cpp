@@ -170,7 +170,8 @@ int run_time_calibrate(const CommandArgs& argv, std::ostream& out, std::ostream&
   if (args->help_requested()) {
     out << usage("time-calibrate", "--session DIR [--click X,Y[@S] | --track FILE.csv] [--max-offset S] [--json]",
                  "Estimates the camera-to-force clock offset of a session recorded with sharp presses: the\n"
-                 "tracked tool's depth along the press direction cross-correlated with |F| per press.\n"
+                 "tracked tool's depth along the press direction cross-correlated with |F|^(1/1.5) per\n"
+                 "press. Record it on an elastic target: tissue damping adds its own apparent lead.\n"
                  "offset_s > 0: the force clock is ahead of the cameras' (shift force times by -offset_s).\n"
                  "The uncertainty is the 95 % half-width from the spread of the per-press estimates.\n"
                  "Exit 0 ok; 2 bad input or not enough presses; 1 no clear correlation peak or a run-time error.",

@@ -8,6 +8,8 @@
 #include "file_text.h"
 
 #include <core/numbers.h>
+#include <hal/session/session_reader.h>
+#include <hal/session/session_writer.h>
 
 #include <gtest/gtest.h>
 
@@ -116,22 +118,43 @@ TEST(TimeCalibrate, SessionWithoutPressesIsNotEnoughPresses) {
   const fs::path root = temp_dir("nopress");
   const fs::path s = root / "s";
   std::string out, err;
-  // 1.2 s: the first press would start at 1.45 s.
-  ASSERT_EQ(run({"simulate", "--scenario", "phantom", "--seconds", "1.2", "--out", s.string()}, out, err), 0) << err;
-  EXPECT_EQ(run({"time-calibrate", "--session", s.string(), "--click", first_click(s), "--json"}, out, err), 2);
-  EXPECT_NE(out.find("\"status\": \"not enough presses\""), std::string::npos) << out;
-  EXPECT_EQ(err, "palpation time-calibrate: not enough presses: found 0 in the force, need at least 2\n");
-
-  // Bad options, each one line and exit 2.
+  // Each bad input: one line and exit 2.
   const auto one_line_error = [&](const cli::CommandArgs& args, const std::string& names) {
     EXPECT_EQ(run(args, out, err), 2) << names;
     EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
     EXPECT_EQ(err.rfind("palpation time-calibrate: ", 0), 0u) << err;
     EXPECT_NE(err.find(names), std::string::npos) << err;
   };
+  // 1.2 s: the first press would start at 1.45 s.
+  ASSERT_EQ(run({"simulate", "--scenario", "phantom", "--seconds", "1.2", "--out", s.string()}, out, err), 0) << err;
+  one_line_error({"time-calibrate", "--session", s.string()}, "give --click");
+  EXPECT_EQ(run({"time-calibrate", "--session", s.string(), "--click", first_click(s), "--json"}, out, err), 2);
+  EXPECT_NE(out.find("\"status\": \"not enough presses\""), std::string::npos) << out;
+  EXPECT_EQ(err, "palpation time-calibrate: not enough presses: found 0 in the force, need at least 2\n");
+
+  // Without --click: the session's tool-tip template annotation is the click.
+  {
+    auto reader = hal::session::SessionReader::open(s.string());
+    ASSERT_TRUE(reader.ok()) << reader.error();
+    hal::session::SessionMetadata meta = (*reader)->metadata();
+    hal::session::TemplateAnnotation tip;
+    const std::string xy = first_click(s);
+    ASSERT_TRUE(numbers::parse_double(std::string_view(xy).substr(0, xy.find(',')), tip.x_px));
+    ASSERT_TRUE(numbers::parse_double(std::string_view(xy).substr(xy.find(',') + 1), tip.y_px));
+    tip.width_px = tip.height_px = 64;
+    tip.label = "tool tip";
+    meta.templates.push_back(tip);
+    ASSERT_TRUE(hal::session::write_session_metadata(s.string(), meta).ok());
+  }
+  EXPECT_EQ(run({"time-calibrate", "--session", s.string(), "--json"}, out, err), 2);
+  EXPECT_NE(out.find("\"track\": \"tracked from " + first_click(s).substr(0, 6)), std::string::npos) << out;
+  EXPECT_NE(err.find("not enough presses"), std::string::npos) << err;
+  EXPECT_EQ(run({"time-calibrate", "--session", s.string(), "--max-offset", "0"}, out, err), 2);
+  EXPECT_NE(err.find("--max-offset"), std::string::npos) << err;
+
+  // Bad options, each one line and exit 2.
   one_line_error({"time-calibrate"}, "--session");
   one_line_error({"time-calibrate", "--session", (root / "none").string()}, "not a folder");
-  one_line_error({"time-calibrate", "--session", s.string()}, "give --click");
   one_line_error({"time-calibrate", "--session", s.string(), "--click", "1;2"}, "--click");
   one_line_error({"time-calibrate", "--session", s.string(), "--click", "1,2", "--max-offset", "5"}, "--max-offset");
   one_line_error({"time-calibrate", "--session", s.string(), "--click", "1,2", "--track", "t.csv"}, "not both");
