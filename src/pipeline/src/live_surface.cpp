@@ -221,14 +221,16 @@ class LiveSurface::Impl {
 
   void reset(const QString& status) {
     tracker_.reset();
-    history_.clear();
     strain_.clear();
     auto s = std::make_shared<SurfaceSnapshot>();
     s->status = status;
     publish(std::move(s));
   }
 
+  // A start that cannot be made: nothing is tracked any more (a refused restart ends the old
+  // tracking too), the snapshot says why.
   void refuse(const QString& message) {
+    reset(message);
     {
       std::lock_guard<std::mutex> lock(input_mutex_);
       if (!request_) accepting_ = false;  // (unless a newer request came meanwhile)
@@ -239,7 +241,6 @@ class LiveSurface::Impl {
 
   void begin(const SurfaceRequest& request, const LiveFrame& frame) {
     tracker_.reset();
-    history_.clear();
     strain_.clear();
     to_grey(frame.left_bgr, grey_);
     auto tracker = sf::SurfaceTracker::create(options_.tracker);
@@ -310,9 +311,7 @@ class LiveSurface::Impl {
   };
 
   void add_frame(double time_s, std::vector<sf::TemplateSample> samples) {
-    if (history_.empty()) first_size_ = grey_.size();
-    history_.push_back(time_s);
-    while (!history_.empty() && history_.front() < time_s - options_.history_s) history_.pop_front();
+    if (frame_ == 0) first_size_ = grey_.size();
     auto snap = std::make_shared<SurfaceSnapshot>();
     snap->strain_now.resize(pairs_.size(), kNaN);
     for (std::size_t p = 0; p < pairs_.size(); ++p) {
@@ -430,7 +429,6 @@ class LiveSurface::Impl {
   std::optional<cv::Rect2d> region_;
   bool rectified_ = false;
   double disparity_px_ = kNaN;
-  std::deque<double> history_;
   std::vector<PairHistory> strain_;
   std::vector<sf::PairStrain> ranked_;
   std::optional<sf::DampingMap> map_;

@@ -108,6 +108,42 @@ TEST(LiveSurface, RefusesBadRequestsWithTheReason) {
   EXPECT_FALSE(s.latest()->tracking);
 }
 
+// A restart that is refused ends the tracking that ran before it: the snapshot no longer says
+// "tracking" with the old templates' numbers, it says why the new start failed.
+TEST(LiveSurface, ARefusedRestartEndsTheOldTracking) {
+  auto rig = lung_rig(1.0);
+  ASSERT_TRUE(rig);
+  LiveSurface s;
+  StartAnswer first;
+  listen(s, first);
+  SurfaceRequest good;
+  good.clicks = {{260, 220}, {340, 220}};
+  ASSERT_TRUE(s.start(good));
+  s.submit_frame(lung_frame(*rig, 0));
+  ASSERT_TRUE(wait_answer(first));
+  ASSERT_TRUE(first.started) << first.message.toStdString();
+  s.submit_frame(lung_frame(*rig, 1));
+  ASSERT_TRUE(wait_for_frame(s, 1)->tracking);
+
+  {
+    std::lock_guard<std::mutex> lock(first.mutex);
+    first.answered = false;
+  }
+  SurfaceRequest border;
+  border.clicks = {{3, 240}};
+  ASSERT_TRUE(s.start(border));
+  s.submit_frame(lung_frame(*rig, 2));
+  ASSERT_TRUE(wait_answer(first));
+  EXPECT_FALSE(first.started);
+  const auto after = s.latest();
+  EXPECT_FALSE(after->tracking);
+  EXPECT_TRUE(after->status.startsWith("template 0 at (3.0, 240.0)")) << after->status.toStdString();
+  const auto tracked = s.stats().frames_tracked;
+  s.submit_frame(lung_frame(*rig, 3));
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_EQ(s.stats().frames_tracked, tracked);  // the old tracker is gone
+}
+
 TEST(LiveSurface, GivesTheOfflineTrackersNumbersAndAMap) {
   const double seconds = 3.0;
   auto rig = lung_rig(seconds);
