@@ -5,7 +5,9 @@
 // average before each figure; not run by ctest. Run it alone (no build, no tests).
 // Options: --part 1|2|3 (one section only), --runs N (each figure is the median of N runs;
 // section 2 also prints the median of the per-run speed-ups), --templates N (section 1 at
-// this count only, 2 threads: for profiling).
+// this count only, 2 threads: for profiling), --size WxH (the rig's image size, default
+// 640x480; on 640x480 a 500x500 window is clipped to the image, so section 2 at e.g. 1024x768
+// is the comparison of the windows the target names; section 2 says how many were clipped).
 #include <hal/sim/sim_rig.h>
 #include <surface/surface_tracker.h>
 
@@ -44,9 +46,11 @@ struct Frames {
   std::vector<std::vector<hal::sim::LandmarkTruth>> truth;
 };
 
-Frames render(int count) {
+Frames render(int count, cv::Size size) {
   hal::sim::SimRigOptions o;
   o.scenario = hal::sim::Scenario::Lung;
+  o.image_width = size.width;
+  o.image_height = size.height;
   o.seconds = count / 30.0 + 1.0;
   auto rig = hal::sim::SimRig::create(o);
   Frames f;
@@ -114,10 +118,11 @@ BenchRun run(const Frames& f, const std::vector<cv::Point2d>& clicks, const Surf
 // them in view (a template that leaves the image is lost and searches widened windows).
 std::vector<cv::Point2d> many(const Frames& f, int n, const SurfaceTracker& checker) {
   std::vector<cv::Point2d> p;
+  const double ox = (f.grey[0].cols - 640) / 2.0, oy = (f.grey[0].rows - 480) / 2.0;  // the same lattice, centred
   for (double step = 60; step >= 10 && static_cast<int>(p.size()) < n; step -= 2) {
     p.clear();
-    for (double y = 90; y < 390 && static_cast<int>(p.size()) < n; y += step)
-      for (double x = 110; x < 530 && static_cast<int>(p.size()) < n; x += step)
+    for (double y = oy + 90; y < oy + 390 && static_cast<int>(p.size()) < n; y += step)
+      for (double x = ox + 110; x < ox + 530 && static_cast<int>(p.size()) < n; x += step)
         if (checker.check_template(f.grey[0], {x, y})) p.emplace_back(x, y);
   }
   return p;
@@ -127,12 +132,20 @@ struct Args {
   int part = 0;  // 0: all
   int runs = 1;
   int templates = 0;  // 0: the 25-step sweep
+  cv::Size size{640, 480};
 };
 
 bool parse(int argc, char** argv, Args& a) {
   for (int i = 1; i < argc; ++i) {
     const std::string k = argv[i];
     if (i + 1 >= argc) return false;
+    if (k == "--size") {
+      int w = 0, h = 0;
+      char x = 0, extra = 0;
+      if (std::sscanf(argv[++i], "%d%c%d%c", &w, &x, &h, &extra) != 3 || x != 'x') return false;
+      a.size = {w, h};
+      continue;
+    }
     const int v = std::atoi(argv[++i]);
     if (k == "--part" && v >= 1 && v <= 3) a.part = v;
     else if (k == "--runs" && v >= 1) a.runs = v;
@@ -164,12 +177,13 @@ BenchRun run_median(const Frames& f, const std::vector<cv::Point2d>& clicks, con
 int main(int argc, char** argv) {
   Args args;
   if (!parse(argc, argv, args)) {
-    std::fprintf(stderr, "usage: bench_surface [--part 1|2|3] [--runs N] [--templates N]\n");
+    std::fprintf(stderr, "usage: bench_surface [--part 1|2|3] [--runs N] [--templates N] [--size WxH]\n");
     return 2;
   }
   const int frames = 90;
-  std::printf("bench_surface: simulated lung, 640x480 left view, %d frames, 50x50 templates\n", frames);
-  const Frames f = render(frames);
+  std::printf("bench_surface: simulated lung, %dx%d left view, %d frames, 50x50 templates\n", args.size.width,
+              args.size.height, frames);
+  const Frames f = render(frames, args.size);
   if (f.grey.empty()) return 1;
   std::vector<cv::Point2d> landmarks;
   for (const auto& l : f.truth[0]) landmarks.push_back(l.left_px);
@@ -209,6 +223,14 @@ int main(int argc, char** argv) {
     cv::setNumThreads(2);
     std::printf("\n(2) 16 landmarks, window 150x150 (BMFLC-predicted) vs 500x500, 2 threads (%d run(s), "
                 "alternating)\n", args.runs);
+    // How many landmarks' 500x500 windows the image clips on the first frame (the window is
+    // centred on the landmark): clipped windows are smaller, so the comparison is kinder to them.
+    int clipped = 0;
+    for (const auto& p : landmarks)
+      if (p.x - 249.5 < 0 || p.y - 249.5 < 0 || p.x + 249.5 > f.grey[0].cols - 1 || p.y + 249.5 > f.grey[0].rows - 1)
+        ++clipped;
+    std::printf("  500x500 windows clipped by the %dx%d image on frame 0: %d of %zu\n", f.grey[0].cols,
+                f.grey[0].rows, clipped, landmarks.size());
     for (bool refine : {true, false}) {
       SurfaceTrackerOptions o150, o500;
       o150.refine_alignment = o500.refine_alignment = refine;

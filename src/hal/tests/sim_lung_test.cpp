@@ -139,3 +139,45 @@ TEST(SimLung, LandmarksAreRenderedWhereTruthSays) {
   rig->render_eye(fa, SourceId::Left, again);
   EXPECT_EQ(cv::norm(again, la, cv::NORM_INF), 0.0);
 }
+
+// A larger sensor (the surface benchmark's unclipped 500x500 windows): the same lung, seen
+// wider, the landmarks where truth says and at the same offsets from the image centre.
+TEST(SimLung, LargerImagesSeeTheSameLungWider) {
+  SimRigOptions o;
+  o.scenario = Scenario::Lung;
+  o.seconds = 2.0;
+  o.image_noise_sigma = 0.0;
+  o.image_width = 1024;
+  o.image_height = 768;
+  auto big = SimRig::create(o);
+  ASSERT_TRUE(big.ok()) << big.error();
+  cv::Mat l, r;
+  (*big)->render(10, l, r);
+  EXPECT_EQ(l.size(), cv::Size(1024, 768));
+  EXPECT_EQ(r.size(), cv::Size(1024, 768));
+  EXPECT_EQ((*big)->model().calibration().image_width, 1024);
+  const auto tb = (*big)->landmarks(10 / 30.0), ts = lung_rig()->landmarks(10 / 30.0);
+  ASSERT_EQ(tb.size(), ts.size());
+  const cv::Point2d shift((1024 - 640) / 2.0, (768 - 480) / 2.0);
+  for (std::size_t i = 0; i < tb.size(); ++i) EXPECT_NEAR(cv::norm(tb[i].left_px - (ts[i].left_px + shift)), 0.0, 1e-9);
+  // The landmark is drawn where truth says (the first frame's patch found on frame 12).
+  cv::Mat l12, r12;
+  (*big)->render(12, l12, r12);
+  const auto t12 = (*big)->landmarks(12 / 30.0);
+  const cv::Mat g10 = sim_test::grey(l), g12 = sim_test::grey(l12);
+  const cv::Point i0(cvRound(tb[0].left_px.x), cvRound(tb[0].left_px.y));
+  const cv::Point2d frac(tb[0].left_px.x - i0.x, tb[0].left_px.y - i0.y);
+  double score = 0;
+  const cv::Point2d found =
+      sim_test::find_patch(g12, g10(cv::Rect(i0.x - 25, i0.y - 25, 51, 51)).clone(), i0, 10, &score) + frac;
+  EXPECT_GT(score, 0.95);
+  EXPECT_LT(cv::norm(found - t12[0].left_px), 0.25) << found << " vs " << t12[0].left_px;
+
+  o.image_width = 4000;
+  EXPECT_FALSE(SimRig::create(o).ok());
+  o.image_width = 1024;
+  o.scenario = Scenario::Phantom;
+  auto phantom = SimRig::create(o);
+  ASSERT_FALSE(phantom.ok());
+  EXPECT_NE(phantom.error().find("lung scenario only"), std::string::npos) << phantom.error();
+}

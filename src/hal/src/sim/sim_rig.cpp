@@ -91,6 +91,10 @@ Status validate(const SimRigOptions& o) {
   if (o.tool_exit && o.scenario != Scenario::Phantom) return bad("tool_exit is simulated in the phantom scenario only");
   if (!(o.stage_period_s > 0)) return bad("stage_period_s must be > 0");
   if (o.presses < 0) return bad("presses must be >= 0");
+  if (o.image_width < 320 || o.image_width > 1920 || o.image_height < 240 || o.image_height > 1080)
+    return bad("image size must be within 320x240 .. 1920x1080");
+  if ((o.image_width != 640 || o.image_height != 480) && o.scenario != Scenario::Lung)
+    return bad("image sizes other than 640x480 are simulated in the lung scenario only");
   if (o.variability.enabled) {
     const auto& v = o.variability;
     const auto range = [](double lo, double hi, double min_lo) { return lo >= min_lo && hi >= lo && std::isfinite(hi); };
@@ -105,8 +109,9 @@ Status validate(const SimRigOptions& o) {
 
 class SimRigImpl final : public SimRig {
  public:
-  SimRigImpl(const SimRigOptions& options, std::unique_ptr<Scene> scene)
+  SimRigImpl(const SimRigOptions& options, const StereoModel& model, std::unique_ptr<Scene> scene)
       : options_(options),
+        model_(model),
         scene_(std::move(scene)),
         fbg_(options.seed, options.seconds, options.force_noise_n),
         gain_(vignetting_gain(cv::Size(model_.width, model_.height), 0.82)),
@@ -182,7 +187,11 @@ class SimRigImpl final : public SimRig {
 Result<std::shared_ptr<const SimRig>> SimRig::create(const SimRigOptions& options) {
   using R = Result<std::shared_ptr<const SimRig>>;
   if (Status st = validate(options); !st) return R::failure(st.error());
-  const StereoModel model;
+  StereoModel model;
+  model.width = options.image_width;
+  model.height = options.image_height;
+  model.cx = 0.5 * (model.width - 1);
+  model.cy = 0.5 * (model.height - 1);
   std::unique_ptr<Scene> scene;
   switch (options.scenario) {
     case Scenario::Phantom: {
@@ -204,7 +213,7 @@ Result<std::shared_ptr<const SimRig>> SimRig::create(const SimRigOptions& option
       break;
     }
   }
-  return R(std::shared_ptr<const SimRig>(std::make_shared<SimRigImpl>(options, std::move(scene))));
+  return R(std::shared_ptr<const SimRig>(std::make_shared<SimRigImpl>(options, model, std::move(scene))));
 }
 
 }  // namespace palpation::hal::sim

@@ -102,6 +102,12 @@ struct SimRigOptions {
   double tool_exit_scale = 1.1;         // apparent scale of the re-entry pose vs the leaving pose, [1, 1.6]
   double tool_exit_offset_mm = 5.0;     // re-entry point's distance from the leaving point on the phantom, [0, 10]
   double stage_period_s = 4.0;          // stage scenario: period of the 16 mm triangular depth wave
+  // Image size of both cameras (same focal length, principal point at the centre: a larger
+  // sensor sees more of the scene). Lung scenario only for sizes other than 640x480: the
+  // surface benchmark's unclipped 500x500 windows (issue 13) need frames larger than 640x480;
+  // the phantom and stage scenes are laid out for 640x480.
+  int image_width = 640;
+  int image_height = 480;
 };
 
 // Ground truth of the tool at time t (camera frame = rectified left camera, mm).
