@@ -7,9 +7,29 @@ function(palpation_warnings target)
   endif()
 endfunction()
 
-# palpation_test(NAME SOURCES... [LIBS libs...] [LABELS labels...])
+# Precompiled headers for targets of several sources: GoogleTest and OpenCV's core are parsed
+# in every test file (about a second each on this machine), most of a small test's compile
+# time. Single-file targets gain nothing (the header is compiled once either way).
+# PALPATION_PCH=OFF builds without them (e.g. to check that every file includes what it uses).
+option(PALPATION_PCH "Precompiled headers for the multi-file targets" ON)
+# palpation_precompile(TARGET [NO_OPENCV] [headers...]): the headers, OpenCV's core (unless
+# NO_OPENCV: a target that does not link it) and a few standard headers.
+function(palpation_precompile target)
+  cmake_parse_arguments(PP "NO_OPENCV" "" "" ${ARGN})
+  get_target_property(sources ${target} SOURCES)
+  list(LENGTH sources n)
+  if(PALPATION_PCH AND n GREATER_EQUAL 4)
+    set(headers ${PP_UNPARSED_ARGUMENTS})
+    if(NOT PP_NO_OPENCV)
+      list(APPEND headers <opencv2/core.hpp>)
+    endif()
+    target_precompile_headers(${target} PRIVATE ${headers} <algorithm> <cmath> <memory> <string> <vector>)
+  endif()
+endfunction()
+
+# palpation_test(NAME SOURCES... [LIBS libs...] [LABELS labels...] [NO_OPENCV])
 function(palpation_test name)
-  cmake_parse_arguments(PT "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(PT "NO_OPENCV" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${PT_SOURCES})
   if(PALPATION_TSAN)
     target_sources(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/support/tsan_serial_opencv.cpp)
@@ -17,6 +37,11 @@ function(palpation_test name)
   endif()
   palpation_warnings(${name})
   target_link_libraries(${name} PRIVATE ${PT_LIBS} GTest::gtest GTest::gtest_main)
+  if(PT_NO_OPENCV)
+    palpation_precompile(${name} NO_OPENCV <gtest/gtest.h>)
+  else()
+    palpation_precompile(${name} <gtest/gtest.h>)
+  endif()
   target_compile_definitions(${name} PRIVATE
     PALPATION_SHARED_DATA_DIR="${PALPATION_SHARED_DATA_DIR}"
     PALPATION_SOURCE_DIR="${PALPATION_SOURCE_DIR}")

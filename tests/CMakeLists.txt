@@ -19,6 +19,7 @@ endif()
 if(integration_live_tests)
   add_executable(integration_live_tests ${integration_live_tests})
   palpation_warnings(integration_live_tests)
+  palpation_precompile(integration_live_tests <gtest/gtest.h>)
   target_link_libraries(integration_live_tests PRIVATE ${integration_libs} GTest::gtest GTest::gtest_main)
   target_compile_definitions(integration_live_tests PRIVATE PALPATION_SHARED_DATA_DIR="${PALPATION_SHARED_DATA_DIR}"
                                                              PALPATION_SOURCE_DIR="${PALPATION_SOURCE_DIR}")

@@ -5,4 +5,4 @@ add_library(palpation::core ALIAS palpation_core)
 target_include_directories(palpation_core INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_features(palpation_core INTERFACE cxx_std_17)
 
-palpation_test(core_tests SOURCES tests/result_test.cpp tests/clock_test.cpp tests/numbers_test.cpp tests/csv_test.cpp LIBS palpation::core)
+palpation_test(core_tests SOURCES tests/result_test.cpp tests/clock_test.cpp tests/numbers_test.cpp tests/csv_test.cpp LIBS palpation::core NO_OPENCV)
