@@ -361,6 +361,14 @@ int run_surface(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
   tracks.imbue(std::locale::classic());
   if (!tracks) return fail("--out " + dir.string() + ": cannot write tracks.csv", 1);
   tracks << "frame,time_s,template,x,y,pred_x,pred_y,score,status\n";
+  // A run that fails leaves no tracks.csv behind (it would be a partial table next to no
+  // other result, or a header alone after a refused click).
+  const auto fail_run = [&](const std::string& message, int code) {
+    tracks.close();
+    std::error_code ignored;
+    fs::remove(dir / "tracks.csv", ignored);
+    return fail(message, code);
+  };
 
   std::vector<std::string> warnings;
   std::vector<std::vector<TemplateSample>> frames;
@@ -378,17 +386,17 @@ int run_surface(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
       // The clicks first (each must be trackable), then the scan lattice's trackable points.
       for (std::size_t i = 0; i < clicks->size(); ++i)
         if (Status ok = tracker->check_template(grey, (*clicks)[i]); !ok)
-          return fail("--click: template " + std::to_string(i) + " at (" + numbers::format_general((*clicks)[i].x) + "," +
+          return fail_run("--click: template " + std::to_string(i) + " at (" + numbers::format_general((*clicks)[i].x) + "," +
                           numbers::format_general((*clicks)[i].y) + "): " + ok.error(),
                       2);
       if (region)
         if (Status st = add_scan_region(*tracker, grey, *region, all_clicks, pairs, warnings); !st)
-          return fail(st.error(), 2);
+          return fail_run(st.error(), 2);
       auto init = tracker->initialize(grey, all_clicks);
-      if (!init.ok()) return fail("--click: " + init.error(), 2);
+      if (!init.ok()) return fail_run("--click: " + init.error(), 2);
       s = *init;
     } else {
-      if (grey.size() != first_bgr.size()) return fail(input + ": frame " + std::to_string(frames.size()) + " changes the image size", 2);
+      if (grey.size() != first_bgr.size()) return fail_run(input + ": frame " + std::to_string(frames.size()) + " changes the image size", 2);
       s = tracker->track(grey);
     }
     const std::size_t k = frames.size();
@@ -402,8 +410,8 @@ int run_surface(const CommandArgs& argv, std::ostream& out, std::ostream& err) {
     frames.push_back(std::move(s));
     times.push_back(t);
   }
-  if (!error.empty()) return fail(error, 1);
-  if (frames.empty()) return fail(input + ": no frames", 2);
+  if (!error.empty()) return fail_run(error, 1);
+  if (frames.empty()) return fail_run(input + ": no frames", 2);
   tracks.close();
   if (!tracks) return fail("--out " + dir.string() + ": cannot write tracks.csv", 1);
 
