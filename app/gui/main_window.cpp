@@ -424,7 +424,7 @@ std::optional<QPointF> MainWindow::to_view_px(cv::Point2d p, int side) const {
 
 void MainWindow::update_tool_markers(const pipeline::LiveFrame& f) {
   const auto& t = f.tool;
-  const bool surface_busy = surface_->wants_clicks() || (surface_snapshot_ && surface_snapshot_->tracking);
+  const bool surface_busy = surface_->owns_view() || (surface_snapshot_ && surface_snapshot_->tracking);
   if (t.state == pipeline::ToolState::idle && surface_busy) {  // the view belongs to the surface templates
     video_->eye(hal::SourceId::Left)->set_tool_marker(std::nullopt);
     video_->eye(hal::SourceId::Right)->set_tool_marker(std::nullopt);

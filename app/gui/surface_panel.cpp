@@ -155,6 +155,7 @@ SurfacePanel::SurfacePanel(QWidget* parent) : QWidget(parent) {
   });
   connect(start_, &QPushButton::clicked, this, [this] {
     set_mode(ClickMode::none);
+    starting_ = true;  // the view stays the templates' until the start is answered
     emit startRequested();
   });
   connect(stop_, &QPushButton::clicked, this, &SurfacePanel::stopRequested);
@@ -231,7 +232,9 @@ void SurfacePanel::update_buttons() {
 
 void SurfacePanel::show_start_result(bool started, const QString& message) {
   message_->setText(message);
+  starting_ = false;
   if (started) {
+    tracking_ = true;  // before the first snapshot arrives
     clicks_.clear();  // they are the tracker's templates now
     region_.reset();
     emit pendingChanged();

@@ -50,6 +50,9 @@ class SurfacePanel final : public QWidget {
 
   // Whether a left click on the left view belongs to this panel (placing templates or a corner).
   bool wants_clicks() const { return mode_ != ClickMode::none; }
+  // Whether the left view belongs to the surface templates: placing them, a start on its way,
+  // or tracking (the tool-tip hint is not drawn over them).
+  bool owns_view() const { return wants_clicks() || starting_ || tracking_; }
   ClickMode click_mode() const { return mode_; }
   // A left click, in the live frames' left pixels (rectified when they are).
   void add_click(cv::Point2d px);
@@ -90,6 +93,7 @@ class SurfacePanel final : public QWidget {
   std::optional<cv::Point2d> corner_;
   std::optional<cv::Rect2d> region_;
   bool tracking_ = false;
+  bool starting_ = false;  // Start pressed, its answer not yet shown
 
   QPushButton* place_ = nullptr;
   QPushButton* region_button_ = nullptr;

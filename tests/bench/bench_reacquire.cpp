@@ -2,6 +2,7 @@
 // after the tool was hidden, over many simulated-rig runs.
 //
 //   bench_reacquire [--runs N] [--scenario occlusion|exit|both] [--seconds S] [--run I] [--trace] [--baseline]
+//                   [--hypotheses-per-frame N]
 // --baseline: the tracker with the reacquisition before issue 10 (last (s, theta) only).
 //
 // Scenarios (phantom, image noise 2 grey levels, the default +/-30 deg tool rotation):
@@ -77,6 +78,8 @@ bool good(TrackStatus s) { return s == TrackStatus::ok || s == TrackStatus::reac
 
 // --baseline: the reacquisition before issue 10 (the last (s, theta) only, no confirmation).
 bool g_baseline = false;
+// --hypotheses-per-frame N: ToolTipTrackerOptions::reacquire_hypotheses_per_frame (0: default).
+int g_hypotheses_per_frame = 0;
 
 RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, double tail_s, bool trace, Timings& timings) {
   RunResult res;
@@ -130,6 +133,7 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
     topt.reacquire_hypotheses = false;
     topt.reacquire_confirm_frames = 0;
   }
+  if (g_hypotheses_per_frame > 0) topt.reacquire_hypotheses_per_frame = g_hypotheses_per_frame;
   tracking::ToolTipTracker tracker(topt);
   cv::Mat lb, rb, l, r;
   TrackStatus prev = TrackStatus::lost;
@@ -284,7 +288,7 @@ void print_timings(const char* what, const std::vector<double>& ms) {
 }
 
 int usage(const char* argv0) {
-  std::fprintf(stderr, "usage: %s [--runs N] [--scenario occlusion|exit|both] [--seconds S] [--run I] [--trace] [--baseline]\n", argv0);
+  std::fprintf(stderr, "usage: %s [--runs N] [--scenario occlusion|exit|both] [--seconds S] [--run I] [--trace] [--baseline] [--hypotheses-per-frame N]\n", argv0);
   std::fprintf(stderr, "  N runs per scenario (default 24: 8 start times x 3 seeds); S s after the 1.5 s hide (default 6);\n");
   std::fprintf(stderr, "  I: only run I (0-based: start I %% 8, seed 1 + I / 8); --trace: every frame\n");
   return 2;
@@ -313,6 +317,9 @@ int main(int argc, char** argv) {
       trace = true;
     } else if (a == "--baseline") {
       g_baseline = true;
+    } else if (a == "--hypotheses-per-frame" && has_value) {
+      g_hypotheses_per_frame = std::atoi(argv[++i]);
+      if (g_hypotheses_per_frame < 1) return usage(argv[0]);
     } else {
       return usage(argv[0]);
     }
