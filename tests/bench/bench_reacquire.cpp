@@ -2,7 +2,7 @@
 // after the tool was hidden, over many simulated-rig runs.
 //
 //   bench_reacquire [--runs N] [--scenario occlusion|exit|both] [--seconds S] [--run I] [--trace] [--baseline]
-//                   [--hypotheses-per-frame N]
+//                   [--hypotheses-per-frame N] [--verify-candidates N]
 // --baseline: the tracker with the reacquisition before issue 10 (last (s, theta) only).
 //
 // Scenarios (phantom, image noise 2 grey levels, the default +/-30 deg tool rotation):
@@ -80,6 +80,8 @@ bool good(TrackStatus s) { return s == TrackStatus::ok || s == TrackStatus::reac
 bool g_baseline = false;
 // --hypotheses-per-frame N: ToolTipTrackerOptions::reacquire_hypotheses_per_frame (0: default).
 int g_hypotheses_per_frame = 0;
+// --verify-candidates N: ToolTipTrackerOptions::reacquire_verify_candidates (0: default).
+int g_verify_candidates = 0;
 
 RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, double tail_s, bool trace, Timings& timings) {
   RunResult res;
@@ -134,6 +136,7 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
     topt.reacquire_confirm_frames = 0;
   }
   if (g_hypotheses_per_frame > 0) topt.reacquire_hypotheses_per_frame = g_hypotheses_per_frame;
+  if (g_verify_candidates > 0) topt.reacquire_verify_candidates = g_verify_candidates;
   tracking::ToolTipTracker tracker(topt);
   cv::Mat lb, rb, l, r;
   TrackStatus prev = TrackStatus::lost;
@@ -288,7 +291,7 @@ void print_timings(const char* what, const std::vector<double>& ms) {
 }
 
 int usage(const char* argv0) {
-  std::fprintf(stderr, "usage: %s [--runs N] [--scenario occlusion|exit|both] [--seconds S] [--run I] [--trace] [--baseline] [--hypotheses-per-frame N]\n", argv0);
+  std::fprintf(stderr, "usage: %s [--runs N] [--scenario occlusion|exit|both] [--seconds S] [--run I] [--trace] [--baseline] [--hypotheses-per-frame N] [--verify-candidates N]\n", argv0);
   std::fprintf(stderr, "  N runs per scenario (default 24: 8 start times x 3 seeds); S s after the 1.5 s hide (default 6);\n");
   std::fprintf(stderr, "  I: only run I (0-based: start I %% 8, seed 1 + I / 8); --trace: every frame\n");
   return 2;
@@ -320,6 +323,9 @@ int main(int argc, char** argv) {
     } else if (a == "--hypotheses-per-frame" && has_value) {
       g_hypotheses_per_frame = std::atoi(argv[++i]);
       if (g_hypotheses_per_frame < 1) return usage(argv[0]);
+    } else if (a == "--verify-candidates" && has_value) {
+      g_verify_candidates = std::atoi(argv[++i]);
+      if (g_verify_candidates < 1) return usage(argv[0]);
     } else {
       return usage(argv[0]);
     }

@@ -713,8 +713,9 @@ void ToolTipTracker::build_hypothesis_bank() {
   bank_next_ = 0;
 }
 
-double ToolTipTracker::best_half_resolution_hypothesis(std::size_t active, cv::Point& best_at, ScaleRotation& best) {
-  double best_score = -2.0;
+std::vector<ToolTipTracker::HalfResolutionCandidate> ToolTipTracker::best_half_resolution_hypotheses(std::size_t active,
+                                                                                                   int max) {
+  std::vector<HalfResolutionCandidate> all;
   // Every frame tries the last estimate (the tool may come back looking as it did), then the
   // bank in turn.
   const int per_frame = std::min<int>(std::max(1, options_.reacquire_hypotheses_per_frame), static_cast<int>(active) + 1);
@@ -723,12 +724,23 @@ double ToolTipTracker::best_half_resolution_hypothesis(std::size_t active, cv::P
     half_template(left_, h, half_template_);
     if (half_window_.cols < half_template_.cols || half_window_.rows < half_template_.rows) break;
     cv::matchTemplate(half_window_, half_template_, half_surface_, cv::TM_CCOEFF_NORMED);
-    double score;
-    cv::Point at;
-    cv::minMaxLoc(half_surface_, nullptr, &score, nullptr, &at);
-    if (score > best_score) best_score = score, best_at = at, best = h;
+    HalfResolutionCandidate c;
+    cv::minMaxLoc(half_surface_, nullptr, &c.score, nullptr, &c.at);
+    c.hypothesis = h;
+    all.push_back(c);
   }
-  return best_score;
+  // Best first (the earlier hypothesis on a tie, as the single-best search did); a place within
+  // 2 half-resolution px of a better one is the same place.
+  std::stable_sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.score > b.score; });
+  std::vector<HalfResolutionCandidate> kept;
+  for (const auto& c : all) {
+    if (static_cast<int>(kept.size()) >= max) break;
+    const bool same_place = std::any_of(kept.begin(), kept.end(), [&](const auto& k) {
+      return std::abs(k.at.x - c.at.x) <= 2 && std::abs(k.at.y - c.at.y) <= 2;
+    });
+    if (!same_place) kept.push_back(c);
+  }
+  return kept;
 }
 
 void ToolTipTracker::refine_hypothesis_by_log_polar(const cv::Mat& left, cv::Point2d centre, ScaleRotation& best) {
@@ -897,7 +909,6 @@ TrackSample ToolTipTracker::adopt_candidate(const cv::Mat& left, const cv::Mat& 
 }
 
 TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const cv::Mat& right) {
-  const int n = options_.template_size;
   if (bank_.empty()) build_hypothesis_bank();
   const double span = std::min(options_.max_rotation_deg * 2.0, options_.reacquire_rotation_span_deg +
                                                                      options_.reacquire_rotation_rate_deg_per_s * since_good_s_);
@@ -911,27 +922,44 @@ TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const c
   if (wl.empty()) return lose(LossReason::left_image);
   gradient_.compute(left, wl, search_gradient_);
   cv::resize(search_gradient_, half_window_, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-  cv::Point best_at;
-  ScaleRotation best;
-  if (best_half_resolution_hypothesis(active, best_at, best) < options_.reacquire_candidate_score)
-    return lose(LossReason::low_score);
+  const auto candidates =
+      best_half_resolution_hypotheses(active, std::max(1, options_.reacquire_verify_candidates));
+  LossReason reason = LossReason::low_score;
+  for (const auto& c : candidates) {
+    if (c.score < options_.reacquire_candidate_score) break;  // best first: the rest are lower
+    TrackSample s = verify_hypothesis(left, right, wl, c, reason);
+    if (reason == LossReason::none) return s;
+  }
+  return lose(reason);
+}
+
+// One half-resolution candidate verified at full resolution (reason none: adopted, and the
+// sample is the adoption's).
+TrackSample ToolTipTracker::verify_hypothesis(const cv::Mat& left, const cv::Mat& right, const cv::Rect& wl,
+                                              const HalfResolutionCandidate& c, LossReason& reason) {
+  const int n = options_.template_size;
+  ScaleRotation best = c.hypothesis;
   // The candidate's template centre at full resolution.
   const double half = (n - 1) / 2.0;
-  const cv::Point2d coarse(wl.x + 2.0 * best_at.x + half, wl.y + 2.0 * best_at.y + half);
+  const cv::Point2d coarse(wl.x + 2.0 * c.at.x + half, wl.y + 2.0 * c.at.y + half);
   refine_hypothesis_by_log_polar(left, coarse, best);
   // Full resolution: the best NCC peaks of that hypothesis around the candidate, each aligned
   // in both views from the hypothesis (not from the shape accepted before the loss).
   const int vm = std::max(2, options_.reacquire_verify_margin_px);
   const cv::Rect fl = window_around(coarse, vm, vm, left.size(), false);
-  if (fl.empty()) return lose(LossReason::left_image);
+  if (fl.empty()) {
+    reason = LossReason::left_image;
+    return {};
+  }
   gradient_.compute(left, fl, left_.window_gradient);
   climb_rotation(best);
   update_template(left_, best);
   cv::matchTemplate(left_.window_gradient, left_.template_gradient, left_.surface, cv::TM_CCOEFF_NORMED);
-  LossReason reason = LossReason::low_score;
-  const std::vector<ReacquisitionCandidate> candidates = verified_peaks(left, right, fl, best, reason);
-  const ReacquisitionCandidate* kept = unambiguous_candidate(candidates, reason);
-  if (!kept) return lose(reason);
+  reason = LossReason::low_score;
+  const std::vector<ReacquisitionCandidate> peaks = verified_peaks(left, right, fl, best, reason);
+  const ReacquisitionCandidate* kept = unambiguous_candidate(peaks, reason);
+  if (!kept) return {};
+  reason = LossReason::none;
   return adopt_candidate(left, right, *kept);
 }
 

@@ -101,6 +101,10 @@ struct ToolTipTrackerOptions {
   // while the tracked point is still covered does not survive them.
   int reacquire_confirm_frames = 2;
   int reacquire_hypotheses_per_frame = 6;
+  // How many of a frame's hypotheses are verified at full resolution, best half-resolution NCC
+  // first (distinct places only), until one passes: with one, a look-alike that outscores the
+  // true pose at half resolution costs the frame (bench_reacquire: 2 against 1, docs/tracking.md).
+  int reacquire_verify_candidates = 2;
   double reacquire_max_disparity_change = 0.2; // |d - d_last| <= this * d_last + 3 px
   // The candidate's neighbourhood (+/- this, full resolution) is searched for its best NCC
   // peaks, and each is verified: on a serrated jaw a place one period off aligns as well as
@@ -317,7 +321,15 @@ class ToolTipTracker {
   void build_hypothesis_bank();
   // The best of this frame's hypotheses at half resolution (in half_window_): its score, peak
   // and hypothesis.
-  double best_half_resolution_hypothesis(std::size_t active, cv::Point& best_at, ScaleRotation& best);
+  struct HalfResolutionCandidate {
+    double score = -2.0;
+    cv::Point at;      // top-left of the match in the half-resolution window
+    ScaleRotation hypothesis;
+  };
+  // This frame's hypotheses at half resolution, the best first, one per place (count <= max).
+  std::vector<HalfResolutionCandidate> best_half_resolution_hypotheses(std::size_t active, int max);
+  TrackSample verify_hypothesis(const cv::Mat& left, const cv::Mat& right, const cv::Rect& wl,
+                                const HalfResolutionCandidate& c, LossReason& reason);
   // Fourier-Mellin's (s, theta) at `centre` from `best`, when it stays near it.
   void refine_hypothesis_by_log_polar(const cv::Mat& left, cv::Point2d centre, ScaleRotation& best);
   // Hill-climbs the rotation on the full-resolution NCC in left_.window_gradient.
