@@ -158,7 +158,10 @@ SurfacePanel::SurfacePanel(QWidget* parent) : QWidget(parent) {
     starting_ = true;  // the view stays the templates' until the start is answered
     emit startRequested();
   });
-  connect(stop_, &QPushButton::clicked, this, &SurfacePanel::stopRequested);
+  connect(stop_, &QPushButton::clicked, this, [this] {
+    starting_ = false;  // a start still on its way is dropped (it is never answered)
+    emit stopRequested();
+  });
   connect(clear_, &QPushButton::clicked, this, &SurfacePanel::clear);
   update_buttons();
 }
@@ -218,6 +221,7 @@ Result<pipeline::SurfaceRequest> SurfacePanel::request() const {
 
 void SurfacePanel::clear() {
   set_mode(ClickMode::none);
+  starting_ = false;
   clicks_.clear();
   region_.reset();
   message_->clear();

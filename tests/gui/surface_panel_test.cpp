@@ -144,6 +144,8 @@ class SurfacePanelTest : public QObject {
     QTest::mouseClick(panel->stop_button(), Qt::LeftButton);
     QTRY_VERIFY_WITH_TIMEOUT(!w.surface_snapshot()->tracking, 5000);
     QVERIFY(panel->state_text().contains("stopped"));
+    // The left view is the tool's again: its "click the tool tip" hint comes back.
+    QTRY_VERIFY_WITH_TIMEOUT(left->tool_marker() && left->tool_marker()->label.contains("click the tool tip"), 5000);
   }
 };
 

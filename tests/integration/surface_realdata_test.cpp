@@ -7,6 +7,7 @@
 // templates are pinned loosely (148 each when measured) so that a regression to "everything
 // lost" shows.
 #include "cli/commands.h"
+#include "surface_cli.h"
 #include "file_text.h"
 
 #include <core/csv.h>
@@ -30,26 +31,9 @@ namespace {
 
 const std::string kClip = std::string(PALPATION_SHARED_DATA_DIR) + "/laparoscopic_mono_clip_rvimlab/endo.mp4";
 
-struct CliRun {
-  int code = 0;
-  std::string out, err;
-};
-
-CliRun surface_cli(const cli::CommandArgs& args) {
-  std::ostringstream out, err;
-  CliRun r;
-  r.code = cli::run_surface(args, out, err);
-  r.out = out.str();
-  r.err = err.str();
-  return r;
-}
-
-fs::path scratch(const std::string& name) {
-  fs::path p = fs::temp_directory_path() / ("palpation_surface_real_" + std::to_string(::getpid())) / name;
-  fs::remove_all(p);
-  fs::create_directories(p.parent_path());
-  return p;
-}
+using CliRun = test::SurfaceCliRun;
+using test::surface_cli;
+fs::path scratch(const std::string& name) { return test::surface_scratch(name); }
 
 struct Row {
   std::int64_t frame = 0, templ = 0;

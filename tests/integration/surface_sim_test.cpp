@@ -3,6 +3,7 @@
 // damped and found by the scan-region map, the BMFLC predictor beating constant velocity;
 // `palpation surface` run in-process on a simulated session, and its bad-input errors.
 #include "cli/commands.h"
+#include "surface_cli.h"
 #include "file_text.h"
 
 #include <core/csv.h>
@@ -237,26 +238,9 @@ TEST(SurfaceSim, StiffPatchPairsRankedMostDampedAndMapped) {
 
 namespace {
 
-struct CliRun {
-  int code = -1;
-  std::string out, err;
-};
-
-CliRun surface_cli(const cli::CommandArgs& args) {
-  std::ostringstream out, err;
-  CliRun r;
-  r.code = cli::run_surface(args, out, err);
-  r.out = out.str();
-  r.err = err.str();
-  return r;
-}
-
-fs::path scratch(const std::string& name) {
-  fs::path p = fs::temp_directory_path() / ("palpation_surface_" + std::to_string(::getpid())) / name;
-  fs::remove_all(p);
-  fs::create_directories(p.parent_path());
-  return p;
-}
+using CliRun = test::SurfaceCliRun;
+using test::surface_cli;
+fs::path scratch(const std::string& name) { return test::surface_scratch(name); }
 
 // A 2 s simulated lung session (once) and its first-frame landmark clicks.
 const fs::path& short_session() {
