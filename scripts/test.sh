@@ -46,8 +46,10 @@ if [ "${SKIP_SANITIZE:-0}" != "1" ]; then
   SAN_DIR="${SAN_BUILD_DIR:-build-asan}"
   # -O1, as the AddressSanitizer documentation suggests for reasonable performance (the unit
   # tests run much faster than at -O0; higher levels can optimise away accesses it would check).
+  # Without precompiled headers: at -O1 they cost more than they save here (346 s with, 305 s
+  # without), and a build without them shows a file that does not include what it uses.
   cmake -S . -B "$SAN_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 $DEBUG_FLAG" -DPALPATION_SANITIZE=ON \
-        -DPALPATION_BUILD_GUI=OFF -DPALPATION_BUILD_BENCH=OFF >/dev/null
+        -DPALPATION_BUILD_GUI=OFF -DPALPATION_BUILD_BENCH=OFF -DPALPATION_PCH=OFF >/dev/null
   # Only what `ctest -L unit` runs (cmake/Warnings.cmake: palpation_unit_tests).
   cmake --build "$SAN_DIR" -j"$JOBS" --target palpation_unit_tests
   step_done "sanitizer build (unit tests)"
@@ -59,7 +61,7 @@ fi
 if [ "${SKIP_TSAN:-0}" != "1" ]; then
   TSAN_DIR="${TSAN_BUILD_DIR:-build-tsan}"
   cmake -S . -B "$TSAN_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 $DEBUG_FLAG" -DPALPATION_TSAN=ON \
-        -DPALPATION_BUILD_GUI=OFF -DPALPATION_BUILD_BENCH=OFF >/dev/null
+        -DPALPATION_BUILD_GUI=OFF -DPALPATION_BUILD_BENCH=OFF -DPALPATION_PCH=OFF >/dev/null
   cmake --build "$TSAN_DIR" -j"$JOBS" --target acquisition_tests pipeline_tests
   step_done "thread sanitizer build (acquisition and pipeline tests)"
   export TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$PWD/scripts/tsan.supp"
