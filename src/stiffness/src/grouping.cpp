@@ -156,15 +156,14 @@ KMeansResult kmeans_1d(const std::vector<double>& values, const KMeansOptions& o
 
 namespace {
 
-// The optimal 1-D split in two (what k-means with k = 2 converges to at best): sorted values,
-// prefix sums, every cut. The null distributions use it: exact, and much cheaper than k-means.
+// The optimal 1-D split in two (what k-means with k = 2 converges to at best) of ascending
+// values: prefix sums, every cut. The null distributions use it: exact, and much cheaper than k-means.
 struct TwoSplit {
   double gap = 0.0;    // group_gap of the split
   double ratio = 1.0;  // larger / smaller group mean (values > 0)
   double explained = 0.0;  // R^2 of the split
 };
-TwoSplit best_two_split(std::vector<double>& x) {
-  std::sort(x.begin(), x.end());
+TwoSplit best_two_split_sorted(const std::vector<double>& x) {
   const std::size_t n = x.size();
   double total = 0, total_sq = 0;
   for (double v : x) { total += v; total_sq += v * v; }
@@ -213,9 +212,7 @@ namespace {
 
 // The null distributions are deterministic given what they are drawn from (statistic, n, k,
 // cv, seed, draws): each is drawn once, kept sorted, and a p-value is a binary search. The
-// live analysis regroups after every press, so this keeps its per-press cost flat in the
-// number of points. The cache is bounded (cleared past kMaxNulls entries) and shared by
-// threads under one mutex.
+// cache is bounded (cleared past kMaxNulls entries) and shared by threads under one mutex.
 enum class NullStat { Explained, Gap, Ratio };
 
 struct NullKey {
@@ -228,37 +225,105 @@ struct NullKey {
   }
 };
 
+std::uint64_t splitmix64(std::uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
+// Draw `index` of Monte-Carlo sample `sample`: a standard normal value that is a function of
+// (seed, sample, index) alone (a hashed counter, Box-Muller). So the sample of n + 1 values is
+// the sample of n plus one draw, and a null is the same, value for value, whether it was drawn
+// from scratch or grown from a smaller n.
+double null_draw(std::uint64_t seed, std::uint64_t sample, std::uint64_t index) {
+  const std::uint64_t h = splitmix64(splitmix64(seed) ^ (sample << 32) ^ index);
+  const double u1 = static_cast<double>((h >> 11) + 1) * 0x1.0p-53;               // (0, 1]
+  const double u2 = static_cast<double>(splitmix64(h) >> 11) * 0x1.0p-53;         // [0, 1)
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
+}
+
+// The k = 2 nulls' Monte-Carlo samples of one seed, each kept sorted (ascending) at the size
+// last asked for. The live analysis regroups after every press with one point more: growing
+// the samples by one insertion each costs ~1000 draws, where drawing and sorting them again
+// cost ~1000 n (about 10 ms a press at 80 points before; docs/stiffness.md).
+struct NullSamples {
+  int n = 0;
+  std::vector<std::vector<double>> sorted;
+};
+
+void draw_sorted_sample(std::uint64_t seed, std::size_t s, int n, std::vector<double>& out) {
+  out.resize(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) out[static_cast<std::size_t>(i)] = null_draw(seed, s, static_cast<std::uint64_t>(i));
+  std::sort(out.begin(), out.end());
+}
+
+// `samples` sorted samples of n draws: the bank grown to n when n is not smaller than its size,
+// a temporary drawn from scratch otherwise (same values either way).
+const std::vector<std::vector<double>>& null_samples(NullSamples& bank, std::uint64_t seed, int n, int samples,
+                                                     std::vector<std::vector<double>>& scratch) {
+  constexpr int kMaxBankN = 1000;  // 1000 samples x 1000 values: 8 MB at most
+  if (n < bank.n || n > kMaxBankN) {
+    scratch.resize(static_cast<std::size_t>(samples));
+    for (std::size_t s = 0; s < scratch.size(); ++s) draw_sorted_sample(seed, s, n, scratch[s]);
+    return scratch;
+  }
+  for (std::size_t s = 0; s < bank.sorted.size(); ++s) {
+    auto& x = bank.sorted[s];
+    for (int i = bank.n; i < n; ++i) {
+      const double z = null_draw(seed, s, static_cast<std::uint64_t>(i));
+      x.insert(std::upper_bound(x.begin(), x.end(), z), z);
+    }
+  }
+  bank.n = n;
+  while (bank.sorted.size() < static_cast<std::size_t>(samples)) {
+    bank.sorted.emplace_back();
+    draw_sorted_sample(seed, bank.sorted.size() - 1, n, bank.sorted.back());
+  }
+  return bank.sorted;
+}
+
 std::shared_ptr<const std::vector<double>> null_distribution(NullStat stat, int n, const KMeansOptions& km,
                                                              const ContrastOptions& o) {
   constexpr std::size_t kMaxNulls = 512;
-  static std::mutex nulls_mutex;
+  static std::mutex nulls_mutex;  // guards nulls and banks
   static std::map<NullKey, std::shared_ptr<const std::vector<double>>> nulls;
+  static std::map<std::uint64_t, NullSamples> banks;
   const int restarts = std::min(km.restarts, 3);  // 1-D: few restarts already find the optimum
   const NullKey key{stat, n, km.k, o.null_samples, restarts, stat == NullStat::Ratio ? o.homogeneous_cv : 0.0, o.seed};
-  {
-    std::lock_guard<std::mutex> lock(nulls_mutex);
-    if (auto it = nulls.find(key); it != nulls.end()) return it->second;
-  }
-  std::mt19937_64 rng(stat == NullStat::Gap ? o.seed + 1 : o.seed);
-  std::normal_distribution<double> g(stat == NullStat::Ratio ? 1.0 : 0.0, stat == NullStat::Ratio ? o.homogeneous_cv : 1.0);
-  KMeansOptions null_km = km;
-  null_km.restarts = restarts;
+  std::lock_guard<std::mutex> lock(nulls_mutex);
+  if (auto it = nulls.find(key); it != nulls.end()) return it->second;
   auto out = std::make_shared<std::vector<double>>();
   out->reserve(static_cast<std::size_t>(o.null_samples));
-  std::vector<double> x(static_cast<std::size_t>(n));
-  for (int s = 0; s < o.null_samples; ++s) {
-    for (double& v : x) v = stat == NullStat::Ratio ? std::max(g(rng), 1e-6) : g(rng);
-    null_km.seed = rng();
-    if (km.k == 2) {
-      const TwoSplit split = best_two_split(x);
+  if (km.k == 2) {
+    // One Gaussian sample of n: the ratio null on values 1 + cv z (kept > 0), the scale-free
+    // gap and R^2 on z itself; the optimal split in two is exact (best_two_split_sorted).
+    std::vector<std::vector<double>> scratch;
+    const auto& samples = null_samples(banks[o.seed], o.seed, n, o.null_samples, scratch);
+    std::vector<double> x(static_cast<std::size_t>(n));
+    for (int s = 0; s < o.null_samples; ++s) {
+      const auto& z = samples[static_cast<std::size_t>(s)];
+      if (stat == NullStat::Ratio) {
+        for (std::size_t i = 0; i < z.size(); ++i) x[i] = std::max(1.0 + o.homogeneous_cv * z[i], 1e-6);
+        if (!(o.homogeneous_cv > 0)) std::sort(x.begin(), x.end());  // the map no longer keeps the order
+      }
+      const TwoSplit split = best_two_split_sorted(stat == NullStat::Ratio ? x : z);
       out->push_back(stat == NullStat::Explained ? split.explained : stat == NullStat::Gap ? split.gap : split.ratio);
-    } else {
+    }
+  } else {
+    std::mt19937_64 rng(stat == NullStat::Gap ? o.seed + 1 : o.seed);
+    std::normal_distribution<double> g(stat == NullStat::Ratio ? 1.0 : 0.0, stat == NullStat::Ratio ? o.homogeneous_cv : 1.0);
+    KMeansOptions null_km = km;
+    null_km.restarts = restarts;
+    std::vector<double> x(static_cast<std::size_t>(n));
+    for (int s = 0; s < o.null_samples; ++s) {
+      for (double& v : x) v = stat == NullStat::Ratio ? std::max(g(rng), 1e-6) : g(rng);
+      null_km.seed = rng();
       const KMeansResult r = kmeans_1d(x, null_km);
       out->push_back(stat == NullStat::Explained ? r.explained() : stat == NullStat::Gap ? group_gap(r) : group_ratio(r.centers, false));
     }
   }
   std::sort(out->begin(), out->end());
-  std::lock_guard<std::mutex> lock(nulls_mutex);
   if (nulls.size() >= kMaxNulls) nulls.clear();
   nulls.emplace(key, out);
   return out;

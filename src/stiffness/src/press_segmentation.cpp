@@ -42,13 +42,12 @@ PressEvent press_without_curves(const PressEvent& press) {
 
 double force_baseline(const std::vector<double>& force_n, double sigma_n) {
   if (force_n.empty()) return std::nan("");
-  std::vector<double> s = force_n;
-  const std::size_t q = s.size() / 10;
-  std::nth_element(s.begin(), s.begin() + static_cast<long>(q), s.end());
-  double b = s[q];
+  double b = quantile_value(force_n, force_n.size() / 10);
   const double band = std::max(3.0 * sigma_n, 1e-6);
+  std::vector<double> quiet;
+  quiet.reserve(force_n.size());
   for (int it = 0; it < 5; ++it) {
-    std::vector<double> quiet;
+    quiet.clear();
     for (double f : force_n)
       if (std::abs(f - b) <= band) quiet.push_back(f);
     if (quiet.empty()) break;

@@ -42,12 +42,24 @@ double median_spacing(const std::vector<cv::Point2d>& p) {
 
 double tps_kernel(double r2) { return r2 > 0 ? 0.5 * r2 * std::log(r2) : 0.0; }  // r^2 log r
 
-cv::Mat idw_field(const std::vector<cv::Point2d>& p, const std::vector<double>& v, cv::Size size, int step) {
-  const int gw = (size.width + step - 1) / step + 1, gh = (size.height + step - 1) / step + 1;
-  cv::Mat g(gh, gw, CV_32F);
-  for (int r = 0; r < gh; ++r)
-    for (int c = 0; c < gw; ++c) {
-      const cv::Point2d q(c * step, r * step);
+// The nodes a field is evaluated at: every `step` pixels from a step-aligned origin, covering
+// `roi` (pixels outside it are not needed by anything that reads the field).
+struct FieldGrid {
+  int x0 = 0, y0 = 0, step = 1, cols = 0, rows = 0;
+  FieldGrid(cv::Rect roi, int s) : step(s) {
+    x0 = (roi.x / s) * s;
+    y0 = (roi.y / s) * s;
+    cols = (roi.x + roi.width - 1 - x0) / s + 2;
+    rows = (roi.y + roi.height - 1 - y0) / s + 2;
+  }
+  cv::Point2d node(int r, int c) const { return {static_cast<double>(x0 + c * step), static_cast<double>(y0 + r * step)}; }
+};
+
+cv::Mat idw_field(const std::vector<cv::Point2d>& p, const std::vector<double>& v, const FieldGrid& grid) {
+  cv::Mat g(grid.rows, grid.cols, CV_32F);
+  for (int r = 0; r < grid.rows; ++r)
+    for (int c = 0; c < grid.cols; ++c) {
+      const cv::Point2d q = grid.node(r, c);
       double sw = 0, sv = 0;
       bool exact = false;
       for (std::size_t i = 0; i < p.size(); ++i) {
@@ -77,9 +89,16 @@ cv::Mat palpated_area_mask(const std::vector<cv::Point2d>& points_px, cv::Size s
   for (std::size_t i = 0; i + 1 < poly.size(); ++i) cv::line(mask, poly[i], poly[i + 1], 255, 1);
   for (const auto& q : poly) cv::circle(mask, q, 0, 255, -1);
   if (margin > 0) {  // dilation by a disc of radius `margin`, via the distance to the hull
+    // Only around the hull: every pixel within `margin` of it lies in its bounding box grown by
+    // the margin, and the box holds the whole hull, so the distances there are the same.
+    const cv::Rect box = cv::boundingRect(mask);
+    const cv::Rect roi = cv::Rect(box.x - margin - 1, box.y - margin - 1, box.width + 2 * margin + 2,
+                                  box.height + 2 * margin + 2) & cv::Rect(0, 0, size.width, size.height);
     cv::Mat dist;
-    cv::distanceTransform(mask == 0, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE);
-    mask = dist <= margin;
+    cv::distanceTransform(mask(roi) == 0, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    cv::Mat dilated = cv::Mat::zeros(size, CV_8U);
+    dilated(roi).setTo(255, dist <= margin);
+    mask = dilated;
   }
   return mask;
 }
@@ -88,10 +107,10 @@ namespace {
 
 // Thin-plate spline fields through the same points for several value columns at once: the
 // fit is linear in the values, so the kernel matrix is factorised once and the kernel at the
-// grid nodes evaluated once. Returns one grid (node (r, c) at pixel (c*step, r*step)) per
-// column, or nothing when the system is singular (collinear or coincident points).
+// grid nodes evaluated once. Returns one grid of node values per column, or nothing when the
+// system is singular (collinear or coincident points).
 std::vector<cv::Mat> tps_grids(const std::vector<cv::Point2d>& p, const Eigen::MatrixXd& values, cv::Size size,
-                               int step, double smoothing) {
+                               const FieldGrid& grid, double smoothing) {
   const int n = static_cast<int>(p.size());
   std::vector<cv::Mat> grids;
   if (n < 3) return grids;
@@ -114,13 +133,13 @@ std::vector<cv::Mat> tps_grids(const std::vector<cv::Point2d>& p, const Eigen::M
   Eigen::FullPivLU<Eigen::MatrixXd> lu(a);
   if (!lu.isInvertible()) return grids;
   const Eigen::MatrixXd w = lu.solve(rhs);
-  const int gw = (size.width + step - 1) / step + 1, gh = (size.height + step - 1) / step + 1;
   // Kernel at every node (one row per node), then all columns in one product.
-  Eigen::MatrixXd basis(static_cast<Eigen::Index>(gh) * gw, n + 3);
-  for (int r = 0; r < gh; ++r)
-    for (int c = 0; c < gw; ++c) {
-      const Eigen::Index row = static_cast<Eigen::Index>(r) * gw + c;
-      const double x = c * step / s, y = r * step / s;
+  Eigen::MatrixXd basis(static_cast<Eigen::Index>(grid.rows) * grid.cols, n + 3);
+  for (int r = 0; r < grid.rows; ++r)
+    for (int c = 0; c < grid.cols; ++c) {
+      const Eigen::Index row = static_cast<Eigen::Index>(r) * grid.cols + c;
+      const cv::Point2d q = grid.node(r, c);
+      const double x = q.x / s, y = q.y / s;
       for (int i = 0; i < n; ++i) {
         const double dx = x - p[static_cast<std::size_t>(i)].x / s, dy = y - p[static_cast<std::size_t>(i)].y / s;
         basis(row, i) = tps_kernel(dx * dx + dy * dy);
@@ -131,39 +150,55 @@ std::vector<cv::Mat> tps_grids(const std::vector<cv::Point2d>& p, const Eigen::M
     }
   const Eigen::MatrixXd f = basis * w;
   for (Eigen::Index k = 0; k < f.cols(); ++k) {
-    cv::Mat g(gh, gw, CV_32F);
-    for (int r = 0; r < gh; ++r)
-      for (int c = 0; c < gw; ++c) g.at<float>(r, c) = static_cast<float>(f(static_cast<Eigen::Index>(r) * gw + c, k));
+    cv::Mat g(grid.rows, grid.cols, CV_32F);
+    for (int r = 0; r < grid.rows; ++r)
+      for (int c = 0; c < grid.cols; ++c) g.at<float>(r, c) = static_cast<float>(f(static_cast<Eigen::Index>(r) * grid.cols + c, k));
     grids.push_back(g);
   }
   return grids;
 }
 
-// Grid node (r, c) sits at pixel (c*step, r*step): resize the nodes then crop.
-cv::Mat upsample_grid(const cv::Mat& grid, int step, cv::Size size) {
-  cv::Mat up;
-  cv::resize(grid, up, cv::Size((grid.cols - 1) * step + 1, (grid.rows - 1) * step + 1), 0, 0, cv::INTER_LINEAR);
-  return up(cv::Rect(0, 0, size.width, size.height)).clone();
+// Bilinear between the nodes (node (r, c) exactly at its pixel) over `roi` of an image of
+// `size`; 0 elsewhere (not estimated: nothing reads the field outside the palpated area).
+cv::Mat upsample_grid(const cv::Mat& g, const FieldGrid& grid, cv::Rect roi, cv::Size size) {
+  cv::Mat out = cv::Mat::zeros(size, CV_32F);
+  const float inv = 1.0f / static_cast<float>(grid.step);
+  for (int y = roi.y; y < roi.y + roi.height; ++y) {
+    const int ry = (y - grid.y0) / grid.step;
+    const float fy = static_cast<float>(y - grid.y0 - ry * grid.step) * inv;
+    const float* g0 = g.ptr<float>(ry);
+    const float* g1 = g.ptr<float>(std::min(ry + 1, g.rows - 1));
+    float* o = out.ptr<float>(y);
+    for (int x = roi.x; x < roi.x + roi.width; ++x) {
+      const int cx = (x - grid.x0) / grid.step;
+      const int cx1 = std::min(cx + 1, g.cols - 1);
+      const float fx = static_cast<float>(x - grid.x0 - cx * grid.step) * inv;
+      const float top = g0[cx] + (g0[cx1] - g0[cx]) * fx, bottom = g1[cx] + (g1[cx1] - g1[cx]) * fx;
+      o[x] = top + (bottom - top) * fy;
+    }
+  }
+  return out;
 }
 
-// Fields for several value columns: TPS, or inverse-distance weighting where TPS is singular.
+// Fields for several value columns over `roi`: TPS, or inverse-distance weighting where TPS is
+// singular.
 std::vector<cv::Mat> interpolate_fields(const std::vector<cv::Point2d>& p, const Eigen::MatrixXd& values, cv::Size size,
-                                        const RegionOptions& o) {
-  const int step = std::max(o.grid_step_px, 1);
-  std::vector<cv::Mat> grids = tps_grids(p, values, size, step, o.tps_smoothing);
+                                        cv::Rect roi, const RegionOptions& o) {
+  const FieldGrid grid(roi, std::max(o.grid_step_px, 1));
+  std::vector<cv::Mat> grids = tps_grids(p, values, size, grid, o.tps_smoothing);
   std::vector<cv::Mat> out;
   for (int k = 0; k < values.cols(); ++k) {
     if (p.empty()) {
       out.emplace_back(size, CV_32F, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
       continue;
     }
-    cv::Mat grid;
-    if (!grids.empty()) grid = grids[static_cast<std::size_t>(k)];
+    cv::Mat g;
+    if (!grids.empty()) g = grids[static_cast<std::size_t>(k)];
     else {
       const Eigen::VectorXd col = values.col(k);
-      grid = idw_field(p, std::vector<double>(col.data(), col.data() + col.size()), size, step);
+      g = idw_field(p, std::vector<double>(col.data(), col.data() + col.size()), grid);
     }
-    out.push_back(upsample_grid(grid, step, size));
+    out.push_back(upsample_grid(g, grid, roi, size));
   }
   return out;
 }
@@ -181,7 +216,7 @@ cv::Mat interpolate_field(const std::vector<cv::Point2d>& p, const std::vector<d
                           const RegionOptions& o) {
   Eigen::MatrixXd values(static_cast<Eigen::Index>(p.size()), 1);
   for (std::size_t i = 0; i < p.size(); ++i) values(static_cast<Eigen::Index>(i), 0) = v[i];
-  return interpolate_fields(p, values, size, o).front();
+  return interpolate_fields(p, values, size, cv::Rect(0, 0, size.width, size.height), o).front();
 }
 
 bool soft_point_between(const cv::Point2d& a, const cv::Point2d& b, const cv::Point2d& q) {
@@ -354,7 +389,9 @@ RegionEstimate estimate_regions(const std::vector<cv::Point2d>& points_px, const
   const int lumps = comp.empty() ? 0 : std::max(0, *std::max_element(comp.begin(), comp.end()) + 1);
   if (lumps == 0) return est;
 
-  const std::vector<cv::Mat> fields = interpolate_fields(q.px, values_by_lump(q, comp, lumps, soft_mean), size, o);
+  // The field is read only inside the palpated area: evaluated over its bounding box.
+  const cv::Rect roi = cv::boundingRect(est.palpated_mask);
+  const std::vector<cv::Mat> fields = interpolate_fields(q.px, values_by_lump(q, comp, lumps, soft_mean), size, roi, o);
   // Index: 0 at the soft mean, 1 at the stiff mean, whichever direction the feature runs.
   auto index_of = [&](const cv::Mat& field) -> cv::Mat { return (field - soft_mean) / (stiff_mean - soft_mean); };
   est.stiffness_index = index_of(fields.front());

@@ -7,14 +7,67 @@
 
 namespace palpation::stiffness {
 
+namespace {
+
+// The k-th smallest value of v (0-based) and, when k > 0 and `below` is given, the (k-1)-th,
+// exactly. Long vectors (the live analysis takes medians of 60 000 force samples at every
+// press): the k-th is bracketed by two order statistics of a strided sample of ~2000 values,
+// and one pass keeps the values inside the bracket, so the selection runs on a few per cent of
+// the data. When the bracket misses (it cannot for a fair sample, but the data may be
+// anything) the whole vector is selected as before. Either way the values are the same.
+double kth_smallest(std::vector<double>& v, std::size_t k, double* below) {
+  const std::size_t n = v.size();
+  constexpr std::size_t kBracketFrom = 8192, kSample = 2048;
+  if (n >= kBracketFrom) {
+    const std::size_t stride = n / kSample;
+    std::vector<double> sample;
+    sample.reserve(n / stride + 1);
+    for (std::size_t i = 0; i < n; i += stride) sample.push_back(v[i]);
+    const std::size_t s = sample.size();
+    const std::size_t r = k * s / n, spread = 4 * static_cast<std::size_t>(std::sqrt(static_cast<double>(s)));
+    const std::size_t ia = r > spread ? r - spread : 0, ib = std::min(s - 1, r + spread);
+    std::nth_element(sample.begin(), sample.begin() + static_cast<long>(ib), sample.end());
+    const double hi_bound = sample[ib];
+    std::nth_element(sample.begin(), sample.begin() + static_cast<long>(ia), sample.begin() + static_cast<long>(ib));
+    const double lo_bound = ia < ib ? sample[ia] : hi_bound;
+    // Branch-free: about half the values fall on each side of a test, which a branch would
+    // mispredict (the pass then cost as much as the selection it replaces).
+    std::size_t less = 0, kept = 0;
+    std::vector<double> inside(n);
+    for (double x : v) {
+      less += x < lo_bound;
+      inside[kept] = x;
+      kept += (x >= lo_bound) & (x <= hi_bound);
+    }
+    inside.resize(kept);
+    // Every value below the bracket is smaller than every value in it: rank k is inside iff
+    // less <= k < less + inside.size() (and k - 1 too, when asked for).
+    const bool need_below = below && k > 0;
+    if (k >= less + (need_below ? 1 : 0) && k < less + inside.size()) {
+      const std::size_t j = k - less;
+      std::nth_element(inside.begin(), inside.begin() + static_cast<long>(j), inside.end());
+      if (need_below) *below = *std::max_element(inside.begin(), inside.begin() + static_cast<long>(j));
+      return inside[j];
+    }
+  }
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
+  if (below && k > 0) *below = *std::max_element(v.begin(), v.begin() + static_cast<long>(k));
+  return v[k];
+}
+
+}  // namespace
+
 double median(std::vector<double> v) {
   if (v.empty()) return std::nan("");
   const std::size_t m = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + static_cast<long>(m), v.end());
-  double hi = v[m];
-  if (v.size() % 2) return hi;
-  double lo = *std::max_element(v.begin(), v.begin() + static_cast<long>(m));
-  return 0.5 * (lo + hi);
+  double lo = 0.0;
+  const double hi = kth_smallest(v, m, v.size() % 2 ? nullptr : &lo);
+  return v.size() % 2 ? hi : 0.5 * (lo + hi);
+}
+
+double quantile_value(std::vector<double> v, std::size_t k) {
+  if (k >= v.size()) return std::nan("");
+  return kth_smallest(v, k, nullptr);
 }
 
 double robust_noise_sigma(const std::vector<double>& y) {

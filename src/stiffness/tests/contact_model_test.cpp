@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -99,4 +100,39 @@ TEST(Smoothing, RobustNoiseSigmaIgnoresASlowRamp) {
   std::vector<double> y;
   for (int i = 0; i < 5000; ++i) y.push_back(0.001 * i + g(rng));
   EXPECT_NEAR(robust_noise_sigma(y), 0.05, 0.005);
+}
+
+// The bracketed selection of long vectors must give exactly what a plain selection gives,
+// whatever the data: noise, sorted and reversed runs, heavy ties, a step, outliers.
+TEST(Smoothing, MedianAndQuantileOfLongVectorsAreExact) {
+  auto plain_kth = [](std::vector<double> v, std::size_t k) {
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
+    return v[k];
+  };
+  auto plain_median = [&](const std::vector<double>& v) {
+    const std::size_t m = v.size() / 2;
+    return v.size() % 2 ? plain_kth(v, m) : 0.5 * (plain_kth(v, m - 1) + plain_kth(v, m));
+  };
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g(0, 1);
+  std::vector<std::vector<double>> cases;
+  for (std::size_t n : {8191u, 8192u, 8193u, 60001u, 60000u}) {
+    std::vector<double> noise(n), sorted(n), reversed(n), ties(n), step(n), outliers(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      noise[i] = 0.3 + 0.05 * g(rng);
+      sorted[i] = static_cast<double>(i) * 1e-3;
+      reversed[i] = -sorted[i];
+      ties[i] = static_cast<double>(rng() % 3);
+      step[i] = i < n / 2 ? 0.0 : 8.0 + 0.01 * g(rng);
+      outliers[i] = i % 2048 == 0 ? 1e6 : g(rng);  // every strided sample is an outlier
+    }
+    cases.insert(cases.end(), {noise, sorted, reversed, ties, step, outliers});
+  }
+  for (const auto& v : cases) {
+    EXPECT_EQ(median(v), plain_median(v)) << v.size();
+    for (std::size_t k : {std::size_t{0}, v.size() / 10, v.size() / 2, v.size() - 1})
+      EXPECT_EQ(quantile_value(v, k), plain_kth(v, k)) << v.size() << " k " << k;
+  }
+  EXPECT_TRUE(std::isnan(quantile_value({1.0, 2.0}, 2)));
+  EXPECT_TRUE(std::isnan(median({})));
 }

@@ -196,3 +196,32 @@ TEST(Grouping, GapOfClustersWithoutSpreadIsInfinite) {
   r = kmeans_1d({4.0, 5.0, 8.0, 9.0}, {});
   EXPECT_NEAR(group_gap(r), 4.0 / std::sqrt(1.0 / 2.0), 1e-9);  // centres 4.5, 8.5; within SS 1, dof 2
 }
+
+// The k = 2 nulls are grown by one draw per sample when the live analysis regroups with one
+// point more; a null asked for out of that order is drawn from scratch. Both must be the same
+// distribution, value for value, or the live and offline analyses would disagree. (The k = 2
+// nulls do not depend on KMeansOptions::restarts, which is part of their cache key: asking with
+// another restarts count is a way to get the same null computed again along the other path.)
+TEST(Grouping, NullGrownPointByPointEqualsNullDrawnFromScratch) {
+  ContrastOptions co;
+  co.seed = 987654321;  // a seed no other test uses, so the order of requests below is the only one
+  co.null_samples = 300;
+  KMeansOptions grown_km, scratch_km;
+  grown_km.restarts = 1;
+  scratch_km.restarts = 2;
+  for (int n = 4; n <= 21; ++n) {  // the samples grow to 21; each n's nulls are cached as grown
+    (void)homogeneous_ratio_p_value(1.2, n, false, grown_km, co);
+    (void)gap_p_value(2.0, n, grown_km, co);
+  }
+  int differing = 0, informative = 0;
+  for (double ratio = 1.0; ratio <= 1.6; ratio += 0.01) {
+    const double grown = homogeneous_ratio_p_value(ratio, 20, false, grown_km, co);       // cached at 20
+    const double scratch = homogeneous_ratio_p_value(ratio, 20, false, scratch_km, co);   // 20 < 21: from scratch
+    differing += grown != scratch;
+    informative += grown > 1.0 / 301 && grown < 1.0;
+  }
+  EXPECT_EQ(differing, 0);
+  EXPECT_GT(informative, 5);  // the ratios probe the body of the distribution, not only its ends
+  for (double gap = 0.0; gap <= 6.0; gap += 0.1)
+    EXPECT_EQ(gap_p_value(gap, 20, grown_km, co), gap_p_value(gap, 20, scratch_km, co)) << gap;
+}

@@ -71,13 +71,13 @@ struct OnlinePalpationOptions {
 // The incremental analysis. Typical use: append() the rows of each 30 ms tick, redraw when it
 // returns > 0, finish() at stop, reset() on "Reset map".
 //
-// Cost, measured roughly (thread CPU time, RelWithDebInfo, shared 2-core machine, 1 kHz, 20
-// presses, 55 s of history; tests/online_palpation_test.cpp prints it): an append that finalises
-// a press takes 11-16 ms median over several runs (max ~23, with the machine's load):
-// statistics over the history 3.5-4.5 ms, segmentation of the new press and its fits ~1 ms,
-// regrouping all points (contrast Monte Carlo) and the regions ~11 ms, which grows with the
-// number of points (the same work analyze_palpation does once). An append of 33 rows that finalises nothing: ~2-3 microseconds. finish() derives the
-// retained window again: about one offline analysis of it.
+// Cost (thread CPU time, RelWithDebInfo, 1 kHz, 60 s of history; tests/bench/
+// bench_online_palpation, docs/stiffness.md): an append that finalises a press takes ~2.4 ms
+// median at 11-20 points, ~3.4 ms at 21-30 and ~8 ms at 71-80: force statistics over the
+// history ~1.2 ms, the new press's segmentation and fits ~1 ms, regrouping (the contrast test's
+// nulls grow by one draw per sample) ~0.1 ms, and the regions, whose thin-plate field grows with
+// the number of points. An append that finalises nothing: a few microseconds. finish() derives
+// the retained window again: about one offline analysis of it.
 //
 // A press longer than the retained window (a contact held for more than statistics_window_s
 // without a finalised press before it) is capped: the buffer never holds more than

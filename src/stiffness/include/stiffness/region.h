@@ -42,7 +42,9 @@ struct StiffRegion {
 
 struct RegionEstimate {
   cv::Size image_size;
-  cv::Mat stiffness_index;  // CV_32F, 1 = stiff group mean, 0 = soft group mean (not clamped); empty when no contrast
+  // CV_32F, 1 = stiff group mean, 0 = soft group mean (not clamped); empty when no contrast.
+  // Evaluated over the bounding box of palpated_mask only (0 outside it: not estimated).
+  cv::Mat stiffness_index;
   cv::Mat palpated_mask;    // CV_8U, 255 inside the palpated area
   cv::Mat stiff_mask;       // CV_8U, 255 in the estimated stiff regions
   std::vector<StiffRegion> regions;
@@ -55,7 +57,8 @@ std::optional<cv::Rect2d> thesis_rectangle(const std::vector<cv::Point2d>& point
 // The convex hull of the points dilated by the margin (CV_8U, 255 inside).
 cv::Mat palpated_area_mask(const std::vector<cv::Point2d>& points_px, cv::Size size, const RegionOptions& options = {});
 
-// Thin-plate spline through (points, values) evaluated on the image (CV_32F). Falls back to
+// Thin-plate spline through (points, values) evaluated on the image (CV_32F; at the nodes of a
+// grid_step_px grid, bilinear between them). Falls back to
 // inverse-distance weighting when the points are collinear or coincide.
 cv::Mat interpolate_field(const std::vector<cv::Point2d>& points_px, const std::vector<double>& values, cv::Size size,
                           const RegionOptions& options = {});

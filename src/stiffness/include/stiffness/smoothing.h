@@ -27,5 +27,6 @@ SmoothedSignal smooth_local_polynomial(const std::vector<double>& t, const std::
 double robust_noise_sigma(const std::vector<double>& y);
 
 double median(std::vector<double> v);  // NaN for an empty vector
+double quantile_value(std::vector<double> v, std::size_t k);  // the k-th smallest (0-based); NaN when k >= size
 
 }  // namespace palpation::stiffness
