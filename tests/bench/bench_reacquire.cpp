@@ -33,6 +33,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <opencv2/imgcodecs.hpp>
+
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
@@ -137,11 +139,23 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
   }
   if (g_hypotheses_per_frame > 0) topt.reacquire_hypotheses_per_frame = g_hypotheses_per_frame;
   if (g_verify_candidates > 0) topt.reacquire_verify_candidates = g_verify_candidates;
+  // Experiments (not a tuned interface): BENCH_LP_SCALE, BENCH_LP_ROT override the limits within
+  // which the Fourier-Mellin estimate replaces the hypothesis; BENCH_RIGHT_PEAKS the right
+  // view's alignment starts per left peak.
+  if (const char* e = std::getenv("BENCH_LP_SCALE")) topt.reacquire_log_polar_max_log_scale_change = std::atof(e);
+  if (const char* e = std::getenv("BENCH_LP_ROT")) topt.reacquire_log_polar_max_rotation_change_deg = std::atof(e);
+  if (const char* e = std::getenv("BENCH_RIGHT_PEAKS")) topt.reacquire_right_peaks = std::atoi(e);  // right alignment starts
   tracking::ToolTipTracker tracker(topt);
   cv::Mat lb, rb, l, r;
   TrackStatus prev = TrackStatus::lost;
   for (std::int64_t k = 0; k < n; ++k) {
     rig.render(k, lb, rb);
+    if (const char* e = std::getenv("BENCH_DUMP_FRAME"); e && std::atoll(e) == k) {  // diagnostics
+      cv::Mat shown = lb.clone();
+      const auto& t = truth[static_cast<std::size_t>(k)];
+      cv::rectangle(shown, cv::Rect(cvRound(t.left_px.x) - 32, cvRound(t.left_px.y) - 32, 64, 64), cv::Scalar(0, 255, 0));
+      cv::imwrite("/tmp/bench_reacquire_frame.png", shown);
+    }
     cv::cvtColor(lb, l, cv::COLOR_BGR2GRAY);
     cv::cvtColor(rb, r, cv::COLOR_BGR2GRAY);
     const hal::sim::ToolTruth& tt = truth[static_cast<std::size_t>(k)];
@@ -167,6 +181,43 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
                   static_cast<long long>(k), static_cast<double>(k) / o.fps, tt.visible ? "visible" : "hidden ", tt.left_px.x,
                   tt.left_px.y, tt.right_px.x, tt.right_px.y, tracking::to_string(s.status), tracking::to_string(s.reason),
                   s.left_px.x, s.left_px.y, s.right_px.x, s.right_px.y, s.score);
+      const auto& probe = tracker.last_reacquisition();
+      if (!probe.tried.empty()) {
+        // The truth in the tracker's internal sense (counter-clockwise rotation).
+        const double truth_rot = -tt.rotation_deg;
+        std::size_t best = 0, nearest = 0;
+        double nearest_d = HUGE_VAL;
+        for (std::size_t i = 0; i < probe.tried.size(); ++i) {
+          const auto& h = probe.tried[i];
+          if (h.half_score > probe.tried[best].half_score) best = i;
+          const double d = std::hypot((h.pose.rotation_deg - truth_rot) / 8.0, std::log(h.pose.scale / tt.scale) / std::log(1.05));
+          if (d < nearest_d) nearest_d = d, nearest = i;
+        }
+        auto describe = [&](std::size_t i) {
+          const auto& h = probe.tried[i];
+          char b[160];
+          std::snprintf(b, sizeof b, "s %.3f r %+6.1f score %.3f err %6.1f px", h.pose.scale, h.pose.rotation_deg,
+                        h.half_score, cv::norm(h.left_px - tt.left_px));
+          return std::string(b);
+        };
+        std::printf("        search: truth s %.3f r %+6.1f | %zu tried | best: %s | nearest pose (%.2f steps): %s\n", tt.scale,
+                    truth_rot, probe.tried.size(), describe(best).c_str(), nearest_d, describe(nearest).c_str());
+        for (const auto& v : probe.verified)
+          if (v.first < probe.tried.size())
+            std::printf("        verified: %s -> %s\n", describe(v.first).c_str(), tracking::to_string(v.second));
+        for (const auto& ps : probe.poses)
+          std::printf("          poses: hypothesis s %.3f r %+6.1f | Fourier-Mellin s %.3f r %+6.1f (response %.3f) | kept s %.3f r %+6.1f | climbed r %+6.1f\n",
+                      ps.hypothesis.scale, ps.hypothesis.rotation_deg, ps.log_polar.scale, ps.log_polar.rotation_deg,
+                      ps.log_polar.response, ps.kept.scale, ps.kept.rotation_deg, ps.climbed.rotation_deg);
+        for (const auto& pk : probe.peaks)
+          std::printf("          peak err %5.1f px (right %5.1f px, d %.1f vs %.1f): left NCC %.3f right NCC %.3f aligned %.4f: %s\n",
+                      cv::norm(pk.left_px - tt.left_px), cv::norm(pk.right_px - tt.right_px), pk.left_px.x - pk.right_px.x,
+                      tt.left_px.x - tt.right_px.x, pk.left_ncc, pk.right_ncc, pk.aligned, pk.stopped);
+        for (const auto& pk : probe.peaks)
+          for (const auto& a : pk.alignments)
+            std::printf("            align: left %s %.4f | right %s %.4f at err %.1f px\n", tracking::to_string(a.left_status),
+                        a.left_zncc, tracking::to_string(a.right_status), a.right_zncc, cv::norm(a.right_centre - tt.right_px));
+      }
     }
     if (!tt.visible) {
       ++res.hidden;

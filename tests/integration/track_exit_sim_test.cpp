@@ -35,7 +35,7 @@ TEST(TrackExitSim, NeverOkWhileOutOfViewAndNoWrongLockAfter) {
   ASSERT_TRUE(g.ok()) << g.error();
   tracking::ToolTipTracker tracker;
   cv::Mat lb, rb, l, r;
-  int hidden = 0, false_ok = 0, wrong = 0, good_after = 0;
+  int hidden = 0, false_ok = 0, wrong = 0, good_after = 0, searched_with_probe = 0, probe_on_tracked = 0;
   std::int64_t reappear = -1, back = -1;
   for (std::int64_t k = 0; k < rig.frame_count(); ++k) {
     rig.render(k, lb, rb);
@@ -51,6 +51,15 @@ TEST(TrackExitSim, NeverOkWhileOutOfViewAndNoWrongLockAfter) {
       s = tracker.track(l, r, 1.0 / o.fps);
     }
     const bool good = s.status == TrackStatus::ok || s.status == TrackStatus::reacquired;
+    // The diagnostics of the search (bench_reacquire --trace): filled on a frame searched
+    // while lost, at most the frame's hypotheses; empty on a tracked frame.
+    const auto& probe = tracker.last_reacquisition();
+    if (k > 0 && s.status == TrackStatus::ok) probe_on_tracked += !probe.tried.empty();
+    if (!probe.tried.empty()) {
+      ++searched_with_probe;
+      EXPECT_LE(static_cast<int>(probe.tried.size()), tracker.options().reacquire_hypotheses_per_frame);
+      for (const auto& v : probe.verified) EXPECT_LT(v.first, probe.tried.size());
+    }
     if (!tt.visible) {
       ++hidden;
       false_ok += good;
@@ -68,6 +77,8 @@ TEST(TrackExitSim, NeverOkWhileOutOfViewAndNoWrongLockAfter) {
   }
   std::printf("tool exit: %d frames hidden, %d false ok; back after %s; %d ok/reacquired frames after, %d wrong\n", hidden,
               false_ok, back < 0 ? "never" : (std::to_string(back - reappear) + " frames").c_str(), good_after, wrong);
+  EXPECT_GE(searched_with_probe, 30);  // the tracker searched while the tool was out (and said what it tried)
+  EXPECT_EQ(probe_on_tracked, 0);
   EXPECT_GE(hidden, 45);  // the point was really out of view (1.5 s out plus parts of the exit and re-entry)
   EXPECT_GT(reappear, 0);
   EXPECT_EQ(false_ok, 0);

@@ -557,8 +557,11 @@ double ToolTipTracker::refine(const cv::Mat& left, const cv::Mat& right, cv::Poi
                                                         : side.aligner.align(image, Similarity{c, t.scale, t.rotation_deg});
   };
   const AlignmentResult al = align(left_, left, cl, sl);
+  last_alignment_[0] = al;
+  last_alignment_[1] = AlignmentResult{};
   if (!al.usable()) return kNaN;
   const AlignmentResult ar = align(right_, right, cr, sr);
+  last_alignment_[1] = ar;
   if (!ar.usable()) return kNaN;
   left_.candidate_shape = al.linear;
   right_.candidate_shape = ar.linear;
@@ -575,6 +578,10 @@ double ToolTipTracker::refine(const cv::Mat& left, const cv::Mat& right, cv::Poi
 
 TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, double dt_s) {
   timings_.ms.fill(0.0);
+  probe_.tried.clear();
+  probe_.verified.clear();
+  probe_.peaks.clear();
+  probe_.poses.clear();
   if (profiling_clock_) step_start_s_ = profiling_clock_->now_s();
   if (!initialised_ || left.type() != CV_8UC1 || right.type() != CV_8UC1 || left.size() != right.size() ||
       left.empty())
@@ -697,6 +704,13 @@ void ToolTipTracker::build_hypothesis_bank() {
   // estimate; the frames take the ones within the current span in turn.
   const double step = std::max(1.0, options_.reacquire_rotation_step_deg);
   const ScaleRotation last = left_.transform;
+  lost_shapes_.valid = left_.has_shape && right_.has_shape;
+  for (int k = 0; k < 2; ++k) {
+    const Side& side = k == 0 ? left_ : right_;
+    lost_shapes_.linear[k] = side.shape;
+    lost_shapes_.perspective[k] = side.perspective;
+    lost_shapes_.transform[k] = side.transform;
+  }
   const int k_rot = static_cast<int>(2.0 * options_.max_rotation_deg / step);
   for (int i = 0; i <= 2 * k_rot; ++i) {
     const double dr = (i % 2 ? 1 : -1) * step * ((i + 1) / 2);
@@ -729,6 +743,7 @@ std::vector<ToolTipTracker::HalfResolutionCandidate> ToolTipTracker::best_half_r
     c.hypothesis = h;
     all.push_back(c);
   }
+  tried_ = all;
   // Best first (the earlier hypothesis on a tie, as the single-best search did); a place within
   // 2 half-resolution px of a better one is the same place.
   std::stable_sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.score > b.score; });
@@ -749,9 +764,11 @@ void ToolTipTracker::refine_hypothesis_by_log_polar(const cv::Mat& left, cv::Poi
   const cv::Rect tc = template_rect(centre);
   if (!options_.reacquire_log_polar || (tc & cv::Rect(0, 0, left.cols, left.rows)) != tc) return;
   const ScaleRotation fm = left_.log_polar.estimate(left(tc), best, 2);
+  last_log_polar_ = fm;
   if (fm.scale >= options_.min_scale && fm.scale <= options_.max_scale &&
-      std::abs(fm.rotation_deg) <= options_.max_rotation_deg && std::abs(std::log(fm.scale / best.scale)) < 0.1 &&
-      std::abs(fm.rotation_deg - best.rotation_deg) < 10.0)
+      std::abs(fm.rotation_deg) <= options_.max_rotation_deg &&
+      std::abs(std::log(fm.scale / best.scale)) < options_.reacquire_log_polar_max_log_scale_change &&
+      std::abs(fm.rotation_deg - best.rotation_deg) < options_.reacquire_log_polar_max_rotation_change_deg)
     best.scale = fm.scale, best.rotation_deg = fm.rotation_deg;
 }
 
@@ -800,16 +817,23 @@ std::vector<ToolTipTracker::ReacquisitionCandidate> ToolTipTracker::verified_pea
     double score;
     cv::Point at;
     cv::minMaxLoc(surface, nullptr, &score, nullptr, &at);
-    if (score < options_.reacquire_candidate_score) break;
+    if (score < options_.reacquire_candidate_score) {
+      if (peak == 0)
+        probe_.peaks.push_back({cv::Point2d(fl.x + at.x + half, fl.y + at.y + half), cv::Point2d(kNaN, kNaN), score, kNaN,
+                                kNaN, "left NCC", {}});
+      break;
+    }
     cv::circle(surface, at, 3, cv::Scalar(-2.0), -1);  // the next peak lies at least 4 px away
     const SubpixelPeak sp = subpixel_peak(left_.surface, at, options_.ncc.subpixel);
     cv::Point2d cl(fl.x + at.x + half + (sp.status == PeakFitStatus::ok ? sp.dx : 0.0),
                    fl.y + at.y + half + (sp.status == PeakFitStatus::ok ? sp.dy : 0.0));
+    probe_.peaks.push_back({cl, cv::Point2d(kNaN, kNaN), score, kNaN, kNaN, "left template off the image", {}});
     const cv::Rect tl = template_rect(cl);
     if ((tl & cv::Rect(0, 0, left.cols, left.rows)) != tl) {
       reason = LossReason::left_image;
       continue;
     }
+    probe_.peaks.back().stopped = "right window";
     // Right view along the row, within the plausible disparity change.
     const cv::Rect wr = window_around(cv::Point2d(cl.x - d_last, cl.y), static_cast<int>(std::ceil(allowed)),
                                       options_.row_tolerance_px + 1, right.size(), true);
@@ -820,48 +844,113 @@ std::vector<ToolTipTracker::ReacquisitionCandidate> ToolTipTracker::verified_pea
     gradient_.compute(right, wr, right_.window_gradient);
     cv::Point2d cr;
     const NccMatch mr = match_in(right_, wr, cr);
+    probe_.peaks.back().right_ncc = mr.found ? mr.score : kNaN;
+    probe_.peaks.back().right_px = cr;
+    probe_.peaks.back().stopped = "right NCC";
     if (!mr.found || mr.score < options_.reacquire_candidate_score) continue;
+    probe_.peaks.back().stopped = "alignment";
     const cv::Rect tr = template_rect(cr);
     if ((tr & cv::Rect(0, 0, right.cols, right.rows)) != tr) {
       reason = LossReason::left_image;
       continue;
     }
+    // The jaw's serrations repeat along the row: the right NCC's best peak may sit a serration
+    // off, and an alignment from there converges to a look-alike (aligned ZNCC ~0.93 on the rig
+    // where the true place gives 0.998; bench_reacquire --trace). The row's next NCC peaks
+    // within reacquire_right_peak_margin of the best are alignment starts too, tried when the
+    // best one's alignment is refused.
+    std::vector<cv::Point2d> right_starts{cr};
+    if (options_.refine_alignment) {
+      cv::Mat rs = right_.surface.clone();
+      cv::circle(rs, cv::Point(cvRound(cr.x - half - wr.x), cvRound(cr.y - half - wr.y)), 3, cv::Scalar(-2.0), -1);
+      for (int extra = 1; extra < options_.reacquire_right_peaks; ++extra) {
+        double v;
+        cv::Point rat;
+        cv::minMaxLoc(rs, nullptr, &v, nullptr, &rat);
+        if (v < options_.reacquire_candidate_score || v < mr.score - options_.reacquire_right_peak_margin) break;
+        cv::circle(rs, rat, 3, cv::Scalar(-2.0), -1);
+        const SubpixelPeak rp = subpixel_peak(right_.surface, rat, options_.ncc.subpixel);
+        const cv::Point2d c(wr.x + rat.x + half + (rp.status == PeakFitStatus::ok ? rp.dx : 0.0),
+                            wr.y + rat.y + half + (rp.status == PeakFitStatus::ok ? rp.dy : 0.0));
+        const cv::Rect trc = template_rect(c);
+        if ((trc & cv::Rect(0, 0, right.cols, right.rows)) == trc) right_starts.push_back(c);
+      }
+    }
     ScaleRotation sl = best, sr = hr;
     double z = std::min(score, mr.score);
+    cv::Matx22d shape_l = cv::Matx22d::eye(), shape_r = cv::Matx22d::eye();
+    cv::Vec2d persp_l(0.0, 0.0), persp_r(0.0, 0.0);
     if (options_.refine_alignment) {
-      left_.has_shape = right_.has_shape = false;
-      z = refine(left, right, cl, cr, sl, sr);
-      // From a hypothesis several degrees and percent off, one alignment stops short of the
-      // pose (its iterations and per-call limits): a second one continues from its shape.
-      if (std::isfinite(z)) {
-        accept_candidate_shapes();
-        cv::Point2d cl2 = cl, cr2 = cr;
-        ScaleRotation sl2 = sl, sr2 = sr;
-        const double z2 = refine(left, right, cl2, cr2, sl2, sr2);
-        if (std::isfinite(z2) && z2 >= z) z = z2, cl = cl2, cr = cr2, sl = sl2, sr = sr2;
+      // One alignment of both views from the sides' current starts, updated to its result (for
+      // a further alignment from there); the best so far is kept, with its own shapes.
+      bool any = false;
+      auto attempt = [&](cv::Point2d& al, cv::Point2d& ar, ScaleRotation& tl_s, ScaleRotation& tr_s) {
+        const double za = refine(left, right, al, ar, tl_s, tr_s);
+        probe_.peaks.back().alignments.push_back({last_alignment_[0].status, last_alignment_[0].zncc,
+                                                  last_alignment_[1].status, last_alignment_[1].zncc,
+                                                  cv::norm(last_alignment_[0].transform.centre - cl),
+                                                  last_alignment_[1].transform.centre});
+        if (!std::isfinite(za) || (any && !(za > z))) return std::isfinite(za);
+        any = true;
+        z = za, cl = al, cr = ar, sl = tl_s, sr = tr_s;
+        shape_l = left_.candidate_shape, shape_r = right_.candidate_shape;
+        persp_l = left_.candidate_perspective, persp_r = right_.candidate_perspective;
+        return true;
+      };
+      const cv::Point2d cl0 = cl;
+      for (const cv::Point2d& cr0 : right_starts) {
+        left_.has_shape = right_.has_shape = false;
+        // From a hypothesis several degrees and percent off, one alignment stops short of the
+        // pose (its iterations and per-call limits): a second one continues from its shape.
+        ScaleRotation sl1 = best, sr1 = hr;
+        cv::Point2d cl1 = cl0, cr1 = cr0;
+        if (attempt(cl1, cr1, sl1, sr1)) {
+          accept_candidate_shapes();
+          attempt(cl1, cr1, sl1, sr1);
+        }
+        // The jaw's foreshortening (the affine and perspective parts of the shape accepted
+        // before the loss) changes little when the tool turns in the image or comes nearer: that
+        // shape, turned and scaled to the hypothesis, is a start nearer the true shape when the
+        // tool comes back tilted as it left.
+        if (options_.alignment.affine && lost_shapes_.valid && !(z >= options_.reacquire_hypothesis_min_aligned_score)) {
+          for (int k = 0; k < 2; ++k) {
+            Side& side = k == 0 ? left_ : right_;
+            const ScaleRotation& h = k == 0 ? best : hr;
+            const ScaleRotation& was = lost_shapes_.transform[k];
+            side.shape = linear_of(h.scale / was.scale, h.rotation_deg - was.rotation_deg) * lost_shapes_.linear[k];
+            side.perspective = lost_shapes_.perspective[k];
+            side.has_shape = true;
+          }
+          ScaleRotation sl2 = best, sr2 = hr;
+          cv::Point2d cl2 = cl0, cr2 = cr0;
+          attempt(cl2, cr2, sl2, sr2);
+        }
+        if (z >= options_.reacquire_hypothesis_min_aligned_score) break;
       }
-      if (!(z >= options_.reacquire_hypothesis_min_aligned_score)) continue;
+      probe_.peaks.back().aligned = any ? z : kNaN;
+      if (!any || !(z >= options_.reacquire_hypothesis_min_aligned_score)) continue;
     } else if (z < options_.reacquire_min_score) {
       continue;
     }
+    probe_.peaks.back().stopped = "stereo consistency";
     const double d_observed = cl.x - cr.x;
     if (std::abs(cl.y - cr.y) > options_.max_row_difference_px || d_observed < options_.min_disparity_px ||
         d_observed > options_.max_disparity_px || std::abs(d_observed - d_last) > allowed) {
       reason = LossReason::stereo_inconsistent;
       continue;
     }
+    probe_.peaks.back().stopped = "verified";
     candidates.push_back(ReacquisitionCandidate{z, std::min(score, mr.score), score, peak, cl, cr, sl, sr,
-                                                left_.candidate_shape, right_.candidate_shape,
-                                                left_.candidate_perspective, right_.candidate_perspective});
+                                                shape_l, shape_r, persp_l, persp_r});
   }
   return candidates;
 }
 
 const ToolTipTracker::ReacquisitionCandidate* ToolTipTracker::unambiguous_candidate(
     const std::vector<ReacquisitionCandidate>& candidates, LossReason& reason) const {
-  // On a serrated jaw a candidate one period off aligns as well as the true one (the aligned
-  // pixels are the jaw's interior), while the hypothesis's NCC still ranks the true place
-  // first on the rig: only the NCC-best peak is accepted, and not when another verified
+  // On a serrated jaw a candidate some periods off can align as well as the true one (the
+  // aligned pixels are the jaw's interior), while the hypothesis's NCC still ranks the true
+  // place first on the rig: the NCC-best peak is accepted, and not when another verified
   // place elsewhere comes within reacquire_ambiguity_margin of its NCC (ambiguous: the next
   // frames try again).
   const auto first = std::find_if(candidates.begin(), candidates.end(),
@@ -924,10 +1013,19 @@ TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const c
   cv::resize(search_gradient_, half_window_, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
   const auto candidates =
       best_half_resolution_hypotheses(active, std::max(1, options_.reacquire_verify_candidates));
+  const double half = (options_.template_size - 1) / 2.0;
+  for (const auto& t : tried_)
+    probe_.tried.push_back({t.hypothesis, cv::Point2d(wl.x + 2.0 * t.at.x + half, wl.y + 2.0 * t.at.y + half), t.score});
+  auto tried_index = [&](const HalfResolutionCandidate& c) {
+    for (std::size_t i = 0; i < tried_.size(); ++i)
+      if (tried_[i].at == c.at && tried_[i].score == c.score) return i;
+    return tried_.size();
+  };
   LossReason reason = LossReason::low_score;
   for (const auto& c : candidates) {
     if (c.score < options_.reacquire_candidate_score) break;  // best first: the rest are lower
     TrackSample s = verify_hypothesis(left, right, wl, c, reason);
+    probe_.verified.emplace_back(tried_index(c), reason);
     if (reason == LossReason::none) return s;
   }
   return lose(reason);
@@ -942,7 +1040,9 @@ TrackSample ToolTipTracker::verify_hypothesis(const cv::Mat& left, const cv::Mat
   // The candidate's template centre at full resolution.
   const double half = (n - 1) / 2.0;
   const cv::Point2d coarse(wl.x + 2.0 * c.at.x + half, wl.y + 2.0 * c.at.y + half);
+  const ScaleRotation before_log_polar = best;
   refine_hypothesis_by_log_polar(left, coarse, best);
+  probe_.poses.push_back({before_log_polar, last_log_polar_, best, best});
   // Full resolution: the best NCC peaks of that hypothesis around the candidate, each aligned
   // in both views from the hypothesis (not from the shape accepted before the loss).
   const int vm = std::max(2, options_.reacquire_verify_margin_px);
@@ -953,6 +1053,7 @@ TrackSample ToolTipTracker::verify_hypothesis(const cv::Mat& left, const cv::Mat
   }
   gradient_.compute(left, fl, left_.window_gradient);
   climb_rotation(best);
+  probe_.poses.back().climbed = best;
   update_template(left_, best);
   cv::matchTemplate(left_.window_gradient, left_.template_gradient, left_.surface, cv::TM_CCOEFF_NORMED);
   reason = LossReason::low_score;

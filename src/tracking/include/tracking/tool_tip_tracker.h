@@ -96,6 +96,8 @@ struct ToolTipTrackerOptions {
   // Re-estimate (s, theta) by Fourier-Mellin at the best hypothesis's place (kept when within
   // 10 % and 10 deg of it).
   bool reacquire_log_polar = true;
+  double reacquire_log_polar_max_log_scale_change = 0.1;   // ... kept when |ln(s / s_hypothesis)| is below this
+  double reacquire_log_polar_max_rotation_change_deg = 10.0;  // ... and the rotation changes less than this
   // A reacquired candidate is tracked this many further frames, reported lost (unconfirmed),
   // before the first is reported reacquired: a look-alike elsewhere on the instrument seen
   // while the tracked point is still covered does not survive them.
@@ -107,11 +109,15 @@ struct ToolTipTrackerOptions {
   int reacquire_verify_candidates = 2;
   double reacquire_max_disparity_change = 0.2; // |d - d_last| <= this * d_last + 3 px
   // The candidate's neighbourhood (+/- this, full resolution) is searched for its best NCC
-  // peaks, and each is verified: on a serrated jaw a place one period off aligns as well as
-  // the true one, so only the NCC-best peak is accepted, and not when another verified place
-  // is within reacquire_ambiguity_margin of its NCC.
+  // peaks, and each is verified: both views aligned, the right from the row's gradient NCC
+  // peaks (up to reacquire_right_peaks, within reacquire_right_peak_margin of the best; the
+  // serrations repeat along the row). On a serrated jaw a place some periods off can align as
+  // well as the true one, so only the NCC-best peak is accepted, and not when another verified
+  // place is within reacquire_ambiguity_margin of its NCC.
   int reacquire_verify_margin_px = 12;
   int reacquire_verify_peaks = 3;
+  int reacquire_right_peaks = 3;
+  double reacquire_right_peak_margin = 0.05;
   // Gate on a candidate's aligned ZNCC in both views while lost (on the rig the true pose
   // aligns at 0.996-0.998; look-alikes elsewhere on the instrument reached 0.92-0.97).
   double reacquire_hypothesis_min_aligned_score = 0.98;
@@ -238,6 +244,43 @@ class ToolTipTracker {
   void set_profiling_clock(const Clock* clock) { profiling_clock_ = clock; }
   const TrackTimings& timings() const { return timings_; }
   bool is_lost() const { return lost_; }
+  // What the last track() call tried while lost (diagnostics: bench_reacquire --trace): each
+  // hypothesis (left view, the internal counter-clockwise rotation) with the template-centre
+  // pixel of its best half-resolution match and that score, and the verdict on each of those
+  // verified at full resolution (LossReason::none: adopted). Empty after a frame not searched.
+  struct ReacquisitionProbe {
+    struct Tried {
+      ScaleRotation pose;
+      cv::Point2d left_px;
+      double half_score = 0.0;
+    };
+    std::vector<Tried> tried;
+    std::vector<std::pair<std::size_t, LossReason>> verified;  // index into tried, verdict
+    // Every full-resolution peak looked at by those verifications, in order: its left NCC, the
+    // right NCC, the aligned ZNCC (NaN where it did not get that far) and where it stopped.
+    struct Peak {
+      cv::Point2d left_px, right_px;  // right: the row match (NaN before it)
+      double left_ncc = 0.0, right_ncc = std::nan(""), aligned = std::nan("");
+      const char* stopped = "";
+      struct Alignment {
+        AlignmentStatus left_status;
+        double left_zncc;
+        AlignmentStatus right_status;
+        double right_zncc;
+        double left_moved_px;      // the left alignment's distance from its start
+        cv::Point2d right_centre;  // where the right alignment ended
+      };
+      std::vector<Alignment> alignments;  // every alignment of both views tried from this peak
+    };
+    std::vector<Peak> peaks;
+    // Per verification: the hypothesis, Fourier-Mellin's estimate at the candidate, the pose
+    // kept after it (the estimate when near enough) and after the rotation climb.
+    struct Poses {
+      ScaleRotation hypothesis, log_polar, kept, climbed;
+    };
+    std::vector<Poses> poses;
+  };
+  const ReacquisitionProbe& last_reacquisition() const { return probe_; }
 
  private:
   struct Side {
@@ -367,9 +410,20 @@ class ToolTipTracker {
   cv::Point2d last_left_, last_right_;   // last good positions (reacquisition centre)
   std::vector<ScaleRotation> bank_;      // reacquisition hypotheses (left view), made at the loss
   size_t bank_next_ = 0;
+  // Both sides' accepted shapes and transforms when the bank was made (the pre-loss ones).
+  struct LostShapes {
+    bool valid = false;
+    cv::Matx22d linear[2];
+    cv::Vec2d perspective[2];
+    ScaleRotation transform[2];
+  } lost_shapes_;
   int unconfirmed_frames_ = 0;           // > 0: tracking a reacquisition candidate on probation
   cv::Mat search_gradient_, half_window_, half_template_, half_surface_;
   double since_good_s_ = 0.0;
+  ReacquisitionProbe probe_;
+  ScaleRotation last_log_polar_;
+  AlignmentResult last_alignment_[2];
+  std::vector<HalfResolutionCandidate> tried_;  // this frame's hypotheses (for probe_)
   TrackTimings timings_;
   const Clock* profiling_clock_ = nullptr;
   double step_start_s_ = 0.0;
