@@ -888,7 +888,6 @@ std::vector<ToolTipTracker::ReacquisitionCandidate> ToolTipTracker::verified_pea
         const double za = refine(left, right, al, ar, tl_s, tr_s);
         probe_.peaks.back().alignments.push_back({last_alignment_[0].status, last_alignment_[0].zncc,
                                                   last_alignment_[1].status, last_alignment_[1].zncc,
-                                                  cv::norm(last_alignment_[0].transform.centre - cl),
                                                   last_alignment_[1].transform.centre});
         if (!std::isfinite(za) || (any && !(za > z))) return std::isfinite(za);
         any = true;

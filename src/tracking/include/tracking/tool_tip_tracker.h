@@ -267,7 +267,6 @@ class ToolTipTracker {
         double left_zncc;
         AlignmentStatus right_status;
         double right_zncc;
-        double left_moved_px;      // the left alignment's distance from its start
         cv::Point2d right_centre;  // where the right alignment ended
       };
       std::vector<Alignment> alignments;  // every alignment of both views tried from this peak
