@@ -28,13 +28,12 @@
 #include <hal/sim/sim_rig.h>
 #include <tracking/tool_tip_tracker.h>
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <opencv2/imgcodecs.hpp>
-
 #include <cstdio>
 #include <cstdlib>
 #include <limits>

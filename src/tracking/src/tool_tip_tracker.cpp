@@ -741,6 +741,7 @@ std::vector<ToolTipTracker::HalfResolutionCandidate> ToolTipTracker::best_half_r
     HalfResolutionCandidate c;
     cv::minMaxLoc(half_surface_, nullptr, &c.score, nullptr, &c.at);
     c.hypothesis = h;
+    c.tried_index = all.size();
     all.push_back(c);
   }
   tried_ = all;
@@ -798,6 +799,18 @@ void ToolTipTracker::climb_rotation(ScaleRotation& best) {
   }
 }
 
+ToolTipTracker::SurfacePeak ToolTipTracker::take_peak(cv::Mat& suppressed, const cv::Mat& surface,
+                                                    const cv::Rect& window) const {
+  SurfacePeak p;
+  cv::minMaxLoc(suppressed, nullptr, &p.score, nullptr, &p.at);
+  cv::circle(suppressed, p.at, 3, cv::Scalar(-2.0), -1);  // the next peak lies at least 4 px away
+  const SubpixelPeak sp = subpixel_peak(surface, p.at, options_.ncc.subpixel);
+  const double half = (options_.template_size - 1) / 2.0;
+  p.centre = cv::Point2d(window.x + p.at.x + half + (sp.status == PeakFitStatus::ok ? sp.dx : 0.0),
+                         window.y + p.at.y + half + (sp.status == PeakFitStatus::ok ? sp.dy : 0.0));
+  return p;
+}
+
 std::vector<ToolTipTracker::ReacquisitionCandidate> ToolTipTracker::verified_peaks(const cv::Mat& left,
                                                                                   const cv::Mat& right,
                                                                                   const cv::Rect& fl,
@@ -814,19 +827,15 @@ std::vector<ToolTipTracker::ReacquisitionCandidate> ToolTipTracker::verified_pea
   update_template(right_, hr);  // the right template for every peak (refine() leaves it)
   cv::Mat surface = left_.surface.clone();  // peaks are suppressed in this copy
   for (int peak = 0; peak < std::max(1, options_.reacquire_verify_peaks); ++peak) {
-    double score;
-    cv::Point at;
-    cv::minMaxLoc(surface, nullptr, &score, nullptr, &at);
+    const SurfacePeak lp = take_peak(surface, left_.surface, fl);
+    const double score = lp.score;
     if (score < options_.reacquire_candidate_score) {
       if (peak == 0)
-        probe_.peaks.push_back({cv::Point2d(fl.x + at.x + half, fl.y + at.y + half), cv::Point2d(kNaN, kNaN), score, kNaN,
-                                kNaN, "left NCC", {}});
+        probe_.peaks.push_back({cv::Point2d(fl.x + lp.at.x + half, fl.y + lp.at.y + half), cv::Point2d(kNaN, kNaN), score,
+                                kNaN, kNaN, "left NCC", {}});
       break;
     }
-    cv::circle(surface, at, 3, cv::Scalar(-2.0), -1);  // the next peak lies at least 4 px away
-    const SubpixelPeak sp = subpixel_peak(left_.surface, at, options_.ncc.subpixel);
-    cv::Point2d cl(fl.x + at.x + half + (sp.status == PeakFitStatus::ok ? sp.dx : 0.0),
-                   fl.y + at.y + half + (sp.status == PeakFitStatus::ok ? sp.dy : 0.0));
+    cv::Point2d cl = lp.centre;
     probe_.peaks.push_back({cl, cv::Point2d(kNaN, kNaN), score, kNaN, kNaN, "left template off the image", {}});
     const cv::Rect tl = template_rect(cl);
     if ((tl & cv::Rect(0, 0, left.cols, left.rows)) != tl) {
@@ -864,16 +873,10 @@ std::vector<ToolTipTracker::ReacquisitionCandidate> ToolTipTracker::verified_pea
       cv::Mat rs = right_.surface.clone();
       cv::circle(rs, cv::Point(cvRound(cr.x - half - wr.x), cvRound(cr.y - half - wr.y)), 3, cv::Scalar(-2.0), -1);
       for (int extra = 1; extra < options_.reacquire_right_peaks; ++extra) {
-        double v;
-        cv::Point rat;
-        cv::minMaxLoc(rs, nullptr, &v, nullptr, &rat);
-        if (v < options_.reacquire_candidate_score || v < mr.score - options_.reacquire_right_peak_margin) break;
-        cv::circle(rs, rat, 3, cv::Scalar(-2.0), -1);
-        const SubpixelPeak rp = subpixel_peak(right_.surface, rat, options_.ncc.subpixel);
-        const cv::Point2d c(wr.x + rat.x + half + (rp.status == PeakFitStatus::ok ? rp.dx : 0.0),
-                            wr.y + rat.y + half + (rp.status == PeakFitStatus::ok ? rp.dy : 0.0));
-        const cv::Rect trc = template_rect(c);
-        if ((trc & cv::Rect(0, 0, right.cols, right.rows)) == trc) right_starts.push_back(c);
+        const SurfacePeak rp = take_peak(rs, right_.surface, wr);
+        if (rp.score < options_.reacquire_candidate_score || rp.score < mr.score - options_.reacquire_right_peak_margin) break;
+        const cv::Rect trc = template_rect(rp.centre);
+        if ((trc & cv::Rect(0, 0, right.cols, right.rows)) == trc) right_starts.push_back(rp.centre);
       }
     }
     ScaleRotation sl = best, sr = hr;
@@ -1015,16 +1018,11 @@ TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const c
   const double half = (options_.template_size - 1) / 2.0;
   for (const auto& t : tried_)
     probe_.tried.push_back({t.hypothesis, cv::Point2d(wl.x + 2.0 * t.at.x + half, wl.y + 2.0 * t.at.y + half), t.score});
-  auto tried_index = [&](const HalfResolutionCandidate& c) {
-    for (std::size_t i = 0; i < tried_.size(); ++i)
-      if (tried_[i].at == c.at && tried_[i].score == c.score) return i;
-    return tried_.size();
-  };
   LossReason reason = LossReason::low_score;
   for (const auto& c : candidates) {
     if (c.score < options_.reacquire_candidate_score) break;  // best first: the rest are lower
     TrackSample s = verify_hypothesis(left, right, wl, c, reason);
-    probe_.verified.emplace_back(tried_index(c), reason);
+    probe_.verified.emplace_back(c.tried_index, reason);
     if (reason == LossReason::none) return s;
   }
   return lose(reason);

@@ -367,6 +367,7 @@ class ToolTipTracker {
     double score = -2.0;
     cv::Point at;      // top-left of the match in the half-resolution window
     ScaleRotation hypothesis;
+    std::size_t tried_index = 0;  // its place among the frame's hypotheses (tried_)
   };
   // This frame's hypotheses at half resolution, the best first, one per place (count <= max).
   std::vector<HalfResolutionCandidate> best_half_resolution_hypotheses(std::size_t active, int max);
@@ -376,6 +377,15 @@ class ToolTipTracker {
   void refine_hypothesis_by_log_polar(const cv::Mat& left, cv::Point2d centre, ScaleRotation& best);
   // Hill-climbs the rotation on the full-resolution NCC in left_.window_gradient.
   void climb_rotation(ScaleRotation& best);
+  // The best peak left in `suppressed` (a copy of `surface`, an NCC surface over `window`),
+  // which is then suppressed around it: its score, its top-left in the surface and its
+  // template centre in image px, subpixel on `surface`.
+  struct SurfacePeak {
+    double score = -2.0;
+    cv::Point at;
+    cv::Point2d centre;
+  };
+  SurfacePeak take_peak(cv::Mat& suppressed, const cv::Mat& surface, const cv::Rect& window) const;
   // The NCC peaks of left_.surface (window `fl`) that align in both views and are
   // stereo-consistent; `reason` says why the last rejected one was.
   std::vector<ReacquisitionCandidate> verified_peaks(const cv::Mat& left, const cv::Mat& right, const cv::Rect& fl,
