@@ -3,8 +3,10 @@
 //   bench_stiffness --variable SEEDS         the variable operator (issue 9): candidate features,
 //                                            contrast vs true ratio, shapes (docs/stiffness.md)
 //   bench_stiffness --variable-shapes SEEDS  its shape table only (BENCH_SHAPE, BENCH_PRESSES,
-//                                            BENCH_SEED_BASE, BENCH_TPS_SMOOTHING, BENCH_LEVEL,
-//                                            BENCH_SEPARATING select and vary it)
+//                                            BENCH_SEED_BASE, BENCH_KERNEL (gaussian|thin_plate),
+//                                            BENCH_KERNEL_LENGTH, BENCH_GAUSSIAN_SMOOTHING,
+//                                            BENCH_TPS_SMOOTHING, BENCH_LEVEL, BENCH_SEPARATING,
+//                                            BENCH_DEPTH_SPREAD select and vary it)
 //   bench_stiffness --dump FILE FIRST LAST [homogeneous|low]   per-session decision statistics
 //   bench_stiffness --points SHAPE PRESSES ERROR_N SEED [RATIO] every point beside the rig's truth
 //   (BENCH_FEATURE, BENCH_ELASTIC_N, BENCH_ELASTIC_BAND vary the analysis of --dump / --points)
@@ -204,6 +206,7 @@ Case from_variable_rig(sim::TumorShape shape, unsigned seed, int presses, const 
   o.operator_error_n = v.operator_error_n;
   o.force_noise_n = v.force_noise_n;
   o.variability = sim::OperatorVariability::variable();
+  if (const char* e = std::getenv("BENCH_DEPTH_SPREAD")) o.variability.depth_spread = std::atof(e);  // experiments only
   auto rig = sim::SimRig::create(o);
   if (!rig) {
     std::fprintf(stderr, "SimRig: %s\n", rig.error().c_str());
@@ -253,7 +256,7 @@ Case from_synthetic(syn::Shape shape, unsigned seed, int cols, int rows, double 
 struct ShapeStats {
   int sessions = 0, contrast = 0, with_stiff = 0, contrast_with_stiff = 0, lumps_right = 0, points = 0, correct = 0, unmatched = 0;
   int resolved = 0, resolved_right = 0, lumps_right_one_field = 0, resolved_right_one_field = 0;
-  std::vector<double> dice, dice_rect, dice_area, dice_rect_area, dice_one_field, dice_nearest, ms;
+  std::vector<double> area_ratio, area_ratio_thin_plate, dice_thin_plate, dice, dice_rect, dice_area, dice_rect_area, dice_one_field, dice_nearest, ms;
   std::vector<double> dice_true_px;  // regions on the rig's true contact pixels (diagnostic: what the contact placement costs)
 };
 
@@ -376,6 +379,7 @@ void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s, const c
   }
   if (cv::countNonZero(c.mask) > 0) {
     s.dice.push_back(st::dice(a->regions.stiff_mask, c.mask));
+    s.area_ratio.push_back(double(cv::countNonZero(a->regions.stiff_mask)) / cv::countNonZero(c.mask));
     const cv::Mat box = thesis_box_mask(*a, c.image);
     s.dice_rect.push_back(st::dice(box, c.mask));
     cv::Mat in_area = c.mask & a->regions.palpated_mask, box_area = box & a->regions.palpated_mask;
@@ -396,6 +400,11 @@ void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s, const c
   if (cv::countNonZero(c.mask) > 0) {
     s.dice_one_field.push_back(st::dice(one_field.stiff_mask, c.mask));
     s.dice_nearest.push_back(st::dice(nearest_press_mask(*a), c.mask));
+    st::RegionOptions tp = opt.region;
+    tp.kernel = st::FieldKernel::ThinPlate;
+    const auto thin_plate = st::estimate_regions(px, values, a->grouping, c.image, tp);
+    s.dice_thin_plate.push_back(st::dice(thin_plate.stiff_mask, c.mask));
+    s.area_ratio_thin_plate.push_back(double(cv::countNonZero(thin_plate.stiff_mask)) / cv::countNonZero(c.mask));
     if (!c.rig_truth.empty()) {
       std::vector<cv::Point2d> true_px = px;
       for (auto& q : true_px) q = c.contact_px[nearest_press(c, q)];
@@ -441,8 +450,8 @@ void print_row(const char* source, const char* shape, const ShapeStats& s) {
 // The same sessions with the previous boundary (one field for all lumps) and with the
 // nearest-press cells, for comparison.
 void print_comparison_row(const char* source, const char* shape, const ShapeStats& s) {
-  std::printf("%-22s %-9s   Dice lump fields %5.3f  one field %5.3f  nearest press %5.3f   lumps %5.1f%% / %5.1f%%  resolved %5.1f%% / %5.1f%%\n",
-              source, shape, median_or_nan(s.dice), median_or_nan(s.dice_one_field), median_or_nan(s.dice_nearest),
+  std::printf("%-22s %-9s   Dice lump fields %5.3f  one field %5.3f  thin plate %5.3f  nearest press %5.3f   lumps %5.1f%% / %5.1f%%  resolved %5.1f%% / %5.1f%%\n",
+              source, shape, median_or_nan(s.dice), median_or_nan(s.dice_one_field), median_or_nan(s.dice_thin_plate), median_or_nan(s.dice_nearest),
               100.0 * s.lumps_right / s.sessions, 100.0 * s.lumps_right_one_field / s.sessions,
               100.0 * s.resolved_right / std::max(s.resolved, 1), 100.0 * s.resolved_right_one_field / std::max(s.resolved, 1));
 }
@@ -555,13 +564,18 @@ void variable_operator_section(int seeds, bool shapes_only) {
           if (const char* e = std::getenv("BENCH_TPS_SMOOTHING")) opt.region.tps_smoothing = std::atof(e);
           if (const char* e = std::getenv("BENCH_SEPARATING")) opt.region.separating_index_max = std::atof(e);
           if (const char* e = std::getenv("BENCH_LEVEL")) opt.region.level = std::atof(e);
+          if (const char* e = std::getenv("BENCH_KERNEL")) opt.region.kernel = std::string(e) == "thin_plate" ? st::FieldKernel::ThinPlate : st::FieldKernel::Gaussian;
+          if (const char* e = std::getenv("BENCH_KERNEL_LENGTH")) opt.region.kernel_length_spacing = std::atof(e);
+          if (const char* e = std::getenv("BENCH_GAUSSIAN_SMOOTHING")) opt.region.gaussian_smoothing = std::atof(e);
           const unsigned seed_base = std::getenv("BENCH_SEED_BASE") ? static_cast<unsigned>(std::atoi(std::getenv("BENCH_SEED_BASE"))) : base + 4000;
           score(from_variable_rig(shape, seed_base + static_cast<unsigned>(seed), presses, v), opt, s, tag.c_str());
         }
         char src[64];
         std::snprintf(src, sizeof src, "variable %d presses, ratio %.2f", presses, ratio);
         print_row(src, sim::to_string(shape), s);
-        std::printf("%-30s %-9s        (Dice on the rig's true contact pixels: %5.3f)\n", "", "", median_or_nan(s.dice_true_px));
+        std::printf("%-30s %-9s        (Dice on the rig's true contact pixels: %5.3f; thin-plate field %5.3f; region area / lump area %5.3f, "
+                    "thin plate %5.3f)\n", "", "", median_or_nan(s.dice_true_px), median_or_nan(s.dice_thin_plate),
+                    median_or_nan(s.area_ratio), median_or_nan(s.area_ratio_thin_plate));
       }
   std::printf("\n");
 }
@@ -711,7 +725,7 @@ int main(int argc, char** argv) {
                 static_cast<double>(seg->presses[0].peak - seg->presses[0].onset));
     auto mn = [](const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); };
     std::printf("  single HC fit: median %.3f ms, min %.3f ms (%zu fits)\n", median(fit_ms), mn(fit_ms), fit_ms.size());
-    std::printf("  20-point analysis (segmentation + fits + grouping test + TPS map + regions): median %.1f ms, min %.1f ms "
+    std::printf("  20-point analysis (segmentation + fits + grouping test + field + regions): median %.1f ms, min %.1f ms "
                 "(segmentation median %.1f ms)\n", median(total), mn(total), median(segm));
     std::printf("  overlay drawing 640x480: median %.2f ms, min %.2f ms\n", median(map), mn(map));
     std::printf("  (15 runs; the machine is shared: min is the unloaded cost, median what a busy machine gives)\n");
@@ -746,7 +760,7 @@ int main(int argc, char** argv) {
       c_draw.push_back(thread_cpu_ms() - t5);
     }
     std::printf("  thread CPU time, median: total %.1f ms = segmentation %.1f + per-point depths and fits %.1f + grouping "
-                "with contrast test %.1f + TPS field and regions %.1f; overlay drawing %.2f ms\n\n",
+                "with contrast test %.1f + field and regions %.1f; overlay drawing %.2f ms\n\n",
                 median(c_total), median(c_seg), median(c_fit), median(c_group), median(c_region), median(c_draw));
   }
 
@@ -786,13 +800,14 @@ int main(int argc, char** argv) {
   std::printf("  grouping = points classified as the truth says (stiff/not stiff; no contrast = nothing stiff)\n"
               "  contr. = sessions with contrast called; lumps = sessions whose region count equals the number of inclusion\n"
               "  components that at least one press landed in\n"
-              "  Dice median over sessions: ours (TPS iso-contour) / thesis Algorithm 3 rectangle (plain k-means, no test);\n"
+              "  Dice median over sessions: ours (Gaussian-kernel field iso-contour) / thesis Algorithm 3 rectangle (plain k-means, no test);\n"
               "  'in area' = both masks clipped to the palpated area (hull of the points)\n"
               "  resolved = sessions whose presses resolve the lumps (truth and press positions only: every lump pressed\n"
               "  inside or not touched, and a press of no lump between presses of different lumps), and the right lump\n"
               "  count among them\n\n");
-  std::printf("Boundary methods on the same analyses (lump fields = the regions above; one field = a single TPS field for\n"
-              "all lumps, the previous method; nearest press = each pixel takes the class of the nearest press):\n");
+  std::printf("Boundary methods on the same analyses (lump fields = the regions above; one field = a single field for\n"
+              "all lumps; thin plate = the lump fields with the thin-plate spline, the previous kernel; nearest press = each\n"
+              "pixel takes the class of the nearest press):\n");
   for (const auto& [name, st_] : comparison) {
     const auto bar = name.find('|');
     if (st_.dice.empty()) continue;

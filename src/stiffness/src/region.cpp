@@ -42,6 +42,16 @@ double median_spacing(const std::vector<cv::Point2d>& p) {
 
 double tps_kernel(double r2) { return r2 > 0 ? 0.5 * r2 * std::log(r2) : 0.0; }  // r^2 log r
 
+// One interpolant: its radial kernel of the squared distance (in scaled coordinates), the
+// polynomial terms beside it (3: 1, x, y; 1: the constant) and the diagonal regulariser.
+struct FieldModel {
+  FieldKernel kind = FieldKernel::ThinPlate;
+  double inv_two_len2 = 0.0;  // Gaussian: 1 / (2 l^2)
+  double smoothing = 0.0;
+  int terms() const { return kind == FieldKernel::ThinPlate ? 3 : 1; }
+  double operator()(double r2) const { return kind == FieldKernel::ThinPlate ? tps_kernel(r2) : std::exp(-r2 * inv_two_len2); }
+};
+
 // The nodes a field is evaluated at: every `step` pixels from a step-aligned origin, covering
 // `roi` (pixels outside it are not needed by anything that reads the field).
 struct FieldGrid {
@@ -105,48 +115,51 @@ cv::Mat palpated_area_mask(const std::vector<cv::Point2d>& points_px, cv::Size s
 
 namespace {
 
-// Thin-plate spline fields through the same points for several value columns at once: the
-// fit is linear in the values, so the kernel matrix is factorised once and the kernel at the
-// grid nodes evaluated once. Returns one grid of node values per column, or nothing when the
-// system is singular (collinear or coincident points).
-std::vector<cv::Mat> tps_grids(const std::vector<cv::Point2d>& p, const Eigen::MatrixXd& values, cv::Size size,
-                               const FieldGrid& grid, double smoothing) {
+// Kernel fields through the same points for several value columns at once: the fit is linear
+// in the values, so the system is factorised once and the kernel at the grid nodes evaluated
+// once. Returns one grid of node values per column, or nothing when the system is singular.
+std::vector<cv::Mat> kernel_grids(const std::vector<cv::Point2d>& p, const Eigen::MatrixXd& values, double scale,
+                                  const FieldGrid& grid, const FieldModel& model) {
   const int n = static_cast<int>(p.size());
+  const int m = model.terms();
   std::vector<cv::Mat> grids;
-  if (n < 3) return grids;
-  // Coordinates scaled to ~[0, 1] so the kernel matrix is well conditioned.
-  const double s = std::max(1.0, static_cast<double>(std::max(size.width, size.height)));
-  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(n + 3, n + 3);
-  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(n + 3, values.cols());
+  if (n < m) return grids;
+  // Coordinates divided by `scale` (~[0, 1]) so the system is well conditioned.
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(n + m, n + m);
+  Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(n + m, values.cols());
   for (int i = 0; i < n; ++i) {
     const cv::Point2d& pi = p[static_cast<std::size_t>(i)];
     for (int j = 0; j < n; ++j) {
-      const double dx = (pi.x - p[static_cast<std::size_t>(j)].x) / s, dy = (pi.y - p[static_cast<std::size_t>(j)].y) / s;
-      a(i, j) = tps_kernel(dx * dx + dy * dy);
+      const double dx = (pi.x - p[static_cast<std::size_t>(j)].x) / scale, dy = (pi.y - p[static_cast<std::size_t>(j)].y) / scale;
+      a(i, j) = model(dx * dx + dy * dy);
     }
-    a(i, i) += smoothing;
+    a(i, i) += model.smoothing;
     a(i, n) = a(n, i) = 1.0;
-    a(i, n + 1) = a(n + 1, i) = pi.x / s;
-    a(i, n + 2) = a(n + 2, i) = pi.y / s;
+    if (m == 3) {
+      a(i, n + 1) = a(n + 1, i) = pi.x / scale;
+      a(i, n + 2) = a(n + 2, i) = pi.y / scale;
+    }
     rhs.row(i) = values.row(i);
   }
   Eigen::FullPivLU<Eigen::MatrixXd> lu(a);
   if (!lu.isInvertible()) return grids;
   const Eigen::MatrixXd w = lu.solve(rhs);
   // Kernel at every node (one row per node), then all columns in one product.
-  Eigen::MatrixXd basis(static_cast<Eigen::Index>(grid.rows) * grid.cols, n + 3);
+  Eigen::MatrixXd basis(static_cast<Eigen::Index>(grid.rows) * grid.cols, n + m);
   for (int r = 0; r < grid.rows; ++r)
     for (int c = 0; c < grid.cols; ++c) {
       const Eigen::Index row = static_cast<Eigen::Index>(r) * grid.cols + c;
       const cv::Point2d q = grid.node(r, c);
-      const double x = q.x / s, y = q.y / s;
+      const double x = q.x / scale, y = q.y / scale;
       for (int i = 0; i < n; ++i) {
-        const double dx = x - p[static_cast<std::size_t>(i)].x / s, dy = y - p[static_cast<std::size_t>(i)].y / s;
-        basis(row, i) = tps_kernel(dx * dx + dy * dy);
+        const double dx = x - p[static_cast<std::size_t>(i)].x / scale, dy = y - p[static_cast<std::size_t>(i)].y / scale;
+        basis(row, i) = model(dx * dx + dy * dy);
       }
       basis(row, n) = 1.0;
-      basis(row, n + 1) = x;
-      basis(row, n + 2) = y;
+      if (m == 3) {
+        basis(row, n + 1) = x;
+        basis(row, n + 2) = y;
+      }
     }
   const Eigen::MatrixXd f = basis * w;
   for (Eigen::Index k = 0; k < f.cols(); ++k) {
@@ -180,12 +193,24 @@ cv::Mat upsample_grid(const cv::Mat& g, const FieldGrid& grid, cv::Rect roi, cv:
   return out;
 }
 
-// Fields for several value columns over `roi`: TPS, or inverse-distance weighting where TPS is
-// singular.
+// Fields for several value columns over `roi`: the options' kernel, or inverse-distance
+// weighting where its system is singular.
 std::vector<cv::Mat> interpolate_fields(const std::vector<cv::Point2d>& p, const Eigen::MatrixXd& values, cv::Size size,
                                         cv::Rect roi, const RegionOptions& o) {
   const FieldGrid grid(roi, std::max(o.grid_step_px, 1));
-  std::vector<cv::Mat> grids = tps_grids(p, values, size, grid, o.tps_smoothing);
+  const double scale = std::max(1.0, static_cast<double>(std::max(size.width, size.height)));
+  FieldModel model;
+  model.kind = o.kernel;
+  model.smoothing = o.kernel == FieldKernel::ThinPlate ? o.tps_smoothing : o.gaussian_smoothing;
+  std::vector<cv::Mat> grids;
+  if (o.kernel == FieldKernel::Gaussian) {
+    const double len = o.kernel_length_spacing * median_spacing(p) / scale;
+    if (len > 0) {
+      model.inv_two_len2 = 1.0 / (2.0 * len * len);
+      grids = kernel_grids(p, values, scale, grid, model);
+    }
+  } else if (p.size() >= 3)
+    grids = kernel_grids(p, values, scale, grid, model);
   std::vector<cv::Mat> out;
   for (int k = 0; k < values.cols(); ++k) {
     if (p.empty()) {
@@ -421,5 +446,7 @@ double dice(const cv::Mat& a, const cv::Mat& b) {
   cv::bitwise_and(a != 0, b != 0, both);
   return 2.0 * cv::countNonZero(both) / static_cast<double>(na + nb);
 }
+
+const char* to_string(FieldKernel k) { return k == FieldKernel::Gaussian ? "gaussian" : "thin_plate"; }
 
 }  // namespace palpation::stiffness

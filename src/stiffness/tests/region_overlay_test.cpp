@@ -94,11 +94,32 @@ TEST(Regions, PalpatedAreaIsTheDilatedHull) {
 TEST(Regions, InterpolationPassesThroughThePoints) {
   const std::vector<cv::Point2d> p = {{100, 100}, {300, 120}, {200, 300}, {420, 330}};
   const std::vector<double> v = {1, 5, 3, 2};
+  for (FieldKernel k : {FieldKernel::Gaussian, FieldKernel::ThinPlate}) {
+    RegionOptions o;
+    o.kernel = k;
+    o.tps_smoothing = 0;
+    o.gaussian_smoothing = 0;
+    o.grid_step_px = 1;
+    const cv::Mat f = interpolate_field(p, v, {640, 480}, o);
+    for (std::size_t i = 0; i < p.size(); ++i) EXPECT_NEAR(f.at<float>(cvRound(p[i].y), cvRound(p[i].x)), v[i], 1e-3) << to_string(k);
+  }
+}
+
+// Far from every press the Gaussian field returns to its constant mean instead of following a
+// trend, and with smoothing it does not pass exactly through the values.
+TEST(Regions, GaussianFieldIsLocalAndSmoothed) {
+  const std::vector<cv::Point2d> p = {{100, 100}, {200, 100}, {300, 100}, {100, 200}, {200, 200}, {300, 200}};
+  const std::vector<double> v = {1, 2, 3, 1, 2, 3};
   RegionOptions o;
-  o.tps_smoothing = 0;
   o.grid_step_px = 1;
-  const cv::Mat f = interpolate_field(p, v, {640, 480}, o);
-  for (std::size_t i = 0; i < p.size(); ++i) EXPECT_NEAR(f.at<float>(cvRound(p[i].y), cvRound(p[i].x)), v[i], 1e-3);
+  const cv::Mat g = interpolate_field(p, v, {640, 480}, o);
+  o.kernel = FieldKernel::ThinPlate;
+  const cv::Mat t = interpolate_field(p, v, {640, 480}, o);
+  EXPECT_NEAR(t.at<float>(150, 600), 6.0, 0.05);  // the thin plate extends the linear trend (v = x / 100)
+  EXPECT_GT(g.at<float>(150, 600), 1.0);          // the Gaussian field tends to the mean of the values
+  EXPECT_LT(g.at<float>(150, 600), 3.0);
+  EXPECT_GT(std::abs(g.at<float>(100, 300) - 3.0), 0.01);  // smoothed: not through the value
+  EXPECT_NEAR(g.at<float>(100, 300), 3.0, 0.5);
 }
 
 TEST(Dice, KnownOverlap) {

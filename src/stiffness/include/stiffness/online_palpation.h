@@ -75,7 +75,7 @@ struct OnlinePalpationOptions {
 // bench_online_palpation, docs/stiffness.md): an append that finalises a press takes ~2.4 ms
 // median at 11-20 points, ~3.4 ms at 21-30 and ~8 ms at 71-80: force statistics over the
 // history ~1.2 ms, the new press's segmentation and fits ~1 ms, regrouping (the contrast test's
-// nulls grow by one draw per sample) ~0.1 ms, and the regions, whose thin-plate field grows with
+// nulls grow by one draw per sample) ~0.1 ms, and the regions, whose kernel field grows with
 // the number of points. An append that finalises nothing: a few microseconds. finish() derives
 // the retained window again: about one offline analysis of it.
 //

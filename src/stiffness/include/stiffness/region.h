@@ -1,8 +1,9 @@
 #pragma once
 // Where the stiff tissue is on the image (thesis 2.5.2, Algorithm 3, fig. 2.28-2.29).
 //  - thesis_rectangle: the box spanned by the stiff points (Algorithm 3), kept for comparison;
-//  - estimate_regions: the per-point feature interpolated over the palpated area (thin-plate
-//    spline), thresholded half-way between the stiff and soft group means; each connected
+//  - estimate_regions: the per-point feature interpolated over the palpated area (a Gaussian
+//    kernel field a little shorter than the press spacing, or the thin-plate spline),
+//    thresholded half-way between the stiff and soft group means; each connected
 //    component is a region with polygon, area, centroid and supporting points. Stiff points
 //    with a soft point between them are separate lumps: a component that bridges several is
 //    re-divided with one field per lump (the others' stiff points counted as soft), so that no
@@ -17,7 +18,21 @@
 
 namespace palpation::stiffness {
 
+// The interpolant of the stiffness field between the presses.
+//  - Gaussian: kernel regression with a Gaussian covariance of length kernel_length_spacing x
+//    the median point spacing and a constant mean (simple kriging with a nugget). Each press
+//    acts within about one spacing; beyond the last stiff press the field falls back to the mean.
+//  - ThinPlate: the minimum-bending spline with a linear trend (the previous boundary). Its
+//    bumps spill over the stiff presses: on the variable-operator bench its regions came out
+//    12-30 % larger than the lumps (docs/stiffness.md, "Field kernel").
+enum class FieldKernel { Gaussian, ThinPlate };
+const char* to_string(FieldKernel k);
+
 struct RegionOptions {
+  FieldKernel kernel = FieldKernel::Gaussian;
+  double kernel_length_spacing = 0.7;  // Gaussian length scale = this * median point spacing
+  double gaussian_smoothing = 0.1;     // Gaussian nugget: tissue-scatter variance / field variance
+
   double hull_margin_spacing = 0.5;  // palpated area = convex hull dilated by this * median point spacing
   double min_hull_margin_px = 4.0;   // ... and at least this
   int grid_step_px = 4;              // the field is evaluated every this many pixels, then up-sampled bilinearly
@@ -57,9 +72,10 @@ std::optional<cv::Rect2d> thesis_rectangle(const std::vector<cv::Point2d>& point
 // The convex hull of the points dilated by the margin (CV_8U, 255 inside).
 cv::Mat palpated_area_mask(const std::vector<cv::Point2d>& points_px, cv::Size size, const RegionOptions& options = {});
 
-// Thin-plate spline through (points, values) evaluated on the image (CV_32F; at the nodes of a
-// grid_step_px grid, bilinear between them). Falls back to
-// inverse-distance weighting when the points are collinear or coincide.
+// The options' kernel field through (points, values) evaluated on the image (CV_32F; at the
+// nodes of a grid_step_px grid, bilinear between them); with zero smoothing it passes through
+// the values. Falls back to inverse-distance weighting when the system is singular (thin plate:
+// collinear or coincident points; Gaussian: coincident points without smoothing).
 cv::Mat interpolate_field(const std::vector<cv::Point2d>& points_px, const std::vector<double>& values, cv::Size size,
                           const RegionOptions& options = {});
 
