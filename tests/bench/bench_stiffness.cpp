@@ -6,6 +6,7 @@
 //                                            BENCH_SEED_BASE, BENCH_KERNEL (gaussian|thin_plate),
 //                                            BENCH_KERNEL_LENGTH, BENCH_GAUSSIAN_SMOOTHING,
 //                                            BENCH_TPS_SMOOTHING, BENCH_LEVEL, BENCH_SEPARATING,
+//                                            BENCH_HULL_MARGIN,
 //                                            BENCH_DEPTH_SPREAD select and vary it)
 //   bench_stiffness --dump FILE FIRST LAST [homogeneous|low]   per-session decision statistics
 //   bench_stiffness --points SHAPE PRESSES ERROR_N SEED [RATIO] every point beside the rig's truth
@@ -567,6 +568,7 @@ void variable_operator_section(int seeds, bool shapes_only) {
           if (const char* e = std::getenv("BENCH_KERNEL")) opt.region.kernel = std::string(e) == "thin_plate" ? st::FieldKernel::ThinPlate : st::FieldKernel::Gaussian;
           if (const char* e = std::getenv("BENCH_KERNEL_LENGTH")) opt.region.kernel_length_spacing = std::atof(e);
           if (const char* e = std::getenv("BENCH_GAUSSIAN_SMOOTHING")) opt.region.gaussian_smoothing = std::atof(e);
+          if (const char* e = std::getenv("BENCH_HULL_MARGIN")) opt.region.hull_margin_spacing = std::atof(e);
           const unsigned seed_base = std::getenv("BENCH_SEED_BASE") ? static_cast<unsigned>(std::atoi(std::getenv("BENCH_SEED_BASE"))) : base + 4000;
           score(from_variable_rig(shape, seed_base + static_cast<unsigned>(seed), presses, v), opt, s, tag.c_str());
         }
