@@ -40,6 +40,29 @@ double median_spacing(const std::vector<cv::Point2d>& p) {
   return nn[nn.size() / 2];
 }
 
+// The spacing of the pressed places, for the Gaussian field's length: the median distance to
+// the nearest other point, not counting points nearer than a quarter of sqrt(hull area / n) —
+// a press repeated at (nearly) the same place is the same place, and would otherwise shrink the
+// length to the repeat's offset and the field to spikes around the points.
+double place_spacing(const std::vector<cv::Point2d>& p) {
+  if (p.size() < 3) return median_spacing(p);
+  std::vector<cv::Point2f> pf(p.begin(), p.end()), hull;
+  cv::convexHull(pf, hull);
+  const double r_min = 0.25 * std::sqrt(std::max(0.0, cv::contourArea(hull)) / static_cast<double>(p.size()));
+  std::vector<double> nn;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    double best = HUGE_VAL;
+    for (std::size_t j = 0; j < p.size(); ++j) {
+      const double d = cv::norm(p[i] - p[j]);
+      if (j != i && d > r_min && d > 1e-9) best = std::min(best, d);
+    }
+    if (std::isfinite(best)) nn.push_back(best);
+  }
+  if (nn.empty()) return median_spacing(p);
+  std::nth_element(nn.begin(), nn.begin() + static_cast<long>(nn.size() / 2), nn.end());
+  return nn[nn.size() / 2];
+}
+
 double tps_kernel(double r2) { return r2 > 0 ? 0.5 * r2 * std::log(r2) : 0.0; }  // r^2 log r
 
 // One interpolant: its radial kernel of the squared distance (in scaled coordinates), the
@@ -204,7 +227,7 @@ std::vector<cv::Mat> interpolate_fields(const std::vector<cv::Point2d>& p, const
   model.smoothing = o.kernel == FieldKernel::ThinPlate ? o.tps_smoothing : o.gaussian_smoothing;
   std::vector<cv::Mat> grids;
   if (o.kernel == FieldKernel::Gaussian) {
-    const double len = o.kernel_length_spacing * median_spacing(p) / scale;
+    const double len = o.kernel_length_spacing * place_spacing(p) / scale;
     if (len > 0) {
       model.inv_two_len2 = 1.0 / (2.0 * len * len);
       grids = kernel_grids(p, values, scale, grid, model);

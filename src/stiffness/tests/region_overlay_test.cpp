@@ -55,6 +55,29 @@ TEST(Regions, OvalBoundaryFollowsTheInclusionBetterThanTheRectangle) {
   EXPECT_NEAR(est.regions[0].area_px, cv::countNonZero(mask), 0.3 * cv::countNonZero(mask));
 }
 
+// A surgeon who presses every place twice (the second press a pixel or two off, its value
+// scattered) gets the same region: the repeats do not shrink the Gaussian field's length.
+TEST(Regions, RepeatedPressesAtAPlaceGiveTheSameRegion) {
+  cv::Mat mask = cv::Mat::zeros(480, 640, CV_8U);
+  cv::ellipse(mask, cv::RotatedRect({300, 250}, {200, 120}, 30), 255, -1);
+  const auto once = grid(mask, 60);
+  GridCase twice = once;
+  for (std::size_t i = 0; i < once.px.size(); ++i) {
+    twice.px.push_back(once.px[i] + cv::Point2d(1.0 + 0.1 * static_cast<double>(i % 3), -1.0));
+    twice.depth.push_back(once.depth[i] * (i % 2 ? 1.03 : 0.97));
+  }
+  const auto g1 = group_points(once.depth, Feature::DepthAtTarget);
+  const auto g2 = group_points(twice.depth, Feature::DepthAtTarget);
+  ASSERT_TRUE(g1.contrast());
+  ASSERT_TRUE(g2.contrast());
+  const auto e1 = estimate_regions(once.px, once.depth, g1, mask.size());
+  const auto e2 = estimate_regions(twice.px, twice.depth, g2, mask.size());
+  ASSERT_EQ(e1.regions.size(), 1u);
+  ASSERT_EQ(e2.regions.size(), 1u);
+  EXPECT_GT(dice(e1.stiff_mask, e2.stiff_mask), 0.9);
+  EXPECT_GT(dice(e2.stiff_mask, mask), 0.75);
+}
+
 TEST(Regions, SeparateLumpsGiveSeparateRegions) {
   cv::Mat mask = cv::Mat::zeros(480, 640, CV_8U);
   cv::circle(mask, {180, 200}, 45, 255, -1);

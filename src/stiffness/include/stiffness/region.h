@@ -20,7 +20,7 @@ namespace palpation::stiffness {
 
 // The interpolant of the stiffness field between the presses.
 //  - Gaussian: kernel regression with a Gaussian covariance of length kernel_length_spacing x
-//    the median point spacing and a constant mean (simple kriging with a nugget). Each press
+//    the median spacing of the pressed places and a constant mean (simple kriging with a nugget). Each press
 //    acts within about one spacing; beyond the last stiff press the field falls back to the mean.
 //  - ThinPlate: the minimum-bending spline with a linear trend (the previous boundary). Its
 //    bumps spill over the stiff presses: on the variable-operator bench its regions came out
@@ -30,7 +30,8 @@ const char* to_string(FieldKernel k);
 
 struct RegionOptions {
   FieldKernel kernel = FieldKernel::Gaussian;
-  double kernel_length_spacing = 0.7;  // Gaussian length scale = this * median point spacing
+  double kernel_length_spacing = 0.7;  // Gaussian length scale = this * median spacing of the pressed places
+                                       // (repeated presses at one place count once)
   double gaussian_smoothing = 0.1;     // Gaussian nugget: tissue-scatter variance / field variance
 
   double hull_margin_spacing = 0.5;  // palpated area = convex hull dilated by this * median point spacing
