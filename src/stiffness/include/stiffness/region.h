@@ -20,8 +20,9 @@ namespace palpation::stiffness {
 
 // The interpolant of the stiffness field between the presses.
 //  - Gaussian: kernel regression with a Gaussian covariance of length kernel_length_spacing x
-//    the median spacing of the pressed places and a constant mean (ordinary kriging with a nugget). Each press
-//    acts within about one spacing; beyond the last stiff press the field falls back to the mean.
+//    the median spacing of the pressed places and a fitted constant mean (ordinary kriging with
+//    a nugget). Each press acts within about one spacing; beyond the last stiff press the field
+//    falls back to the mean.
 //  - ThinPlate: the minimum-bending spline with a linear trend (the previous boundary). Its
 //    bumps spill over the stiff presses: on the variable-operator bench its regions came out
 //    12-30 % larger than the lumps (docs/stiffness.md, "Field kernel").
