@@ -145,11 +145,13 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
   if (const char* e = std::getenv("BENCH_LP_ROT")) topt.reacquire_log_polar_max_rotation_change_deg = std::atof(e);
   if (const char* e = std::getenv("BENCH_RIGHT_PEAKS")) topt.reacquire_right_peaks = std::atoi(e);  // right alignment starts
   tracking::ToolTipTracker tracker(topt);
+  const char* dump_frame = std::getenv("BENCH_DUMP_FRAME");  // diagnostics: this frame to /tmp
+  const long long dump_k = dump_frame ? std::atoll(dump_frame) : -1;
   cv::Mat lb, rb, l, r;
   TrackStatus prev = TrackStatus::lost;
   for (std::int64_t k = 0; k < n; ++k) {
     rig.render(k, lb, rb);
-    if (const char* e = std::getenv("BENCH_DUMP_FRAME"); e && std::atoll(e) == k) {  // diagnostics
+    if (k == dump_k) {
       cv::Mat shown = lb.clone();
       const auto& t = truth[static_cast<std::size_t>(k)];
       cv::rectangle(shown, cv::Rect(cvRound(t.left_px.x) - 32, cvRound(t.left_px.y) - 32, 64, 64), cv::Scalar(0, 255, 0));
@@ -189,7 +191,8 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
         for (std::size_t i = 0; i < probe.tried.size(); ++i) {
           const auto& h = probe.tried[i];
           if (h.half_score > probe.tried[best].half_score) best = i;
-          const double d = std::hypot((h.pose.rotation_deg - truth_rot) / 8.0, std::log(h.pose.scale / tt.scale) / std::log(1.05));
+          const double d = std::hypot((h.pose.rotation_deg - truth_rot) / topt.reacquire_rotation_step_deg,
+                                      std::log(h.pose.scale / tt.scale) / std::log(topt.reacquire_scale_step));
           if (d < nearest_d) nearest_d = d, nearest = i;
         }
         auto describe = [&](std::size_t i) {

@@ -24,14 +24,16 @@ std::optional<cv::Rect2d> thesis_rectangle(const std::vector<cv::Point2d>& p, co
 
 namespace {
 
-double median_spacing(const std::vector<cv::Point2d>& p) {
+// Median over the points of the distance to the nearest other point farther than `r_min`
+// (coincident points never count); 0 when no point has such a neighbour.
+double median_nearest_distance(const std::vector<cv::Point2d>& p, double r_min) {
   std::vector<double> nn;
   for (std::size_t i = 0; i < p.size(); ++i) {
     double best = HUGE_VAL;
     for (std::size_t j = 0; j < p.size(); ++j)
       if (j != i) {
         const double d = cv::norm(p[i] - p[j]);
-        if (d > 1e-9) best = std::min(best, d);
+        if (d > 1e-9 && d > r_min) best = std::min(best, d);
       }
     if (std::isfinite(best)) nn.push_back(best);
   }
@@ -40,27 +42,19 @@ double median_spacing(const std::vector<cv::Point2d>& p) {
   return nn[nn.size() / 2];
 }
 
-// The spacing of the pressed places, for the Gaussian field's length: the median distance to
-// the nearest other point, not counting points nearer than a quarter of sqrt(hull area / n) —
-// a press repeated at (nearly) the same place is the same place, and would otherwise shrink the
-// length to the repeat's offset and the field to spikes around the points.
+double median_spacing(const std::vector<cv::Point2d>& p) { return median_nearest_distance(p, 0.0); }
+
+// The spacing of the pressed places, for the Gaussian field's length: the nearest-neighbour
+// median not counting points nearer than a quarter of sqrt(hull area / n) — a press repeated
+// at (nearly) the same place is the same place, and would otherwise shrink the length to the
+// repeat's offset and the field to spikes around the points.
 double place_spacing(const std::vector<cv::Point2d>& p) {
   if (p.size() < 3) return median_spacing(p);
   std::vector<cv::Point2f> pf(p.begin(), p.end()), hull;
   cv::convexHull(pf, hull);
   const double r_min = 0.25 * std::sqrt(std::max(0.0, cv::contourArea(hull)) / static_cast<double>(p.size()));
-  std::vector<double> nn;
-  for (std::size_t i = 0; i < p.size(); ++i) {
-    double best = HUGE_VAL;
-    for (std::size_t j = 0; j < p.size(); ++j) {
-      const double d = cv::norm(p[i] - p[j]);
-      if (j != i && d > r_min && d > 1e-9) best = std::min(best, d);
-    }
-    if (std::isfinite(best)) nn.push_back(best);
-  }
-  if (nn.empty()) return median_spacing(p);
-  std::nth_element(nn.begin(), nn.begin() + static_cast<long>(nn.size() / 2), nn.end());
-  return nn[nn.size() / 2];
+  const double spacing = median_nearest_distance(p, r_min);
+  return spacing > 0 ? spacing : median_spacing(p);
 }
 
 double tps_kernel(double r2) { return r2 > 0 ? 0.5 * r2 * std::log(r2) : 0.0; }  // r^2 log r
@@ -232,8 +226,9 @@ std::vector<cv::Mat> interpolate_fields(const std::vector<cv::Point2d>& p, const
       model.inv_two_len2 = 1.0 / (2.0 * len * len);
       grids = kernel_grids(p, values, scale, grid, model);
     }
-  } else if (p.size() >= 3)
-    grids = kernel_grids(p, values, scale, grid, model);
+  } else {
+    grids = kernel_grids(p, values, scale, grid, model);  // none for fewer than 3 points
+  }
   std::vector<cv::Mat> out;
   for (int k = 0; k < values.cols(); ++k) {
     if (p.empty()) {
