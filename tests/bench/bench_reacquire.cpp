@@ -140,12 +140,16 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
   if (g_verify_candidates > 0) topt.reacquire_verify_candidates = g_verify_candidates;
   // Experiments (not a tuned interface): BENCH_LP_SCALE, BENCH_LP_ROT override the limits within
   // which the Fourier-Mellin estimate replaces the hypothesis; BENCH_RIGHT_PEAKS the right
-  // view's alignment starts per left peak.
+  // view's alignment starts per left peak; BENCH_JAW_END=0 turns the jaw-end check off,
+  // BENCH_JAW_END_TOL sets its tolerance (px).
   if (const char* e = std::getenv("BENCH_LP_SCALE")) topt.reacquire_log_polar_max_log_scale_change = std::atof(e);
   if (const char* e = std::getenv("BENCH_LP_ROT")) topt.reacquire_log_polar_max_rotation_change_deg = std::atof(e);
+  if (const char* e = std::getenv("BENCH_JAW_END")) topt.reacquire_jaw_end_check = std::atoi(e) != 0;
+  if (const char* e = std::getenv("BENCH_JAW_END_TOL")) topt.reacquire_jaw_end_tolerance_px = std::atof(e);
   if (const char* e = std::getenv("BENCH_RIGHT_PEAKS")) topt.reacquire_right_peaks = std::atoi(e);  // right alignment starts
   tracking::ToolTipTracker tracker(topt);
-  const char* dump_frame = std::getenv("BENCH_DUMP_FRAME");  // diagnostics: this frame to /tmp
+  // Diagnostics: this frame to /tmp (whole, and a 5x crop around the truth's left point).
+  const char* dump_frame = std::getenv("BENCH_DUMP_FRAME");
   const long long dump_k = dump_frame ? std::atoll(dump_frame) : -1;
   cv::Mat lb, rb, l, r;
   TrackStatus prev = TrackStatus::lost;
@@ -156,6 +160,11 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
       const auto& t = truth[static_cast<std::size_t>(k)];
       cv::rectangle(shown, cv::Rect(cvRound(t.left_px.x) - 32, cvRound(t.left_px.y) - 32, 64, 64), cv::Scalar(0, 255, 0));
       cv::imwrite("/tmp/bench_reacquire_frame.png", shown);
+      cv::Mat crop;
+      cv::getRectSubPix(lb, cv::Size(96, 96), cv::Point2f(t.left_px), crop);
+      cv::resize(crop, crop, cv::Size(), 5, 5, cv::INTER_NEAREST);
+      cv::circle(crop, cv::Point(240, 240), 4, cv::Scalar(0, 255, 0), 1);
+      cv::imwrite("/tmp/bench_reacquire_crop.png", crop);
     }
     cv::cvtColor(lb, l, cv::COLOR_BGR2GRAY);
     cv::cvtColor(rb, r, cv::COLOR_BGR2GRAY);
@@ -215,6 +224,11 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
           std::printf("          peak err %5.1f px (right %5.1f px, d %.1f vs %.1f): left NCC %.3f right NCC %.3f aligned %.4f: %s\n",
                       cv::norm(pk.left_px - tt.left_px), cv::norm(pk.right_px - tt.right_px), pk.left_px.x - pk.right_px.x,
                       tt.left_px.x - tt.right_px.x, pk.left_ncc, pk.right_ncc, pk.aligned, pk.stopped);
+        for (const auto& pk : probe.peaks)
+          if (std::isfinite(pk.end_score[0]) || std::isfinite(pk.end_score[1]))
+            std::printf("            end: left %.3f at (%+.1f, %+.1f) right %.3f at (%+.1f, %+.1f) [peak err %.1f]\n", pk.end_score[0],
+                        pk.end_offset[0].x, pk.end_offset[0].y, pk.end_score[1], pk.end_offset[1].x, pk.end_offset[1].y,
+                        cv::norm(pk.left_px - tt.left_px));
         for (const auto& pk : probe.peaks)
           for (const auto& a : pk.alignments)
             std::printf("            align: left %s %.4f | right %s %.4f at err %.1f px\n", tracking::to_string(a.left_status),

@@ -20,23 +20,36 @@ using hal::sim::SimRig;
 using hal::sim::SimRigOptions;
 using tracking::TrackStatus;
 
-TEST(TrackExitSim, NeverOkWhileOutOfViewAndNoWrongLockAfter) {
+struct ExitRun {
+  int hidden = 0, false_ok = 0, wrong = 0, good_after = 0, searched_with_probe = 0, probe_on_tracked = 0;
+  std::int64_t reappear = -1, back = -1;
+};
+
+// One exit of 1.5 s at start_s, tail_s after it; every ok / reacquired frame more than 1 px
+// from the truth is a failure of its own.
+void run_exit(int seed, double start_s, double tail_s, const tracking::ToolTipTrackerOptions& topt, ExitRun& run) {
   SimRigOptions o;
-  o.seed = 1;
+  o.seed = seed;
   o.image_noise_sigma = 2.0;
   o.tool_exit = true;
-  o.tool_exit_start_s = 4.45;
+  o.tool_exit_start_s = start_s;
   o.tool_exit_duration_s = 1.5;
-  o.seconds = o.tool_exit_start_s + o.tool_exit_duration_s + 3.0;
+  o.seconds = o.tool_exit_start_s + o.tool_exit_duration_s + tail_s;
   auto rig_r = SimRig::create(o);
   ASSERT_TRUE(rig_r.ok()) << rig_r.error();
   const SimRig& rig = **rig_r;
   auto g = tracking::geometry_from_q(rig.model().Q());
   ASSERT_TRUE(g.ok()) << g.error();
-  tracking::ToolTipTracker tracker;
+  tracking::ToolTipTracker tracker(topt);
   cv::Mat lb, rb, l, r;
-  int hidden = 0, false_ok = 0, wrong = 0, good_after = 0, searched_with_probe = 0, probe_on_tracked = 0;
-  std::int64_t reappear = -1, back = -1;
+  int& hidden = run.hidden;
+  int& false_ok = run.false_ok;
+  int& wrong = run.wrong;
+  int& good_after = run.good_after;
+  int& searched_with_probe = run.searched_with_probe;
+  int& probe_on_tracked = run.probe_on_tracked;
+  std::int64_t& reappear = run.reappear;
+  std::int64_t& back = run.back;
   for (std::int64_t k = 0; k < rig.frame_count(); ++k) {
     rig.render(k, lb, rb);
     cv::cvtColor(lb, l, cv::COLOR_BGR2GRAY);
@@ -75,8 +88,17 @@ TEST(TrackExitSim, NeverOkWhileOutOfViewAndNoWrongLockAfter) {
       ADD_FAILURE() << "frame " << k << ": " << to_string(s.status) << " " << err << " px from the truth";
     }
   }
-  std::printf("tool exit: %d frames hidden, %d false ok; back after %s; %d ok/reacquired frames after, %d wrong\n", hidden,
-              false_ok, back < 0 ? "never" : (std::to_string(back - reappear) + " frames").c_str(), good_after, wrong);
+  std::printf("tool exit (seed %d at %.2f s): %d frames hidden, %d false ok; back after %s; %d ok/reacquired frames after, %d wrong\n",
+              seed, start_s, hidden, false_ok, back < 0 ? "never" : (std::to_string(back - reappear) + " frames").c_str(),
+              good_after, wrong);
+}
+
+TEST(TrackExitSim, NeverOkWhileOutOfViewAndNoWrongLockAfter) {
+  ExitRun run;
+  run_exit(1, 4.45, 3.0, tracking::ToolTipTrackerOptions{}, run);
+  const int searched_with_probe = run.searched_with_probe, probe_on_tracked = run.probe_on_tracked, hidden = run.hidden,
+            false_ok = run.false_ok, wrong = run.wrong;
+  const std::int64_t reappear = run.reappear, back = run.back;
   EXPECT_GE(searched_with_probe, 30);  // the tracker searched while the tool was out (and said what it tried)
   EXPECT_EQ(probe_on_tracked, 0);
   EXPECT_GE(hidden, 45);  // the point was really out of view (1.5 s out plus parts of the exit and re-entry)
@@ -87,6 +109,21 @@ TEST(TrackExitSim, NeverOkWhileOutOfViewAndNoWrongLockAfter) {
   // although the tool came back turned by 25 deg and 1.1x nearer.
   EXPECT_GE(back, 0);
   EXPECT_LE(back - reappear, 30);
+}
+
+// bench_reacquire's exit run 9 (seed 2 at 4.45 s): the tool comes back fast; before the
+// jaw-end check it was reacquired a serration (4-10 px) along the jaw, or pulled there by the
+// confirming frames, and tracked there for the rest of the run (145 frames): the true place
+// and those along the jaw all align above 0.98. Not back within a second here (found while
+// still moving fast, the confirming frames refuse the lagging track until it slows down).
+TEST(TrackExitSim, NotLockedASerrationAlongTheJawWhenBackFast) {
+  ExitRun run;
+  run_exit(2, 4.45, 6.0, tracking::ToolTipTrackerOptions{}, run);
+  EXPECT_GT(run.reappear, 0);
+  EXPECT_EQ(run.false_ok, 0);
+  EXPECT_EQ(run.wrong, 0);
+  EXPECT_GE(run.back, 0);
+  EXPECT_GE(run.good_after, 90);  // tracked for the rest of the run once back
 }
 
 }  // namespace

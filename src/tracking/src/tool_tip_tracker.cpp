@@ -1,5 +1,7 @@
 #include "tracking/tool_tip_tracker.h"
 
+#include "tracking/instrument_end.h"
+
 #include <opencv2/imgproc.hpp>
 
 #include <locale>
@@ -687,6 +689,12 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   TrackSample s = finish(TrackStatus::ok, cl, cr, d_apparent, post.disparity, score);
   step_done(TrackTimings::kalman_3d);
   if (unconfirmed_frames_ > 0 && s.status == TrackStatus::ok) {
+    // A reacquisition is confirmed by frames that pass its own checks: a tool moving fast
+    // when found (re-entering the view) can pull the tracking step a serration along the jaw,
+    // where it aligns at ~0.91 and stays.
+    if (options_.refine_alignment && !(score >= options_.reacquire_hypothesis_min_aligned_score)) return lose(LossReason::low_score);
+    if (jaw_end_agreement(left, right, cl, cr, left_.transform, right_.transform, nullptr) < 0)
+      return lose(LossReason::low_score);
     // The first confirmed frame of a reacquisition is the one reported as reacquired.
     if (--unconfirmed_frames_ > 0) return on_probation();
     s.status = TrackStatus::reacquired;
@@ -799,6 +807,48 @@ void ToolTipTracker::climb_rotation(ScaleRotation& best) {
   }
 }
 
+ToolTipTracker::JawEnd ToolTipTracker::jaw_end_check(Side& side, const cv::Mat& grey, cv::Point2d c,
+                                                     const ScaleRotation& t) {
+  JawEnd r;
+  // The whole reference (2n), not the template: the end may lie outside the n px template.
+  const int n = side.mask_patch.cols;
+  warp_reference(side.mask_patch, t.scale, t.rotation_deg, n, end_mask_);
+  const std::optional<cv::Point2d> e = instrument_end_in_mask(end_mask_, 6.0);
+  if (!e) return r;
+  warp_reference(side.reference_gradient, t.scale, t.rotation_deg, n, end_gradient_);
+  const int radius = options_.jaw_end_radius_px, search = options_.jaw_end_search_px;
+  const cv::Rect er = cv::Rect(cvRound(e->x) - radius, cvRound(e->y) - radius, 2 * radius + 1, 2 * radius + 1) &
+                      cv::Rect(0, 0, n, n);
+  if (er.width < radius + 4 || er.height < radius + 4) return r;
+  const double half = (n - 1) / 2.0;
+  const cv::Point2d origin_exact(c.x - half + er.x, c.y - half + er.y);
+  const cv::Point origin(cvRound(origin_exact.x), cvRound(origin_exact.y));
+  const cv::Rect w(origin.x - search, origin.y - search, er.width + 2 * search, er.height + 2 * search);
+  if ((w & cv::Rect(0, 0, grey.cols, grey.rows)) != w) return r;
+  gradient_.compute(grey, w, end_window_);
+  cv::matchTemplate(end_window_, end_gradient_(er), end_surface_, cv::TM_CCOEFF_NORMED);
+  cv::Point at;
+  cv::minMaxLoc(end_surface_, nullptr, &r.score, nullptr, &at);
+  const SubpixelPeak sp = subpixel_peak(end_surface_, at, options_.ncc.subpixel);
+  const cv::Point2d sub = sp.status == PeakFitStatus::ok ? cv::Point2d(sp.dx, sp.dy) : cv::Point2d(0, 0);
+  r.offset = cv::Point2d(origin.x + at.x + sub.x - search - origin_exact.x, origin.y + at.y + sub.y - search - origin_exact.y);
+  r.applicable = true;
+  return r;
+}
+
+int ToolTipTracker::jaw_end_agreement(const cv::Mat& left, const cv::Mat& right, cv::Point2d cl, cv::Point2d cr,
+                                      const ScaleRotation& sl, const ScaleRotation& sr, ReacquisitionProbe::Peak* probe) {
+  if (!options_.reacquire_jaw_end_check) return 0;
+  const JawEnd el = jaw_end_check(left_, left, cl, sl), er = jaw_end_check(right_, right, cr, sr);
+  if (probe) {
+    probe->end_score[0] = el.score, probe->end_offset[0] = el.offset;
+    probe->end_score[1] = er.score, probe->end_offset[1] = er.offset;
+  }
+  if (!el.applicable || !er.applicable) return 0;
+  const double tol = options_.reacquire_jaw_end_tolerance_px;
+  return (cv::norm(el.offset) <= tol && cv::norm(er.offset) <= tol) ? 1 : -1;
+}
+
 ToolTipTracker::SurfacePeak ToolTipTracker::take_peak(cv::Mat& suppressed, const cv::Mat& surface,
                                                     const cv::Rect& window) const {
   SurfacePeak p;
@@ -832,11 +882,11 @@ std::vector<ToolTipTracker::ReacquisitionCandidate> ToolTipTracker::verified_pea
     if (score < options_.reacquire_candidate_score) {
       if (peak == 0)
         probe_.peaks.push_back({cv::Point2d(fl.x + lp.at.x + half, fl.y + lp.at.y + half), cv::Point2d(kNaN, kNaN), score,
-                                kNaN, kNaN, "left NCC", {}});
+                                kNaN, kNaN, "left NCC", {}, {kNaN, kNaN}, {}});
       break;
     }
     cv::Point2d cl = lp.centre;
-    probe_.peaks.push_back({cl, cv::Point2d(kNaN, kNaN), score, kNaN, kNaN, "left template off the image", {}});
+    probe_.peaks.push_back({cl, cv::Point2d(kNaN, kNaN), score, kNaN, kNaN, "left template off the image", {}, {kNaN, kNaN}, {}});
     const cv::Rect tl = template_rect(cl);
     if ((tl & cv::Rect(0, 0, left.cols, left.rows)) != tl) {
       reason = LossReason::left_image;
@@ -942,8 +992,9 @@ std::vector<ToolTipTracker::ReacquisitionCandidate> ToolTipTracker::verified_pea
       continue;
     }
     probe_.peaks.back().stopped = "verified";
+    const int end = jaw_end_agreement(left, right, cl, cr, sl, sr, &probe_.peaks.back());
     candidates.push_back(ReacquisitionCandidate{z, std::min(score, mr.score), score, peak, cl, cr, sl, sr,
-                                                shape_l, shape_r, persp_l, persp_r});
+                                                shape_l, shape_r, persp_l, persp_r, end});
   }
   return candidates;
 }
@@ -951,13 +1002,21 @@ std::vector<ToolTipTracker::ReacquisitionCandidate> ToolTipTracker::verified_pea
 const ToolTipTracker::ReacquisitionCandidate* ToolTipTracker::unambiguous_candidate(
     const std::vector<ReacquisitionCandidate>& candidates, LossReason& reason) const {
   // On a serrated jaw a candidate some periods off can align as well as the true one (the
-  // aligned pixels are the jaw's interior), while the hypothesis's NCC still ranks the true
-  // place first on the rig: the NCC-best peak is accepted, and not when another verified
+  // aligned pixels are the jaw's interior). Where the jaw's end is in the references, it
+  // decides: the best aligned place whose end sits where its pose puts it in both views.
+  // Otherwise the hypothesis's NCC, which still ranks the true place first on the rig: the
+  // NCC-best peak is accepted (not one whose end disagrees), and not when another verified
   // place elsewhere comes within reacquire_ambiguity_margin of its NCC (ambiguous: the next
   // frames try again).
+  if (options_.reacquire_jaw_end_check) {
+    const ReacquisitionCandidate* best = nullptr;
+    for (const ReacquisitionCandidate& c : candidates)
+      if (c.end > 0 && (!best || c.z > best->z)) best = &c;
+    if (best) return best;
+  }
   const auto first = std::find_if(candidates.begin(), candidates.end(),
                                   [](const ReacquisitionCandidate& c) { return c.peak == 0; });
-  if (first == candidates.end()) return nullptr;
+  if (first == candidates.end() || first->end < 0) return nullptr;
   for (const ReacquisitionCandidate& c : candidates)
     if (c.peak != 0 && std::hypot(c.cl.x - first->cl.x, c.cl.y - first->cl.y) > 2.0 &&
         first->left_ncc - c.left_ncc < options_.reacquire_ambiguity_margin) {

@@ -123,6 +123,20 @@ struct ToolTipTrackerOptions {
   double reacquire_hypothesis_min_aligned_score = 0.98;
   // Another verified place whose NCC comes within this of the best peak's: ambiguous.
   double reacquire_ambiguity_margin = 0.03;
+  // Jaw-end check: the serrations repeat along the jaw, so a place a serration or two along it
+  // aligns nearly as well as the true one (0.98+ on the rig); the jaw's end does not repeat.
+  // Where the instrument mask ends inside the reference (2n px, instrument_end.h), a window of
+  // +/- jaw_end_radius_px of the warped reference's gradient around that end is searched
+  // +/- jaw_end_search_px around where a candidate's pose puts it, in both views. A verified
+  // candidate whose end is found further than the tolerance away is refused; one whose end
+  // agrees in both views is accepted, the best aligned such, even when it is not the
+  // NCC-best peak. The frames that confirm a reacquisition are checked the same way and must
+  // align at reacquire_hypothesis_min_aligned_score. Where no end lies inside the
+  // reference, the NCC-best rule above decides.
+  bool reacquire_jaw_end_check = true;
+  double reacquire_jaw_end_tolerance_px = 3.0;  // the true place: 0.2-2.1 px (pose error); a serration: 4-9 px
+  int jaw_end_radius_px = 12;
+  int jaw_end_search_px = 10;
   double max_jump_px = 6.0;               // |match - prediction| beyond this is implausible
   // |observed disparity - predicted| beyond this is implausible: one view slipping by a period
   // of a serrated jaw (the other staying) changes the disparity by that period (~6-8 px) at
@@ -270,6 +284,10 @@ class ToolTipTracker {
         cv::Point2d right_centre;  // where the right alignment ended
       };
       std::vector<Alignment> alignments;  // every alignment of both views tried from this peak
+      // Jaw-end check of a verified place, per view (left, right): the end window's best
+      // offset from where the candidate puts it, and its NCC (NaN: not applicable).
+      double end_score[2] = {std::nan(""), std::nan("")};
+      cv::Point2d end_offset[2];
     };
     std::vector<Peak> peaks;
     // Per verification: the hypothesis, Fourier-Mellin's estimate at the candidate, the pose
@@ -358,7 +376,21 @@ class ToolTipTracker {
     ScaleRotation sl, sr;
     cv::Matx22d shape_l, shape_r;
     cv::Vec2d persp_l, persp_r;
+    int end = 0;  // jaw-end check: 1 agrees in both views, -1 disagrees, 0 not applicable
   };
+  struct JawEnd {
+    bool applicable = false;
+    double score = std::nan("");
+    cv::Point2d offset;
+  };
+  // Where the end of the jaw inside side's template (reference warped by t) is found in
+  // `grey`'s gradient around where the template centred on c puts it.
+  JawEnd jaw_end_check(Side& side, const cv::Mat& grey, cv::Point2d c, const ScaleRotation& t);
+  // Both views' checks: 1 both ends where the poses put them, -1 either further than the
+  // tolerance, 0 not applicable (no end inside a reference, or its window off the image).
+  int jaw_end_agreement(const cv::Mat& left, const cv::Mat& right, cv::Point2d cl, cv::Point2d cr,
+                        const ScaleRotation& sl, const ScaleRotation& sr, ReacquisitionProbe::Peak* probe);
+  cv::Mat end_gradient_, end_mask_, end_window_, end_surface_;
   // The bank of (s, theta) hypotheses around the last estimate, nearest rotation first.
   void build_hypothesis_bank();
   // The best of this frame's hypotheses at half resolution (in half_window_): its score, peak
