@@ -6,8 +6,8 @@
 
 namespace palpation::tracking {
 
-void DisparityKalman::reset(double x_left, double y, double disparity) {
-  x_ << x_left, y, disparity, 0, 0, 0;
+void DisparityKalman::reset(double x_left, double y, double disparity, double vx, double vy, double vd) {
+  x_ << x_left, y, disparity, vx, vy, vd;
   p_.setZero();
   const double sp = options_.position_sigma_px, sd = options_.disparity_sigma_px, sv = options_.initial_velocity_sigma_px_s;
   p_.diagonal() << sp * sp, sp * sp, sd * sd, sv * sv, sv * sv, sv * sv;

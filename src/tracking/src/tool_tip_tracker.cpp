@@ -534,6 +534,7 @@ Result<TrackSample> ToolTipTracker::initialize(const cv::Mat& left, const cv::Ma
   kalman_.reset(click.x, click.y, d_refined);
   initialised_ = true;
   unconfirmed_frames_ = 0;
+  since_adopted_s_ = HUGE_VAL;
   lost_ = false;
   const double score = initial_match_.method == InitialMatchMethod::gradient_ncc     ? initial_match_.gradient_score
                        : initial_match_.method == InitialMatchMethod::intensity_zncc ? initial_match_.intensity_score
@@ -589,6 +590,7 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
       left.empty())
     return lose(LossReason::none);
   since_good_s_ += dt_s;
+  since_adopted_s_ += dt_s;
   if (lost_) return reacquire(left, right);
 
   // Windows around the Kalman prediction.
@@ -928,6 +930,16 @@ std::vector<ToolTipTracker::ReacquisitionCandidate> ToolTipTracker::verified_pea
         const cv::Rect trc = template_rect(rp.centre);
         if ((trc & cv::Rect(0, 0, right.cols, right.rows)) == trc) right_starts.push_back(rp.centre);
       }
+      // And the disparity before the loss: where every row peak sits a serration off, the
+      // tool's depth has changed little (bench_reacquire --trace: this start aligned the true
+      // place at 0.999 where the row peaks' gave 0.930). A look-alike it may converge to is
+      // left to the jaw-end check.
+      const cv::Point2d at_last_disparity(cl.x - d_last, cl.y);
+      const cv::Rect tld = template_rect(at_last_disparity);
+      bool near_a_start = false;
+      for (const cv::Point2d& p : right_starts) near_a_start = near_a_start || cv::norm(p - at_last_disparity) < 1.5;
+      if (options_.reacquire_jaw_end_check && !near_a_start && (tld & cv::Rect(0, 0, right.cols, right.rows)) == tld)
+        right_starts.push_back(at_last_disparity);
     }
     ScaleRotation sl = best, sr = hr;
     double z = std::min(score, mr.score);
@@ -1049,7 +1061,15 @@ TrackSample ToolTipTracker::adopt_candidate(const cv::Mat& left, const cv::Mat& 
   const PhaseShift ps = disparity_correlator_.correlate(left(tl), left_.template_mask, right(tr), right_.template_mask);
   const double d_apparent = (tl.x - tr.x) - ps.shift.x;
   const bool has_apparent = std::abs(d_apparent - d_observed) <= options_.max_disparity_disagreement_px;
-  kalman_.reset(cl.x, cl.y, d_observed);
+  if (since_adopted_s_ > 0.0 && since_adopted_s_ <= options_.reacquire_velocity_window_s) {
+    const double t = since_adopted_s_;
+    kalman_.reset(cl.x, cl.y, d_observed, (cl.x - last_adopted_.x) / t, (cl.y - last_adopted_.y) / t,
+                  (d_observed - last_adopted_.z) / t);
+  } else {
+    kalman_.reset(cl.x, cl.y, d_observed);
+  }
+  last_adopted_ = cv::Point3d(cl.x, cl.y, d_observed);
+  since_adopted_s_ = 0.0;
   const DisparityState post = kalman_.correct({cl.x, cl.y, d_observed, d_apparent, has_apparent});
   TrackSample r = finish(TrackStatus::reacquired, cl, cr, d_apparent, post.disparity,
                          options_.refine_alignment ? kept.z : kept.ncc);

@@ -67,5 +67,18 @@ TEST(DisparityKalman, MissingApparentDisparityUsesTheObservedOne) {
   EXPECT_NEAR(kf.state().disparity, 52, 0.05);
 }
 
+// A reacquisition found twice in a row starts moving (ToolTipTracker::adopt_candidate): the
+// first prediction is already a frame along, not at the last position.
+TEST(DisparityKalman, ResetWithAVelocityPredictsAlongIt) {
+  DisparityKalman kf;
+  kf.reset(100, 50, 70, 300, -150, 6);
+  const DisparityState prior = kf.predict(1.0 / 30);
+  EXPECT_NEAR(prior.x_left, 110, 1e-9);
+  EXPECT_NEAR(prior.y, 45, 1e-9);
+  EXPECT_NEAR(prior.disparity, 70.2, 1e-9);
+  kf.reset(100, 50, 70);  // at rest again
+  EXPECT_NEAR(kf.predict(1.0 / 30).x_left, 100, 1e-9);
+}
+
 }  // namespace
 }  // namespace palpation::tracking

@@ -38,7 +38,8 @@ struct DisparityState {
 class DisparityKalman {
  public:
   explicit DisparityKalman(const DisparityKalmanOptions& options = {}) : options_(options) {}
-  void reset(double x_left, double y, double disparity);
+  // Starts at this state, moving at (vx, vy, vd) px/s (with initial_velocity_sigma_px_s).
+  void reset(double x_left, double y, double disparity, double vx = 0.0, double vy = 0.0, double vd = 0.0);
   bool initialised() const { return initialised_; }
   // Time update by dt_s; returns the prior (the centre of the next search windows).
   DisparityState predict(double dt_s);

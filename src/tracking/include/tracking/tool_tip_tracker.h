@@ -26,6 +26,7 @@
 #include <opencv2/core.hpp>
 
 #include <array>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -134,6 +135,11 @@ struct ToolTipTrackerOptions {
   // align at reacquire_hypothesis_min_aligned_score. Where no end lies inside the
   // reference, the NCC-best rule above decides.
   bool reacquire_jaw_end_check = true;
+  // A candidate adopted within this time of the previous adoption (whose confirmation failed)
+  // starts the Kalman filter moving at the velocity between the two: a tool found while it
+  // moves fast (re-entering the view, 8-10 px per frame) is otherwise lost by the tracking
+  // step's jump limit on the next frame, and found again, frame after frame. 0: off.
+  double reacquire_velocity_window_s = 0.1;
   double reacquire_jaw_end_tolerance_px = 3.0;  // the true place: 0.2-2.1 px (pose error); a serration: 4-9 px
   int jaw_end_radius_px = 12;
   int jaw_end_search_px = 10;
@@ -461,6 +467,9 @@ class ToolTipTracker {
   int unconfirmed_frames_ = 0;           // > 0: tracking a reacquisition candidate on probation
   cv::Mat search_gradient_, half_window_, half_template_, half_surface_;
   double since_good_s_ = 0.0;
+  // The last adopted reacquisition candidate (x_l, y, d) and the time since.
+  cv::Point3d last_adopted_;
+  double since_adopted_s_ = HUGE_VAL;
   ReacquisitionProbe probe_;
   ScaleRotation last_log_polar_;
   AlignmentResult last_alignment_[2];
