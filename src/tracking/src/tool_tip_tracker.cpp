@@ -815,7 +815,8 @@ ToolTipTracker::JawEnd ToolTipTracker::jaw_end_check(Side& side, const cv::Mat& 
   // The whole reference (2n), not the template: the end may lie outside the n px template.
   const int n = side.mask_patch.cols;
   warp_reference(side.mask_patch, t.scale, t.rotation_deg, n, end_mask_);
-  const std::optional<cv::Point2d> e = instrument_end_in_mask(end_mask_, 6.0);
+  constexpr double kEndInsidePx = 6.0;  // an end nearer the reference's border may be cut by it
+  const std::optional<cv::Point2d> e = instrument_end_in_mask(end_mask_, kEndInsidePx);
   if (!e) return r;
   warp_reference(side.reference_gradient, t.scale, t.rotation_deg, n, end_gradient_);
   const int radius = options_.jaw_end_radius_px, search = options_.jaw_end_search_px;
