@@ -113,8 +113,9 @@ struct ToolTipTrackerOptions {
   // peaks, and each is verified: both views aligned, the right from the row's gradient NCC
   // peaks (up to reacquire_right_peaks, within reacquire_right_peak_margin of the best; the
   // serrations repeat along the row). On a serrated jaw a place some periods off can align as
-  // well as the true one, so only the NCC-best peak is accepted, and not when another verified
-  // place is within reacquire_ambiguity_margin of its NCC.
+  // well as the true one: the jaw-end check below decides where it applies; otherwise only the
+  // NCC-best peak is accepted, and not when another verified place is within
+  // reacquire_ambiguity_margin of its NCC.
   int reacquire_verify_margin_px = 12;
   int reacquire_verify_peaks = 3;
   int reacquire_right_peaks = 3;
@@ -135,14 +136,15 @@ struct ToolTipTrackerOptions {
   // align at reacquire_hypothesis_min_aligned_score. Where no end lies inside the
   // reference, the NCC-best rule above decides.
   bool reacquire_jaw_end_check = true;
-  // A candidate adopted within this time of the previous adoption (whose confirmation failed)
-  // starts the Kalman filter moving at the velocity between the two: a tool found while it
-  // moves fast (re-entering the view, 8-10 px per frame) is otherwise lost by the tracking
-  // step's jump limit on the next frame, and found again, frame after frame. 0: off.
-  double reacquire_velocity_window_s = 0.1;
   double reacquire_jaw_end_tolerance_px = 3.0;  // the true place: 0.2-2.1 px (pose error); a serration: 4-9 px
   int jaw_end_radius_px = 12;
   int jaw_end_search_px = 10;
+  // A candidate adopted within this time of the previous adoption (typically one whose
+  // confirming frames failed) starts the Kalman filter moving at the velocity between the two:
+  // a tool found while it moves fast (re-entering the view, 8-10 px per frame) is otherwise
+  // lost by the tracking step's jump limit on the next frame, and found again, frame after
+  // frame. 0: off.
+  double reacquire_velocity_window_s = 0.1;
   double max_jump_px = 6.0;               // |match - prediction| beyond this is implausible
   // |observed disparity - predicted| beyond this is implausible: one view slipping by a period
   // of a serrated jaw (the other staying) changes the disparity by that period (~6-8 px) at
