@@ -27,7 +27,7 @@ struct ExitRun {
 
 // One exit of 1.5 s at start_s, tail_s after it; every ok / reacquired frame more than 1 px
 // from the truth is a failure of its own.
-void run_exit(int seed, double start_s, double tail_s, const tracking::ToolTipTrackerOptions& topt, ExitRun& run) {
+void run_exit(int seed, double start_s, double tail_s, ExitRun& run) {
   SimRigOptions o;
   o.seed = seed;
   o.image_noise_sigma = 2.0;
@@ -40,16 +40,8 @@ void run_exit(int seed, double start_s, double tail_s, const tracking::ToolTipTr
   const SimRig& rig = **rig_r;
   auto g = tracking::geometry_from_q(rig.model().Q());
   ASSERT_TRUE(g.ok()) << g.error();
-  tracking::ToolTipTracker tracker(topt);
+  tracking::ToolTipTracker tracker;
   cv::Mat lb, rb, l, r;
-  int& hidden = run.hidden;
-  int& false_ok = run.false_ok;
-  int& wrong = run.wrong;
-  int& good_after = run.good_after;
-  int& searched_with_probe = run.searched_with_probe;
-  int& probe_on_tracked = run.probe_on_tracked;
-  std::int64_t& reappear = run.reappear;
-  std::int64_t& back = run.back;
   for (std::int64_t k = 0; k < rig.frame_count(); ++k) {
     rig.render(k, lb, rb);
     cv::cvtColor(lb, l, cv::COLOR_BGR2GRAY);
@@ -67,48 +59,45 @@ void run_exit(int seed, double start_s, double tail_s, const tracking::ToolTipTr
     // The diagnostics of the search (bench_reacquire --trace): filled on a frame searched
     // while lost, at most the frame's hypotheses; empty on a tracked frame.
     const auto& probe = tracker.last_reacquisition();
-    if (k > 0 && s.status == TrackStatus::ok) probe_on_tracked += !probe.tried.empty();
+    if (k > 0 && s.status == TrackStatus::ok) run.probe_on_tracked += !probe.tried.empty();
     if (!probe.tried.empty()) {
-      ++searched_with_probe;
+      ++run.searched_with_probe;
       EXPECT_LE(static_cast<int>(probe.tried.size()), tracker.options().reacquire_hypotheses_per_frame);
       for (const auto& v : probe.verified) EXPECT_LT(v.first, probe.tried.size());
     }
     if (!tt.visible) {
-      ++hidden;
-      false_ok += good;
+      ++run.hidden;
+      run.false_ok += good;
       continue;
     }
-    if (hidden > 0 && reappear < 0) reappear = k;
-    if (!good || reappear < 0) continue;
-    if (back < 0) back = k;
-    ++good_after;
+    if (run.hidden > 0 && run.reappear < 0) run.reappear = k;
+    if (!good || run.reappear < 0) continue;
+    if (run.back < 0) run.back = k;
+    ++run.good_after;
     const double err = std::max(cv::norm(s.left_px - tt.left_px), cv::norm(s.right_px - tt.right_px));
     if (!(err <= 1.0)) {
-      ++wrong;
+      ++run.wrong;
       ADD_FAILURE() << "frame " << k << ": " << to_string(s.status) << " " << err << " px from the truth";
     }
   }
   std::printf("tool exit (seed %d at %.2f s): %d frames hidden, %d false ok; back after %s; %d ok/reacquired frames after, %d wrong\n",
-              seed, start_s, hidden, false_ok, back < 0 ? "never" : (std::to_string(back - reappear) + " frames").c_str(),
-              good_after, wrong);
+              seed, start_s, run.hidden, run.false_ok, run.back < 0 ? "never" : (std::to_string(run.back - run.reappear) + " frames").c_str(),
+              run.good_after, run.wrong);
 }
 
 TEST(TrackExitSim, NeverOkWhileOutOfViewAndNoWrongLockAfter) {
   ExitRun run;
-  run_exit(1, 4.45, 3.0, tracking::ToolTipTrackerOptions{}, run);
-  const int searched_with_probe = run.searched_with_probe, probe_on_tracked = run.probe_on_tracked, hidden = run.hidden,
-            false_ok = run.false_ok, wrong = run.wrong;
-  const std::int64_t reappear = run.reappear, back = run.back;
-  EXPECT_GE(searched_with_probe, 30);  // the tracker searched while the tool was out (and said what it tried)
-  EXPECT_EQ(probe_on_tracked, 0);
-  EXPECT_GE(hidden, 45);  // the point was really out of view (1.5 s out plus parts of the exit and re-entry)
-  EXPECT_GT(reappear, 0);
-  EXPECT_EQ(false_ok, 0);
-  EXPECT_EQ(wrong, 0);
+  run_exit(1, 4.45, 3.0, run);
+  EXPECT_GE(run.searched_with_probe, 30);  // the tracker searched while the tool was out (and said what it tried)
+  EXPECT_EQ(run.probe_on_tracked, 0);
+  EXPECT_GE(run.hidden, 45);  // the point was really out of view (1.5 s out plus parts of the exit and re-entry)
+  EXPECT_GT(run.reappear, 0);
+  EXPECT_EQ(run.false_ok, 0);
+  EXPECT_EQ(run.wrong, 0);
   // Back within the second (30 pairs; 12 measured here, the confirmation included),
   // although the tool came back turned by 25 deg and 1.1x nearer.
-  EXPECT_GE(back, 0);
-  EXPECT_LE(back - reappear, 30);
+  EXPECT_GE(run.back, 0);
+  EXPECT_LE(run.back - run.reappear, 30);
 }
 
 // bench_reacquire's exit run 9 (seed 2 at 4.45 s): the tool comes back fast; before the
@@ -118,7 +107,7 @@ TEST(TrackExitSim, NeverOkWhileOutOfViewAndNoWrongLockAfter) {
 // still moving fast, the confirming frames refuse the lagging track until it slows down).
 TEST(TrackExitSim, NotLockedASerrationAlongTheJawWhenBackFast) {
   ExitRun run;
-  run_exit(2, 4.45, 6.0, tracking::ToolTipTrackerOptions{}, run);
+  run_exit(2, 4.45, 6.0, run);
   EXPECT_GT(run.reappear, 0);
   EXPECT_EQ(run.false_ok, 0);
   EXPECT_EQ(run.wrong, 0);
