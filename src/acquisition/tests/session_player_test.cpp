@@ -73,10 +73,6 @@ bool wait_for(const std::function<bool()>& done, double seconds = 10.0) {
   return done();
 }
 
-bool same_pixels(const cv::Mat& a, const cv::Mat& b) {
-  return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0;
-}
-
 TEST(SessionPlayer, AsFastDeliversEveryPairInOrderPixelExactWithItsForceFirst) {
   const std::string dir = make_session("s");
   SessionPlayerOptions o;
@@ -94,8 +90,8 @@ TEST(SessionPlayer, AsFastDeliversEveryPairInOrderPixelExactWithItsForceFirst) {
   for (int i = 0; i < kPairs; ++i) {
     const auto& pair = seen.pairs[static_cast<std::size_t>(i)];
     EXPECT_EQ(pair.index, i);
-    EXPECT_TRUE(same_pixels(pair.left.image, ht::synthetic_image(i, hal::SourceId::Left))) << i;
-    EXPECT_TRUE(same_pixels(pair.right.image, ht::synthetic_image(i, hal::SourceId::Right))) << i;
+    EXPECT_TRUE(ht::same_pixels(pair.left.image, ht::synthetic_image(i, hal::SourceId::Left))) << i;
+    EXPECT_TRUE(ht::same_pixels(pair.right.image, ht::synthetic_image(i, hal::SourceId::Right))) << i;
     EXPECT_DOUBLE_EQ(pair.left.time_s, i / 30.0);
     ASSERT_TRUE(pair.force.has_value());
     EXPECT_EQ(pair.force->serial, *(*session)->frames()[static_cast<std::size_t>(i)].force_serial);

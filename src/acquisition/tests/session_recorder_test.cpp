@@ -36,10 +36,6 @@ std::string read_text(const std::string& path) {
   return s.str();
 }
 
-bool same_pixels(const cv::Mat& a, const cv::Mat& b) {
-  return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0;
-}
-
 // Feeds pairs 0..n-1 with their 1 kHz force, as a capture session would.
 void feed(SessionRecorder& r, int n, std::uint64_t& serial) {
   for (int i = 0; i < n; ++i) {
@@ -85,8 +81,8 @@ TEST(SessionRecorder, WritesEveryPairAndSamplePixelExactWithAnnotationsAndEvents
     auto l = left.read(i);
     auto rr = right.read(i);
     ASSERT_TRUE(l && rr);
-    EXPECT_TRUE(same_pixels(*l, ht::synthetic_image(i, hal::SourceId::Left))) << i;
-    EXPECT_TRUE(same_pixels(*rr, ht::synthetic_image(i, hal::SourceId::Right))) << i;
+    EXPECT_TRUE(ht::same_pixels(*l, ht::synthetic_image(i, hal::SourceId::Left))) << i;
+    EXPECT_TRUE(ht::same_pixels(*rr, ht::synthetic_image(i, hal::SourceId::Right))) << i;
   }
   ASSERT_EQ((*s)->metadata().templates.size(), 1u);
   EXPECT_EQ((*s)->metadata().templates[0].frame, 10);

@@ -1,6 +1,8 @@
 // I-MON USB spectrometer behind hal::ForceSensor (hal/imon_sensor.h).
 #include <hal/imon_sensor.h>
 
+#include "device_time.h"
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -16,10 +18,6 @@ namespace palpation::hal {
 namespace {
 
 using Steady = std::chrono::steady_clock;
-
-Steady::time_point after(double s) {
-  return Steady::now() + std::chrono::duration_cast<Steady::duration>(std::chrono::duration<double>(std::clamp(s, 0.0, 3600.0)));
-}
 
 // Why an exchange failed: the port (with its fault), or the device's answer.
 struct ExchangeError {
@@ -70,7 +68,7 @@ struct ImonForceSensor::Impl {
   }
 
   bool sleep_unless_stopped(double s) {
-    const auto end = after(s);
+    const auto end = steady_deadline_after(s);
     while (!stop.load()) {
       const auto now = Steady::now();
       if (now >= end) return true;
@@ -82,7 +80,7 @@ struct ImonForceSensor::Impl {
   // Waits for the next reply of the kind expected (the command, if any, already sent).
   bool await(imon::Expect what, double timeout_s, imon::Reply& reply, ExchangeError& err) {
     reader.expect(what);
-    const auto deadline = after(timeout_s);
+    const auto deadline = steady_deadline_after(timeout_s);
     std::uint8_t buf[8192];
     for (;;) {
       const bool got = reader.next(reply);
@@ -347,7 +345,7 @@ Result<std::vector<ForceSample>> ImonForceSensor::read(double timeout_s) {
   std::unique_lock<std::mutex> lock(i.m);
   if (!i.open) return R::failure(i.o.name + ": force sensor not open");
   const double t = std::isfinite(timeout_s) ? std::clamp(timeout_s, 0.0, 3600.0) : 0.0;
-  i.cv.wait_until(lock, after(t), [&] { return !i.queue.empty() || !i.open; });
+  i.cv.wait_until(lock, steady_deadline_after(t), [&] { return !i.queue.empty() || !i.open; });
   if (i.queue.empty()) {
     if (!i.stats.connected)
       return R::failure(i.stats.last_problem.empty() ? i.o.name + ": device not connected, retrying" : i.stats.last_problem);

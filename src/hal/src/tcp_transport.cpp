@@ -12,6 +12,8 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include "device_time.h"
+
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
@@ -36,11 +38,6 @@ int wait_fd(int fd, short events, Steady::time_point deadline) {
   }
 }
 
-Steady::time_point after(double s) {
-  const double t = std::isfinite(s) ? std::clamp(s, 0.0, 3600.0) : 0.0;
-  return Steady::now() + std::chrono::duration_cast<Steady::duration>(std::chrono::duration<double>(t));
-}
-
 std::string errno_text(int e) { return std::strerror(e); }
 
 class TcpTransport final : public ByteTransport {
@@ -57,7 +54,7 @@ class TcpTransport final : public ByteTransport {
     // (getaddrinfo can block on DNS; numeric addresses, the usual for an interrogator, do not.)
     const int gai = ::getaddrinfo(host.c_str(), std::to_string(port).c_str(), &hints, &found);
     if (gai != 0 || found == nullptr) return Status::failure(where + ": cannot resolve host: " + ::gai_strerror(gai));
-    const auto deadline = after(timeout_s);
+    const auto deadline = steady_deadline_after(timeout_s);
     std::string last_error = "no address";
     for (addrinfo* a = found; a != nullptr; a = a->ai_next) {
       const int fd = ::socket(a->ai_family, a->ai_socktype | SOCK_NONBLOCK | SOCK_CLOEXEC, a->ai_protocol);
@@ -97,7 +94,7 @@ class TcpTransport final : public ByteTransport {
 
   Status write_all(const std::uint8_t* data, std::size_t n, double timeout_s) override {
     if (fd_ < 0) return Status::failure("not connected");
-    const auto deadline = after(timeout_s);
+    const auto deadline = steady_deadline_after(timeout_s);
     std::size_t done = 0;
     while (done < n) {
       const ssize_t w = ::send(fd_, data + done, n - done, MSG_NOSIGNAL);
@@ -122,7 +119,7 @@ class TcpTransport final : public ByteTransport {
   Result<std::size_t> read_some(std::uint8_t* buffer, std::size_t capacity, double timeout_s) override {
     using R = Result<std::size_t>;
     if (fd_ < 0) return R::failure("not connected");
-    const auto deadline = after(timeout_s);
+    const auto deadline = steady_deadline_after(timeout_s);
     for (;;) {
       const ssize_t r = ::recv(fd_, buffer, capacity, 0);
       if (r > 0) return static_cast<std::size_t>(r);

@@ -2,6 +2,8 @@
 // in libusb_backend.cpp; this file has no libusb call.
 #include <hal/usb_serial_transport.h>
 
+#include "device_time.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -117,9 +119,6 @@ Result<BaudDivisor> baud_divisor(int baud) {
 
 namespace {
 using Steady = std::chrono::steady_clock;
-Steady::time_point after(double s) {
-  return Steady::now() + std::chrono::duration_cast<Steady::duration>(std::chrono::duration<double>(std::clamp(s, 0.0, 3600.0)));
-}
 }  // namespace
 
 struct FtdiSerialPort::Impl {
@@ -266,7 +265,7 @@ UsbResult<bool> FtdiSerialPort::open() {
 UsbResult<bool> FtdiSerialPort::write_all(const std::uint8_t* data, std::size_t n, double timeout_s) {
   Impl& i = *impl_;
   if (!i.handle) return UsbResult<bool>::failure(UsbFault::NoDevice, i.name() + ": not open");
-  const auto deadline = after(timeout_s);
+  const auto deadline = steady_deadline_after(timeout_s);
   std::size_t done = 0;
   while (done < n) {
     const double left = std::chrono::duration<double>(deadline - Steady::now()).count();
@@ -286,7 +285,7 @@ UsbResult<std::size_t> FtdiSerialPort::read_some(std::uint8_t* buffer, std::size
   Impl& i = *impl_;
   std::unique_lock<std::mutex> lock(i.m);
   if (!i.open) return R::failure(UsbFault::NoDevice, i.name() + ": not open");
-  i.cv.wait_until(lock, after(timeout_s), [&] { return !i.rx.empty() || i.pending || !i.open; });
+  i.cv.wait_until(lock, steady_deadline_after(timeout_s), [&] { return !i.rx.empty() || i.pending || !i.open; });
   if (!i.rx.empty()) {
     const std::size_t n = std::min(capacity, i.rx.size());
     std::copy_n(i.rx.begin(), n, buffer);

@@ -33,6 +33,11 @@ inline std::string scratch_dir(const std::string& name) {
   return p.string();
 }
 
+// Same size, type and every pixel.
+inline bool same_pixels(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0;
+}
+
 // A textured image unique to (frame, eye): noise plus a moving square and the frame number.
 inline cv::Mat synthetic_image(int frame, SourceId eye, int width = 96, int height = 64, bool color = true) {
   cv::Mat img(height, width, color ? CV_8UC3 : CV_8UC1);

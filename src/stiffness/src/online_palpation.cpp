@@ -1,5 +1,7 @@
 #include "stiffness/online_palpation.h"
 
+#include <core/numbers.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -10,7 +12,7 @@ namespace palpation::stiffness {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-const double kNaN = std::nan("");
+using numbers::kNaN;
 
 // Between finalisations the trigger's statistics are refreshed this often: they only decide
 // when to look, so they may be a few seconds old (each refresh is a pass over the history).
@@ -28,8 +30,7 @@ constexpr double kCandidateFraction = 0.8;
 // those finalise_presses uses); starting a little early costs at most a retry.
 constexpr double kQuietMarginSigma = 1.0;
 
-bool finite_point(const cv::Point3d& p) { return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z); }
-bool finite_point(const cv::Point2d& p) { return std::isfinite(p.x) && std::isfinite(p.y); }
+using numbers::finite_point;
 
 }  // namespace
 

@@ -16,8 +16,7 @@
 namespace palpation::stiffness {
 namespace {
 
-bool finite_point(const cv::Point3d& p) { return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z); }
-bool finite_point(const cv::Point2d& p) { return std::isfinite(p.x) && std::isfinite(p.y); }
+using numbers::finite_point;
 
 // Not a number is data here (a lost FBG peak, a lost track), so it is kept as NaN.
 double parse_number(std::string_view s) {

@@ -1,12 +1,14 @@
 #include "surface/motion_analysis.h"
 
+#include <core/numbers.h>
+
 #include <algorithm>
 #include <cmath>
 
 namespace palpation::surface {
 
 namespace {
-constexpr double kTwoPi = 6.283185307179586476925286766559;
+using numbers::kTwoPi;
 
 // Linear interpolation over non-finite samples (ends: nearest finite value).
 std::vector<double> fill_gaps(const std::vector<double>& x, int& finite) {

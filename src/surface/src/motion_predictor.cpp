@@ -9,7 +9,7 @@
 namespace palpation::surface {
 
 namespace {
-constexpr double kTwoPi = 6.283185307179586476925286766559;
+using numbers::kTwoPi;
 bool positive(double v) { return std::isfinite(v) && v > 0.0; }
 }  // namespace
 

@@ -12,8 +12,7 @@
 namespace palpation::surface {
 
 namespace {
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-bool finite(const cv::Point2d& p) { return std::isfinite(p.x) && std::isfinite(p.y); }
+using numbers::kNaN;
 }  // namespace
 
 Result<std::vector<TemplatePair>> parse_pairs(const std::string& text, int count) {
@@ -46,7 +45,7 @@ std::vector<double> lateral_strain(const std::vector<cv::Point2d>& a, const std:
   std::vector<double> eps(n, kNaN);
   double ds0 = kNaN;
   for (std::size_t i = 0; i < n; ++i) {
-    if (!finite(a[i]) || !finite(b[i])) continue;
+    if (!numbers::finite_point(a[i]) || !numbers::finite_point(b[i])) continue;
     const double ds = cv::norm(a[i] - b[i]);
     if (!std::isfinite(ds0)) {
       if (!(ds > 0.0)) continue;

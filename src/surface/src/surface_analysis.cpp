@@ -1,12 +1,14 @@
 #include "surface/surface_analysis.h"
 
+#include <core/numbers.h>
+
 #include <cmath>
 #include <limits>
 
 namespace palpation::surface {
 
 namespace {
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+using numbers::kNaN;
 
 // Prediction errors of one predictor on one axis: the predicted inter-frame displacement
 // (forecast - previous measured position) against the measured one, after the warm-up.

@@ -15,14 +15,13 @@
 namespace palpation::surface {
 
 namespace {
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+using numbers::kNaN;
 const cv::Point2d kNoPoint(kNaN, kNaN);
 
 std::string point_text(cv::Point2d p) {
   return "(" + numbers::format_fixed(p.x, 1) + "," + numbers::format_fixed(p.y, 1) + ")";
 }
 
-bool finite(cv::Point2d p) { return std::isfinite(p.x) && std::isfinite(p.y); }
 
 // Square window of side `side` centred on `centre`, clipped to the image.
 cv::Rect window_around(cv::Point2d centre, int side, cv::Size image) {
@@ -160,7 +159,7 @@ long long SurfaceTracker::frame() const { return impl_->frame; }
 Status SurfaceTracker::check_template(const cv::Mat& grey, cv::Point2d c) const {
   const auto& o = impl_->options;
   if (grey.empty() || grey.type() != CV_8UC1) return Status::failure("needs a grey 8-bit image");
-  if (!finite(c)) return Status::failure("not a number");
+  if (!numbers::finite_point(c)) return Status::failure("not a number");
   const int n = o.template_size_px;
   const double half = (n - 1) / 2.0;
   const int margin = o.gradient.margin();
@@ -197,7 +196,7 @@ Result<std::vector<TemplateSample>> SurfaceTracker::initialize(const cv::Mat& gr
   for (std::size_t i = 0; i < clicks.size(); ++i) {
     const cv::Point2d c = clicks[i];
     const std::string name = "template " + std::to_string(i) + " at " + point_text(c);
-    if (!finite(c)) return R::failure(name + ": not a number");
+    if (!numbers::finite_point(c)) return R::failure(name + ": not a number");
     if (Status ok = check_template(grey, c); !ok) return R::failure(name + ": " + ok.error());
     for (std::size_t j = 0; j < i; ++j)
       if (cv::norm(clicks[j] - c) < o.min_separation_px)
@@ -273,7 +272,7 @@ TemplateSample SurfaceTracker::Impl::step(Template& t, const cv::Mat& grey, Scra
   cv::Point2d centre = t.lost ? t.last_good : o.predictor == PredictorKind::bmflc ? s.predicted_bmflc_px
                                           : o.predictor == PredictorKind::constant_velocity ? s.predicted_cv_px
                                                                                            : t.position;
-  if (!finite(centre)) centre = t.last_good;
+  if (!numbers::finite_point(centre)) centre = t.last_good;
   s.predicted_px = centre;
   // Search: the predicted window, widened while the score stays low.
   int side = t.lost ? std::min(o.max_window_px, static_cast<int>(std::lround(o.window_px * o.widen_factor))) : o.window_px;
@@ -303,7 +302,7 @@ TemplateSample SurfaceTracker::Impl::step(Template& t, const cv::Mat& grey, Scra
   }
   double scale = t.scale, rotation = t.rotation_deg;
   cv::Matx22d shape = tracking::linear_of(t.scale, t.rotation_deg);
-  if (finite(found)) {
+  if (numbers::finite_point(found)) {
     const cv::Rect trect(static_cast<int>(std::lround(found.x - half)), static_cast<int>(std::lround(found.y - half)), n, n);
     if ((trect & cv::Rect(0, 0, grey.cols, grey.rows)) != trect) {
       found = kNoPoint, reason = LossReason::left_image;
@@ -315,7 +314,7 @@ TemplateSample SurfaceTracker::Impl::step(Template& t, const cv::Mat& grey, Scra
         found = kNoPoint, reason = LossReason::low_texture;
     }
   }
-  if (finite(found) && o.refine_alignment) {
+  if (numbers::finite_point(found) && o.refine_alignment) {
     // Joint refinement of position, scale and rotation (inverse-compositional, similarity).
     const tracking::AlignmentResult a = t.aligner.align(grey, found, t.shape);
     if (a.usable() && a.zncc >= o.min_aligned_score) {
@@ -331,7 +330,7 @@ TemplateSample SurfaceTracker::Impl::step(Template& t, const cv::Mat& grey, Scra
       found = kNoPoint, reason = LossReason::low_score;
       score = a.zncc;
     }
-  } else if (finite(found) && o.log_polar_every_frames > 0 &&
+  } else if (numbers::finite_point(found) && o.log_polar_every_frames > 0 &&
              (t.index + static_cast<int>(frame)) % o.log_polar_every_frames == 0) {
     // Fourier-Mellin update (eq. 2.9-2.10), one pass from the last estimate.
     cv::getRectSubPix(grey, cv::Size(n, n), found, t.current_patch, CV_32F);
@@ -341,9 +340,9 @@ TemplateSample SurfaceTracker::Impl::step(Template& t, const cv::Mat& grey, Scra
     const tracking::ScaleRotation sr = t.log_polar.estimate(t.current_patch, prior, 1);
     if (std::isfinite(sr.scale) && std::isfinite(sr.rotation_deg)) scale = sr.scale, rotation = sr.rotation_deg;
   }
-  if (finite(found) && (scale < o.min_scale || scale > o.max_scale)) found = kNoPoint, reason = LossReason::bad_transform;
+  if (numbers::finite_point(found) && (scale < o.min_scale || scale > o.max_scale)) found = kNoPoint, reason = LossReason::bad_transform;
   s.score = score;
-  if (!finite(found)) {
+  if (!numbers::finite_point(found)) {
     s.status = TrackStatus::lost;
     s.reason = reason;
     s.position_px = kNoPoint;

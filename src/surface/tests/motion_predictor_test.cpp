@@ -1,4 +1,5 @@
 // BMFLC Kalman (thesis eq. 3.3-3.17) and the constant-velocity baseline on synthetic motion.
+#include <core/numbers.h>
 #include <surface/motion_predictor.h>
 
 #include <gtest/gtest.h>
@@ -10,7 +11,7 @@
 using namespace palpation::surface;
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
+using palpation::numbers::kPi;
 
 // Position of a point moving like a lung (breathing 0.25 Hz with its harmonic, heart 1.6 Hz), px.
 cv::Point2d lung_like(double t) {

@@ -1,4 +1,5 @@
 // Strain (eq. 3.18), swing, scan-line pairs, damping map; Welch PSD and its peaks.
+#include <core/numbers.h>
 #include <surface/motion_analysis.h>
 #include <surface/strain.h>
 
@@ -9,7 +10,7 @@
 using namespace palpation::surface;
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
+using palpation::numbers::kPi;
 }
 
 TEST(Strain, Eq318RelativeToTheFirstTrackedFrame) {

@@ -1,4 +1,5 @@
 // Multi-template surface tracker on a synthetic texture moved by a known sub-pixel motion.
+#include <core/numbers.h>
 #include <surface/surface_tracker.h>
 
 #include <gtest/gtest.h>
@@ -11,7 +12,7 @@
 using namespace palpation::surface;
 
 namespace {
-constexpr double kPi = 3.14159265358979323846;
+using palpation::numbers::kPi;
 
 cv::Mat texture(int w, int h) {
   cv::Mat base(h, w, CV_32F);

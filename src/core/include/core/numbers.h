@@ -11,8 +11,31 @@
 #include <string>
 #include <string_view>
 #include <system_error>
+#include <limits>
+#include <type_traits>
 
 namespace palpation::numbers {
+
+inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+inline constexpr double kPi = 3.14159265358979323846;
+inline constexpr double kTwoPi = 2.0 * kPi;
+
+namespace detail {
+template <class P, class = void>
+struct has_z : std::false_type {};
+template <class P>
+struct has_z<P, std::void_t<decltype(std::declval<P>().z)>> : std::true_type {};
+}  // namespace detail
+
+// Every coordinate of a 2-D or 3-D point (members x, y and maybe z: cv::Point2d, cv::Point3d)
+// is finite; a point with a NaN coordinate means "not measured".
+template <class Point>
+bool finite_point(const Point& p) {
+  if constexpr (detail::has_z<Point>::value)
+    return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z);
+  else
+    return std::isfinite(p.x) && std::isfinite(p.y);
+}
 
 // The whole text is one finite number in C syntax ("0.5", "-1e-3", "12"): no blanks, no '+',
 // no "nan"/"inf", nothing after it. Out of double range is refused.

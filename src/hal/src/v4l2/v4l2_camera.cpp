@@ -3,6 +3,9 @@
 #include <hal/v4l2_camera.h>
 
 #include "v4l2_util.h"
+#include "../device_time.h"
+
+#include <core/numbers.h>
 
 #include <fcntl.h>
 #include <poll.h>
@@ -15,9 +18,7 @@
 #include <cmath>
 #include <cstring>
 #include <ctime>
-#include <locale>
 #include <mutex>
-#include <sstream>
 
 namespace palpation::hal {
 
@@ -25,19 +26,6 @@ using v4l2::errno_text;
 using v4l2::xioctl;
 
 namespace {
-
-double thread_cpu_s() {
-  timespec ts{};
-  ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
-
-std::string num(double v) {
-  std::ostringstream os;
-  os.imbue(std::locale::classic());
-  os << v;
-  return os.str();
-}
 
 bool uncompressed(std::uint32_t f) {
   return f == V4L2_PIX_FMT_BGR24 || f == V4L2_PIX_FMT_RGB24 || f == V4L2_PIX_FMT_YUYV;
@@ -356,7 +344,7 @@ struct V4l2Camera::Impl {
     if (SysResult r = xioctl(*sys, fd, VIDIOC_STREAMON, &type, &retries_local); !r.ok()) {
       if (r.err == ENOSPC)
         return fail(at(path) + "not enough USB bandwidth to stream " + fourcc_text(fourcc) + " " + std::to_string(width) + "x" +
-                    std::to_string(height) + " @ " + num(fps) +
+                    std::to_string(height) + " @ " + numbers::format_general(fps) +
                     " Hz (ENOSPC on VIDIOC_STREAMON): two grabbers on one USB bus? Plug them into ports of different "
                     "host controllers (lsusb -t shows the buses) or lower the size or rate");
       if (r.err == EBUSY) return fail(busy_text(path));
@@ -365,7 +353,7 @@ struct V4l2Camera::Impl {
     streaming = true;
     have_seq = false;
     rebase = last_index >= 0;
-    const std::string fmt = fourcc_text(fourcc) + " " + std::to_string(width) + "x" + std::to_string(height) + " @ " + num(fps) +
+    const std::string fmt = fourcc_text(fourcc) + " " + std::to_string(width) + "x" + std::to_string(height) + " @ " + numbers::format_general(fps) +
                             " Hz, " + std::to_string(rb.count) + " buffers";
     with_stats([&](V4l2Stats& s) { s.format = fmt; });
     {
@@ -570,8 +558,8 @@ struct V4l2Camera::Impl {
       }
       if (sys->monotonic_now_s() >= deadline - 1e-7) {
         with_stats([](V4l2Stats& s) { ++s.timeouts; });
-        return R::failure(name + ": timeout after " + num(t) + " s waiting for a frame (" + fourcc_text(fourcc) + " " +
-                          std::to_string(width) + "x" + std::to_string(height) + " @ " + num(fps) + " Hz)");
+        return R::failure(name + ": timeout after " + numbers::format_general(t) + " s waiting for a frame (" + fourcc_text(fourcc) + " " +
+                          std::to_string(width) + "x" + std::to_string(height) + " @ " + numbers::format_general(fps) + " Hz)");
       }
     }
   }

@@ -3,6 +3,10 @@
 // owned by the handle that allocated it; formats cannot change while buffers exist).
 #include <hal/v4l2_emulator.h>
 
+#include "../device_time.h"
+
+#include <core/numbers.h>
+
 #include <fcntl.h>
 #include <linux/videodev2.h>
 #include <poll.h>
@@ -37,12 +41,6 @@ constexpr int kShiftPerFrame = 4;
 double real_monotonic_s() {
   timespec ts{};
   ::clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
-
-double thread_cpu_s() {
-  timespec ts{};
-  ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
@@ -91,13 +89,6 @@ void bgr_to_yuv(const cv::Vec3b& p, double& y, double& u, double& v) {
 }
 
 std::uint8_t clamp8(double v) { return static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L)); }
-
-std::string num(double v) {
-  std::ostringstream os;
-  os.imbue(std::locale::classic());
-  os << v;
-  return os.str();
-}
 
 }  // namespace
 
@@ -1008,7 +999,7 @@ Result<EmulatorDeviceName> parse_v4l2_emulator_name(const std::string& name, int
       return bad("unknown option '" + key + "'");
     }
   }
-  if (g.replug_at_s >= 0 && g.unplug_at_s < 0) return bad("replug=" + num(g.replug_at_s) + " without unplug=S");
+  if (g.replug_at_s >= 0 && g.unplug_at_s < 0) return bad("replug=" + numbers::format_general(g.replug_at_s) + " without unplug=S");
   if (g.replug_at_s >= 0 && g.replug_at_s <= g.unplug_at_s) return bad("replug must come after unplug");
   if (g.signal_at_s >= 0 && (g.no_signal_at_s < 0 || g.signal_at_s <= g.no_signal_at_s))
     return bad("signal=S must come after nosignal=S");
