@@ -145,6 +145,7 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
   if (const char* e = std::getenv("BENCH_LP_SCALE")) topt.reacquire_log_polar_max_log_scale_change = std::atof(e);
   if (const char* e = std::getenv("BENCH_LP_ROT")) topt.reacquire_log_polar_max_rotation_change_deg = std::atof(e);
   if (const char* e = std::getenv("BENCH_JAW_END")) topt.reacquire_jaw_end_check = std::atoi(e) != 0;
+  if (const char* e = std::getenv("BENCH_JAW_END_STEP")) topt.jaw_end_check_min_step_px = std::atof(e);
   if (const char* e = std::getenv("BENCH_JAW_END_TOL")) topt.reacquire_jaw_end_tolerance_px = std::atof(e);
   if (const char* e = std::getenv("BENCH_RIGHT_PEAKS")) topt.reacquire_right_peaks = std::atoi(e);  // right alignment starts
   tracking::ToolTipTracker tracker(topt);

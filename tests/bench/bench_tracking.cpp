@@ -22,6 +22,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <functional>
 #include <string>
 #include <vector>
@@ -135,7 +136,10 @@ int main() {
   std::vector<double> share(TrackTimings::count, 0.0);
   double share_total = 0;
   for (int run = 0; run < 2; ++run) {
-    ToolTipTracker tracker;
+    ToolTipTrackerOptions topt;
+    // BENCH_JAW_END_STEP=D: ToolTipTrackerOptions::jaw_end_check_min_step_px (0: off), for A/B runs.
+    if (const char* e = std::getenv("BENCH_JAW_END_STEP")) topt.jaw_end_check_min_step_px = std::atof(e);
+    ToolTipTracker tracker(topt);
     tracker.set_profiling_clock(run == 0 ? &clock : nullptr);
     auto init = tracker.initialize(left[0], right[0], pose_at(0).left_px, g);
     if (!init.ok()) {

@@ -115,5 +115,46 @@ TEST(TrackExitSim, NotLockedASerrationAlongTheJawWhenBackFast) {
   EXPECT_GE(run.good_after, 90);  // tracked for the rest of the run once back
 }
 
+// Issue 10, part 1 (a refusal only where no consistent match exists). In the rig's seed-2 run
+// of bench_reacquire with the exit at 3.0 s, SGBM and the grey patches all put the click's
+// coarse right match one serration (~8 px) off on the jaw; the gradient NCC's true peak then
+// lies on the fine window's edge, and the intensity and aligned matches find the look-alike,
+// whose right patch matches back 8 px from the click: initialize() refused the click. The
+// coarse match moved back by that offset gives the true match.
+TEST(TrackExitSim, StartsWhereEveryCoarseRightMatchIsASerrationOff) {
+  SimRigOptions o;
+  o.seed = 2;
+  o.image_noise_sigma = 2.0;
+  o.tool_exit = true;
+  o.tool_exit_start_s = 3.0;
+  o.tool_exit_duration_s = 1.5;
+  o.seconds = 3.0 + 1.5 + 6.0;
+  auto rig_r = SimRig::create(o);
+  ASSERT_TRUE(rig_r.ok()) << rig_r.error();
+  const SimRig& rig = **rig_r;
+  auto g = tracking::geometry_from_q(rig.model().Q());
+  ASSERT_TRUE(g.ok()) << g.error();
+  cv::Mat lb, rb, l, r;
+  rig.render(0, lb, rb);
+  cv::cvtColor(lb, l, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(rb, r, cv::COLOR_BGR2GRAY);
+  const hal::sim::ToolTruth tt = rig.tool_truth(0.0);
+
+  tracking::ToolTipTrackerOptions without;
+  without.initial_period_shift = false;
+  tracking::ToolTipTracker refusing(without);
+  const auto refused = refusing.initialize(l, r, tt.left_px, *g, lb);
+  ASSERT_FALSE(refused.ok()) << "the case this test is about no longer arises";
+  EXPECT_NE(refused.error().find("match back"), std::string::npos) << refused.error();
+
+  tracking::ToolTipTracker tracker;
+  const auto init = tracker.initialize(l, r, tt.left_px, *g, lb);
+  ASSERT_TRUE(init.ok()) << init.error();
+  EXPECT_NEAR(std::abs(tracker.initial_match().period_shift_px), 8.0, 2.0);
+  EXPECT_LE(tracker.initial_match().left_right_error_px, tracker.options().max_left_right_error_px);
+  EXPECT_LT(cv::norm(init->right_px - tt.right_px), 0.5) << init->right_px << " truth " << tt.right_px;
+  EXPECT_LT(cv::norm(init->left_px - tt.left_px), 0.5);
+}
+
 }  // namespace
 }  // namespace palpation

@@ -32,15 +32,18 @@ LogPolarRegistration::LogPolarRegistration(const LogPolarOptions& options) : opt
   correlator_ = PhaseCorrelator(cv::Size(options.radii, options.angles), options.correlation);
 }
 
-void warp_reference(const cv::Mat& reference_patch, double scale, double rotation_deg, int out_size, cv::Mat& out) {
-  const double c_in = (reference_patch.cols - 1) / 2.0;
+cv::Matx23d reference_warp_matrix(double scale, double rotation_deg, int in_size, int out_size) {
+  const double c_in = (in_size - 1) / 2.0;
   const double c_out = (out_size - 1) / 2.0;
-  cv::Matx23d m;
   const double a = scale * std::cos(rotation_deg * CV_PI / 180.0);
   const double b = scale * std::sin(rotation_deg * CV_PI / 180.0);
   // getRotationMatrix2D's convention (counter-clockwise on screen), centre c_in -> c_out.
-  m = cv::Matx23d(a, b, c_out - a * c_in - b * c_in,  //
-                  -b, a, c_out + b * c_in - a * c_in);
+  return cv::Matx23d(a, b, c_out - a * c_in - b * c_in,  //
+                     -b, a, c_out + b * c_in - a * c_in);
+}
+
+void warp_reference(const cv::Mat& reference_patch, double scale, double rotation_deg, int out_size, cv::Mat& out) {
+  const cv::Matx23d m = reference_warp_matrix(scale, rotation_deg, reference_patch.cols, out_size);
   cv::warpAffine(reference_patch, out, m, cv::Size(out_size, out_size), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
 }
 

@@ -14,6 +14,7 @@ namespace palpation::tracking {
 
 namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kEndInsidePx = 6.0;  // an instrument end nearer the reference's border may be cut by it
 }
 
 const char* to_string(TrackStatus s) {
@@ -262,7 +263,7 @@ void mask_outside_image(cv::Mat& mask, cv::Point2d c, cv::Size size) {
 }  // namespace
 
 Result<cv::Point2d> ToolTipTracker::match_right(const cv::Mat& left, const cv::Mat& right, cv::Point2d click,
-                                                cv::Point2d coarse, const std::string& where) {
+                                                cv::Point2d coarse, const std::string& where, bool must_match_back) {
   const int n = options_.template_size;
   const double half = (n - 1) / 2.0;
   const int rows = options_.row_tolerance_px + 1;
@@ -295,8 +296,12 @@ Result<cv::Point2d> ToolTipTracker::match_right(const cv::Mat& left, const cv::M
       im.left_right_error_px = std::numeric_limits<double>::infinity();
       return false;
     }
-    im.left_right_error_px = std::hypot(back.x + b.position.x + half - click.x, back.y + b.position.y + half - click.y);
-    return im.left_right_error_px <= options_.max_left_right_error_px;
+    const cv::Point2d back_px(back.x + b.position.x + half, back.y + b.position.y + half);
+    im.left_right_error_px = cv::norm(back_px - click);
+    const bool came_back = im.left_right_error_px <= options_.max_left_right_error_px;
+    if (!came_back && b.score >= options_.initial_min_intensity_score && !std::isfinite(back_miss_.offset_px))
+      back_miss_ = BackMatchMiss{c, back_px.x - click.x};
+    return came_back;
   };
   // 1. Masked gradient NCC (thesis eq. 2.13), the method the tracking uses.
   gradient_.compute(right, fine, right_.window_gradient);
@@ -309,7 +314,7 @@ Result<cv::Point2d> ToolTipTracker::match_right(const cv::Mat& left, const cv::M
   if (g.found) c = cv::Point2d(fine.x + g.position.x + half, fine.y + g.position.y + half);
   im.gradient_score = g.score;
   // A match found only along the row (degenerate 2-D peak) must also come back to the click.
-  if (g.found && g.score >= options_.min_score && (g2.found || consistent(c))) {
+  if (g.found && g.score >= options_.min_score && ((g2.found && !must_match_back) || consistent(c))) {
     im.method = InitialMatchMethod::gradient_ncc;
     return c;
   }
@@ -443,10 +448,25 @@ void ToolTipTracker::clip_mask_to_image(cv::Point2d centre, cv::Size image_size)
 Result<cv::Point2d> ToolTipTracker::fine_right_match(const cv::Mat& left, const cv::Mat& right, cv::Point2d click,
                                                      const std::vector<cv::Point2d>& coarse, const std::string& where) {
   // The first coarse position whose fine match holds; the error of the first otherwise.
+  back_miss_ = BackMatchMiss{};
   Result<cv::Point2d> matched = match_right(left, right, click, coarse[0], where);
   for (std::size_t i = 1; i < coarse.size() && !matched.ok(); ++i) {
     Result<cv::Point2d> other = match_right(left, right, click, coarse[i], where);
     if (other.ok()) matched = other;
+  }
+  if (!matched.ok() && options_.initial_period_shift && std::isfinite(back_miss_.offset_px)) {
+    // The look-alike's right patch matched back a period away from the click, so the true match
+    // is that period away from the look-alike, on the other side (options_.initial_period_shift);
+    // whichever method matches there must come back to the click.
+    const InitialMatch refused = initial_match_;
+    const cv::Point2d shifted(back_miss_.right_px.x - back_miss_.offset_px, back_miss_.right_px.y);
+    Result<cv::Point2d> other = match_right(left, right, click, shifted, where, true);
+    if (other.ok()) {
+      matched = other;
+      initial_match_.period_shift_px = -back_miss_.offset_px;
+    } else {
+      initial_match_ = refused;  // the scores of the refusal reported
+    }
   }
   if (!matched.ok()) return matched;
   cv::Point2d right_centre = *matched;
@@ -470,7 +490,13 @@ void ToolTipTracker::set_stereo_references(const cv::Mat& right, cv::Point2d rig
   set_reference(right_, right, right_centre);
   clip_mask_to_image(right_centre, right.size());
   left_.mask_patch.copyTo(right_.mask_patch);
+  // The jaw-end check maps this end by each pose (a similarity maps the mask's extreme along
+  // its axis to the warped mask's), instead of warping and searching the whole mask each time.
+  // Both sides share the mask (copied above), so the end is found once.
+  const std::optional<cv::Point2d> end = instrument_end_in_mask(left_.mask_patch, kEndInsidePx);
   for (Side* side : {&left_, &right_}) {
+    side->has_reference_end = end.has_value();
+    side->reference_end = end.value_or(cv::Point2d());
     side->log_polar.set_reference(side->reference_grey, side->mask_patch);
     if (options_.refine_alignment) side->aligner.set_reference(side->reference_grey, side->mask_patch);
   }
@@ -680,6 +706,13 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   // periodic jaw) is left out of the fusion; the matches themselves must share the row.
   if (std::abs(cl.y - cr.y) > options_.max_row_difference_px) return lose(LossReason::stereo_inconsistent);
   if (std::abs(d_observed - prior.disparity) > options_.max_disparity_jump_px) return lose(LossReason::implausible_jump);
+  // The jaw's end: on a fast frame (jaw_end_check_min_step_px) and on the frames confirming a
+  // reacquisition (below), computed once for both.
+  const bool confirming = unconfirmed_frames_ > 0;
+  const bool fast = left_.has_reference_end && options_.jaw_end_check_min_step_px > 0.0 &&
+                    cv::norm(cl - last_left_) >= options_.jaw_end_check_min_step_px;
+  const int end = fast || confirming ? jaw_end_agreement(left, right, cl, cr, tl_sr, tr_sr, nullptr) : 0;
+  if (fast && end < 0) return lose(LossReason::implausible_jump);
   left_.previous = left_.transform;
   left_.transform = tl_sr;
   right_.previous = right_.transform;
@@ -695,8 +728,7 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
     // when found (re-entering the view) can pull the tracking step a serration along the jaw,
     // where it aligns at ~0.91 and stays.
     if (options_.refine_alignment && !(score >= options_.reacquire_hypothesis_min_aligned_score)) return lose(LossReason::low_score);
-    if (jaw_end_agreement(left, right, cl, cr, left_.transform, right_.transform, nullptr) < 0)
-      return lose(LossReason::low_score);
+    if (end < 0) return lose(LossReason::low_score);
     // The first confirmed frame of a reacquisition is the one reported as reacquired.
     if (--unconfirmed_frames_ > 0) return on_probation();
     s.status = TrackStatus::reacquired;
@@ -813,23 +845,30 @@ ToolTipTracker::JawEnd ToolTipTracker::jaw_end_check(Side& side, const cv::Mat& 
                                                      const ScaleRotation& t) {
   JawEnd r;
   // The whole reference (2n), not the template: the end may lie outside the n px template.
+  if (!side.has_reference_end) return r;
   const int n = side.mask_patch.cols;
-  warp_reference(side.mask_patch, t.scale, t.rotation_deg, n, end_mask_);
-  constexpr double kEndInsidePx = 6.0;  // an end nearer the reference's border may be cut by it
-  const std::optional<cv::Point2d> e = instrument_end_in_mask(end_mask_, kEndInsidePx);
-  if (!e) return r;
-  warp_reference(side.reference_gradient, t.scale, t.rotation_deg, n, end_gradient_);
+  // The reference's end mapped by the pose (warp_reference's similarity about the centre).
+  const cv::Matx23d m = reference_warp_matrix(t.scale, t.rotation_deg, n, n);
+  const cv::Point2d e0 = side.reference_end;
+  const cv::Point2d e(m(0, 0) * e0.x + m(0, 1) * e0.y + m(0, 2), m(1, 0) * e0.x + m(1, 1) * e0.y + m(1, 2));
+  if (!(e.x >= kEndInsidePx && e.y >= kEndInsidePx && e.x <= n - 1 - kEndInsidePx && e.y <= n - 1 - kEndInsidePx))
+    return r;  // turned or scaled out of the reference
   const int radius = options_.jaw_end_radius_px, search = options_.jaw_end_search_px;
-  const cv::Rect er = cv::Rect(cvRound(e->x) - radius, cvRound(e->y) - radius, 2 * radius + 1, 2 * radius + 1) &
+  const cv::Rect er = cv::Rect(cvRound(e.x) - radius, cvRound(e.y) - radius, 2 * radius + 1, 2 * radius + 1) &
                       cv::Rect(0, 0, n, n);
   if (er.width < radius + 4 || er.height < radius + 4) return r;
-  const double half = (n - 1) / 2.0;
+  // Only the window around the end of the warped reference gradient.
+  cv::Matx23d mw = m;
+  mw(0, 2) -= er.x;
+  mw(1, 2) -= er.y;
+  cv::warpAffine(side.reference_gradient, end_gradient_, mw, er.size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  const double half = (n - 1) / 2.0;  // the reference's centre sits on c
   const cv::Point2d origin_exact(c.x - half + er.x, c.y - half + er.y);
   const cv::Point origin(cvRound(origin_exact.x), cvRound(origin_exact.y));
   const cv::Rect w(origin.x - search, origin.y - search, er.width + 2 * search, er.height + 2 * search);
   if ((w & cv::Rect(0, 0, grey.cols, grey.rows)) != w) return r;
   gradient_.compute(grey, w, end_window_);
-  cv::matchTemplate(end_window_, end_gradient_(er), end_surface_, cv::TM_CCOEFF_NORMED);
+  cv::matchTemplate(end_window_, end_gradient_, end_surface_, cv::TM_CCOEFF_NORMED);
   cv::Point at;
   cv::minMaxLoc(end_surface_, nullptr, &r.score, nullptr, &at);
   const SubpixelPeak sp = subpixel_peak(end_surface_, at, options_.ncc.subpixel);

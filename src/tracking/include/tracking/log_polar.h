@@ -74,5 +74,8 @@ class LogPolarRegistration {
 // counter-clockwise by `rotation_deg` about its centre, resampled bilinearly into `out`
 // (out_size square, centred on the same point). Drift-free: always from the reference.
 void warp_reference(const cv::Mat& reference_patch, double scale, double rotation_deg, int out_size, cv::Mat& out);
+// warp_reference()'s map (reference pixel -> out pixel) for a reference of in_size and an out of
+// out_size, both square: where a point of the reference lands in the warped one.
+cv::Matx23d reference_warp_matrix(double scale, double rotation_deg, int in_size, int out_size);
 
 }  // namespace palpation::tracking

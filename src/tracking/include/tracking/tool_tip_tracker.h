@@ -27,6 +27,7 @@
 
 #include <array>
 #include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -61,6 +62,10 @@ struct InitialMatch {
   double intensity_score = 0.0;
   double aligned_score = 0.0;
   double left_right_error_px = 0.0;  // back-match of the right reference into the left row (NaN: not checked)
+  // The coarse right position was moved this far along the row before the match held (0: not
+  // moved): every coarse position sat a period of a repeating texture off (ToolTipTrackerOptions::
+  // initial_period_shift).
+  double period_shift_px = 0.0;
 };
 
 struct ToolTipTrackerOptions {
@@ -139,6 +144,12 @@ struct ToolTipTrackerOptions {
   double reacquire_jaw_end_tolerance_px = 3.0;  // the true place: 0.2-2.1 px (pose error); a serration: 4-9 px
   int jaw_end_radius_px = 12;
   int jaw_end_search_px = 10;
+  // The tracking step checks the end the same way on a frame whose match moved at least this
+  // far from the last one (0: never): a tool withdrawn along its axis faster than the jump
+  // limit slides the match a serration or more along the jaw per frame, where it aligns at
+  // 0.98-0.999 (the rig's exit, seed 2 at 3.0 s: 8, 31 and 70 px behind the tip on three
+  // frames). Slower frames skip it (the cost, docs/tracking.md). Disagreeing: lost, implausible_jump.
+  double jaw_end_check_min_step_px = 3.0;
   // A candidate adopted within this time of the previous adoption (typically one whose
   // confirming frames failed) starts the Kalman filter moving at the velocity between the two:
   // a tool found while it moves fast (re-entering the view, 8-10 px per frame) is otherwise
@@ -212,6 +223,12 @@ struct ToolTipTrackerOptions {
   double initial_min_intensity_score = 0.8;
   double initial_min_aligned_score = 0.8;
   double max_left_right_error_px = 1.0;
+  // On a repeating texture (the rig's serrated jaw: ~8 px) SGBM and the grey patches can all put
+  // the coarse match a period off; every fine method then finds the look-alike there, and its
+  // right reference matches back that period away from the click. With this on, the coarse
+  // position moved back by that offset is tried once, under the same checks (the back-match
+  // there must come back to the click).
+  bool initial_period_shift = true;
   InitialDisparityOptions initial;
   GradientOptions gradient;
   NccOptions ncc;
@@ -320,6 +337,10 @@ class ToolTipTracker {
     ScaleRotation transform;     // last estimate relative to the reference
     ScaleRotation previous;      // the one before (for the extrapolated prior)
     cv::Mat mask_patch;          // CV_32F soft foreground mask of the reference patch (2n x 2n)
+    // The instrument's end inside mask_patch (instrument_end_in_mask), none without one; set
+    // with the stereo references.
+    bool has_reference_end = false;
+    cv::Point2d reference_end;
     cv::Mat template_gradient;   // warped reference gradient, n x n, background set to the foreground mean
     cv::Mat template_mask;       // warped mask, n x n
     cv::Mat window_gradient;     // search window gradient
@@ -329,9 +350,10 @@ class ToolTipTracker {
   // near a border).
   void configure(int template_size);
   // Right-view match of the click for the current template size (the fallback chain above);
-  // the right centre, or an error naming the click and the scores.
+  // the right centre, or an error naming the click and the scores. must_match_back: the
+  // gradient NCC's match must come back to the click too (as the fallbacks' always do).
   Result<cv::Point2d> match_right(const cv::Mat& left, const cv::Mat& right, cv::Point2d click, cv::Point2d coarse,
-                                  const std::string& where);
+                                  const std::string& where, bool must_match_back = false);
   // initialize()'s steps. Coarse right positions of the click for an n px template (SGBM,
   // then grey patches reaching less far left), after the texture and highlight checks.
   static constexpr int kMaxCoarseMatches = 4;
@@ -351,6 +373,13 @@ class ToolTipTracker {
   // range, refined by the stereo alignment.
   Result<cv::Point2d> fine_right_match(const cv::Mat& left, const cv::Mat& right, cv::Point2d click,
                                        const std::vector<cv::Point2d>& coarse, const std::string& where);
+  // match_right()'s first right match that came back to the left row well (intensity ZNCC >=
+  // initial_min_intensity_score) but too far from the click: where, and the back-match's offset
+  // along the row (NaN: none). Reset by fine_right_match().
+  struct BackMatchMiss {
+    cv::Point2d right_px{std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::quiet_NaN()};
+    double offset_px = std::numeric_limits<double>::quiet_NaN();
+  } back_miss_;
   // Cuts the right reference at its final centre and sets both sides' registrations and templates.
   void set_stereo_references(const cv::Mat& right, cv::Point2d right_centre);
   // Cuts `centre`'s references on one side.
@@ -398,7 +427,7 @@ class ToolTipTracker {
   // tolerance, 0 not applicable (no end inside a reference, or its window off the image).
   int jaw_end_agreement(const cv::Mat& left, const cv::Mat& right, cv::Point2d cl, cv::Point2d cr,
                         const ScaleRotation& sl, const ScaleRotation& sr, ReacquisitionProbe::Peak* probe);
-  cv::Mat end_gradient_, end_mask_, end_window_, end_surface_;
+  cv::Mat end_gradient_, end_window_, end_surface_;
   // The bank of (s, theta) hypotheses around the last estimate, nearest rotation first.
   void build_hypothesis_bank();
   // The best of this frame's hypotheses at half resolution (in half_window_): its score, peak
