@@ -2,7 +2,9 @@
 // after the tool was hidden, over many simulated-rig runs.
 //
 //   bench_reacquire [--runs N] [--scenario occlusion|exit|both] [--seconds S] [--run I] [--trace] [--baseline]
-//                   [--hypotheses-per-frame N] [--verify-candidates N]
+//                   [--hypotheses-per-frame N] [--verify-candidates N] [--hide H]
+// --hide H: the tool is hidden H s (default 1.5; the search's bank cycle is at another phase
+// when the tool reappears, docs/tracking.md session 15).
 // --baseline: the tracker with the reacquisition before issue 10 (last (s, theta) only).
 //
 // Scenarios (phantom, image noise 2 grey levels, the default +/-30 deg tool rotation):
@@ -48,7 +50,7 @@ using hal::sim::SimRigOptions;
 using tracking::TrackStatus;
 
 constexpr double kStarts[] = {3.0, 4.45, 5.9, 7.35, 8.8, 10.25, 11.7, 13.15};
-constexpr double kHideS = 1.5;
+double g_hide_s = 1.5;  // --hide
 constexpr int kWithinFrames = 30;  // the issue's aim: ok again within 1 s
 constexpr double kWrongLockPx = 1.0;
 
@@ -91,16 +93,16 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
   res.start_s = start_s;
   SimRigOptions o;
   o.seed = seed;
-  o.seconds = start_s + kHideS + tail_s;
+  o.seconds = start_s + g_hide_s + tail_s;
   o.image_noise_sigma = 2.0;
   if (scenario == "occlusion") {
     o.occlusion = true;
     o.occlusion_start_s = start_s;
-    o.occlusion_duration_s = kHideS;
+    o.occlusion_duration_s = g_hide_s;
   } else {
     o.tool_exit = true;
     o.tool_exit_start_s = start_s;
-    o.tool_exit_duration_s = kHideS;
+    o.tool_exit_duration_s = g_hide_s;
   }
   auto rig_r = SimRig::create(o);
   if (!rig_r) {
@@ -359,8 +361,8 @@ void print_timings(const char* what, const std::vector<double>& ms) {
 }
 
 int usage(const char* argv0) {
-  std::fprintf(stderr, "usage: %s [--runs N] [--scenario occlusion|exit|both] [--seconds S] [--run I] [--trace] [--baseline] [--hypotheses-per-frame N] [--verify-candidates N]\n", argv0);
-  std::fprintf(stderr, "  N runs per scenario (default 24: 8 start times x 3 seeds); S s after the 1.5 s hide (default 6);\n");
+  std::fprintf(stderr, "usage: %s [--runs N] [--scenario occlusion|exit|both] [--seconds S] [--run I] [--trace] [--baseline] [--hypotheses-per-frame N] [--verify-candidates N] [--hide H]\n", argv0);
+  std::fprintf(stderr, "  N runs per scenario (default 24: 8 start times x 3 seeds); S s after the hide (default 6); H s hidden (default 1.5);\n");
   std::fprintf(stderr, "  I: only run I (0-based: start I %% 8, seed 1 + I / 8); --trace: every frame\n");
   return 2;
 }
@@ -394,6 +396,9 @@ int main(int argc, char** argv) {
     } else if (a == "--verify-candidates" && has_value) {
       g_verify_candidates = std::atoi(argv[++i]);
       if (g_verify_candidates < 1) return usage(argv[0]);
+    } else if (a == "--hide" && has_value) {
+      g_hide_s = std::atof(argv[++i]);
+      if (!(g_hide_s > 0.2 && g_hide_s < 10.0)) return usage(argv[0]);
     } else {
       return usage(argv[0]);
     }
