@@ -7,34 +7,39 @@
 
 namespace palpation::tracking {
 
-void NccMatcher::correlate(const cv::Mat& window, const cv::Mat& templ) {
-  const int tw = templ.cols, th = templ.rows;
-  const cv::Size out(window.cols - tw + 1, window.rows - th + 1);
+void NccMatcher::prepare_window(const cv::Mat& window) {
   // A DFT as large as the window makes the circular correlation exact on the valid positions.
   const int dw = cv::getOptimalDFTSize(window.cols), dh = cv::getOptimalDFTSize(window.rows);
-  const cv::Rect t_rect(0, 0, tw, th), w_rect(0, 0, window.cols, window.rows);
-  templ_padded_.create(dh, dw, CV_32F);
-  templ_padded_.setTo(0);
-  cv::subtract(templ, cv::mean(templ), templ_padded_(t_rect));
+  const cv::Rect w_rect(0, 0, window.cols, window.rows);
+  window_size_ = window.size();
   window_padded_.create(dh, dw, CV_32F);
   if (dw > window.cols || dh > window.rows) window_padded_.setTo(0);
   cv::subtract(window, cv::mean(window), window_padded_(w_rect));
-  // Only the template's rows are non-zero, and only `out.height` output rows are needed.
-  cv::dft(templ_padded_, templ_spectrum_, 0, th);
   cv::dft(window_padded_, window_spectrum_, 0, window.rows);
-  cv::mulSpectrums(window_spectrum_, templ_spectrum_, product_, 0, true);
-  cv::dft(product_, correlation_, cv::DFT_INVERSE | cv::DFT_SCALE | cv::DFT_REAL_OUTPUT, out.height);
   // Window sums and sums of squares per template position (double: no loss on large windows).
   cv::integral(window_padded_(w_rect), sum_, sqsum_, CV_64F, CV_64F);
+  const double window_area = static_cast<double>(window.cols) * window.rows;
+  window_spread_ = cv::norm(window_padded_(w_rect), cv::NORM_L2SQR) / window_area;
+}
+
+void NccMatcher::correlate_template(const cv::Mat& templ) {
+  const int tw = templ.cols, th = templ.rows;
+  const cv::Size out(window_size_.width - tw + 1, window_size_.height - th + 1);
+  const cv::Rect t_rect(0, 0, tw, th);
+  templ_padded_.create(window_padded_.size(), CV_32F);
+  templ_padded_.setTo(0);
+  cv::subtract(templ, cv::mean(templ), templ_padded_(t_rect));
+  // Only the template's rows are non-zero, and only `out.height` output rows are needed.
+  cv::dft(templ_padded_, templ_spectrum_, 0, th);
+  cv::mulSpectrums(window_spectrum_, templ_spectrum_, product_, 0, true);
+  cv::dft(product_, correlation_, cv::DFT_INVERSE | cv::DFT_SCALE | cv::DFT_REAL_OUTPUT, out.height);
   const double templ_norm = cv::norm(templ_padded_(t_rect));
   const double area = static_cast<double>(tw) * th;
   // The DFT's rounding error in the correlation grows with the whole window's spread; where a
   // position's own spread is below 1% of it (a flat patch: an occluder, a saturated highlight)
   // the quotient would be that error magnified, so such a position scores 0, as a flat one
   // does in cv::matchTemplate.
-  const double window_area = static_cast<double>(window.cols) * window.rows;
-  const double window_spread = cv::norm(window_padded_(w_rect), cv::NORM_L2SQR) / window_area;
-  const double min_spread = std::max(1e-4 * window_spread * area, 1e-12);
+  const double min_spread = std::max(1e-4 * window_spread_ * area, 1e-12);
   surface_.create(out, CV_32F);
   for (int y = 0; y < out.height; ++y) {
     const double* s0 = sum_.ptr<double>(y);
@@ -54,12 +59,8 @@ void NccMatcher::correlate(const cv::Mat& window, const cv::Mat& templ) {
   }
 }
 
-NccMatch NccMatcher::match(const cv::Mat& window, const cv::Mat& templ, const NccOptions& options) {
-  if (options.method != cv::TM_CCOEFF_NORMED || window.type() != CV_32F || templ.type() != CV_32F)
-    return match_ncc(window, templ, surface_, options);
+NccMatch NccMatcher::peak_of_surface(const NccOptions& options) {
   NccMatch r;
-  if (window.cols < templ.cols + 2 || window.rows < templ.rows + 2) return r;
-  correlate(window, templ);
   double max_value = 0;
   cv::minMaxLoc(surface_, nullptr, &max_value, nullptr, &r.peak);
   r.score = max_value;
@@ -69,6 +70,27 @@ NccMatch NccMatcher::match(const cv::Mat& window, const cv::Mat& templ, const Nc
   r.found = true;
   r.position = cv::Point2d(r.peak.x + p.dx, r.peak.y + p.dy);
   return r;
+}
+
+void NccMatcher::set_window(const cv::Mat& window) {
+  CV_Assert(window.type() == CV_32F);
+  prepare_window(window);
+}
+
+NccMatch NccMatcher::match_in_window(const cv::Mat& templ, const NccOptions& options) {
+  CV_Assert(templ.type() == CV_32F && options.method == cv::TM_CCOEFF_NORMED);
+  if (window_size_.width < templ.cols + 2 || window_size_.height < templ.rows + 2) return {};
+  correlate_template(templ);
+  return peak_of_surface(options);
+}
+
+NccMatch NccMatcher::match(const cv::Mat& window, const cv::Mat& templ, const NccOptions& options) {
+  if (options.method != cv::TM_CCOEFF_NORMED || window.type() != CV_32F || templ.type() != CV_32F)
+    return match_ncc(window, templ, surface_, options);
+  if (window.cols < templ.cols + 2 || window.rows < templ.rows + 2) return {};
+  prepare_window(window);
+  correlate_template(templ);
+  return peak_of_surface(options);
 }
 
 }  // namespace palpation::tracking

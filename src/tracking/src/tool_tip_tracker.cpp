@@ -779,13 +779,13 @@ std::vector<ToolTipTracker::HalfResolutionCandidate> ToolTipTracker::best_half_r
     const ScaleRotation& h = k == 0 ? bank_[0] : bank_[bank_next_++ % active];
     half_template(left_, h, half_template_);
     if (half_window_.cols < half_template_.cols || half_window_.rows < half_template_.rows) break;
-    // The window's transform once per frame, shared by all its hypotheses (WindowCorrelator).
-    if (k == 0) half_correlator_.set_window(half_window_, half_template_.size());
-    const WindowCorrelator::Peak peak = half_correlator_.best(half_template_);
-    if (!peak.found) break;
+    // The window's transform once per frame, shared by all its hypotheses (NccMatcher); only
+    // the integer peak is used here.
+    if (k == 0) half_matcher_.set_window(half_window_);
+    const NccMatch peak = half_matcher_.match_in_window(half_template_);
     HalfResolutionCandidate c;
     c.score = peak.score;
-    c.at = peak.at;
+    c.at = peak.peak;
     c.hypothesis = h;
     c.tried_index = all.size();
     all.push_back(c);

@@ -2,6 +2,7 @@
 #include "tracking_test_texture.h"
 
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 namespace palpation::tracking {
 namespace {
@@ -51,6 +52,46 @@ TEST(NccMatcher, FlatPatchScoresZeroNotRoundingNoise) {
   // Template positions wholly on the flat patch (window offsets 14..66 px).
   const cv::Mat inside = matcher.surface()(cv::Rect(16, 16, 50, 50));
   EXPECT_EQ(cv::countNonZero(inside), 0);
+}
+
+// The reacquisition's use: one window, many templates (and sizes), set_window() once. Each
+// surface is the one match() gives for that pair, and cv::matchTemplate's to float rounding.
+TEST(NccMatcher, ManyTemplatesAgainstOneWindowMatchEachAlone) {
+  cv::Mat window(120, 160, CV_32F), scene(200, 200, CV_32F);
+  cv::RNG rng(7);
+  rng.fill(scene, cv::RNG::UNIFORM, 0.0, 1.0);
+  cv::GaussianBlur(scene, scene, cv::Size(7, 7), 1.5);
+  scene(cv::Rect(10, 20, 160, 120)).copyTo(window);
+  NccMatcher shared, alone;
+  shared.set_window(window);
+  const cv::Rect cuts[] = {cv::Rect(60, 50, 32, 32), cv::Rect(5, 80, 32, 32), cv::Rect(100, 10, 21, 17)};
+  for (int k = 0; k < 4; ++k) {
+    // Cut from the window's scene (a peak of ~1 at the cut) or, last, unrelated texture.
+    cv::Mat templ;
+    if (k < 3) {
+      templ = scene(cv::Rect(cuts[k].x + 10, cuts[k].y + 20, cuts[k].width, cuts[k].height)).clone();
+    } else {
+      templ.create(32, 32, CV_32F);
+      rng.fill(templ, cv::RNG::UNIFORM, 0.0, 1.0);
+    }
+    const NccMatch a = shared.match_in_window(templ);
+    const cv::Mat surface_shared = shared.surface().clone();
+    const NccMatch b = alone.match(window, templ);
+    EXPECT_EQ(cv::norm(surface_shared, alone.surface(), cv::NORM_INF), 0.0) << k;
+    EXPECT_EQ(a.peak, b.peak) << k;
+    EXPECT_EQ(a.score, b.score) << k;
+    cv::Mat theirs;
+    cv::matchTemplate(window, templ, theirs, cv::TM_CCOEFF_NORMED);
+    EXPECT_LT(cv::norm(surface_shared, theirs, cv::NORM_INF), 1e-4) << k;
+    if (k < 3) {
+      EXPECT_EQ(a.peak, cuts[k].tl()) << k;
+      EXPECT_GT(a.score, 0.999) << k;
+    } else {
+      EXPECT_LT(a.score, 0.6);
+    }
+  }
+  // A template larger than the window finds nothing.
+  EXPECT_FALSE(shared.match_in_window(cv::Mat(130, 40, CV_32F, cv::Scalar(1))).found);
 }
 
 }  // namespace

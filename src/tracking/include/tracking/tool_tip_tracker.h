@@ -19,7 +19,7 @@
 #include "tracking/phase_correlation.h"
 #include "tracking/template_alignment.h"
 #include "tracking/triangulation.h"
-#include "tracking/window_correlator.h"
+#include "tracking/ncc_matcher.h"
 
 #include <core/clock.h>
 #include <core/result.h>
@@ -498,7 +498,7 @@ class ToolTipTracker {
   } lost_shapes_;
   int unconfirmed_frames_ = 0;           // > 0: tracking a reacquisition candidate on probation
   cv::Mat search_gradient_, half_window_, half_template_;
-  WindowCorrelator half_correlator_;  // half_window_'s transform, for this frame's hypotheses
+  NccMatcher half_matcher_;  // half_window_'s transform, for this frame's hypotheses
   double since_good_s_ = 0.0;
   // The last adopted reacquisition candidate (x_l, y, d) and the time since.
   cv::Point3d last_adopted_;

@@ -1,10 +1,11 @@
 // The reacquisition's half-resolution hypothesis test (docs/tracking.md, Speed): one frame's
 // search window (320 x 240, the whole 640 x 480 image at half resolution once the window has
 // grown) against H templates of 32 x 32 (the 64 px template halved), by cv::matchTemplate
-// (TM_CCOEFF_NORMED, the code before) on 1 and 2 OpenCV threads and by WindowCorrelator (the
-// window's transform once per frame, one thread). Prints the median time per frame over 200
-// frames, and the largest score difference between the two surfaces.
-#include <tracking/window_correlator.h>
+// (TM_CCOEFF_NORMED, the code before) on 1 and 2 OpenCV threads, by NccMatcher::match (one
+// window and template per call, one thread) and by NccMatcher::set_window + match_in_window
+// (the window's transform once per frame). Prints the median time per frame over 200 frames,
+// and the largest score difference between the shared-window and matchTemplate surfaces.
+#include <tracking/ncc_matcher.h>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -46,9 +47,10 @@ int main(int argc, char** argv) {
   const cv::Mat window = texture(320, 240, 1);
   std::vector<cv::Mat> templates;
   for (int h = 0; h < 14; ++h) templates.push_back(texture(32, 32, 100 + h));
-  std::printf("bench_window_correlator: window 320x240, template 32x32, %d frames per figure\n", frames);
-  std::printf("%-14s %14s %14s %14s %10s\n", "hypotheses", "match 1 thr", "match 2 thr", "correlator", "ratio 2thr");
+  std::printf("bench_hypothesis_ncc: window 320x240, template 32x32, %d frames per figure\n", frames);
+  std::printf("%-11s %13s %13s %13s %13s %9s\n", "hypotheses", "match 1 thr", "match 2 thr", "NccMatcher", "shared", "ratio");
   double worst = 0.0;
+  palpation::tracking::NccMatcher matcher;
   for (int h : {1, 6, 10, 14}) {
     double ms[2];
     cv::Mat surface;
@@ -64,19 +66,22 @@ int main(int argc, char** argv) {
       });
     }
     cv::setNumThreads(1);
-    palpation::tracking::WindowCorrelator c;
-    const double ours = median_ms(frames, [&] {
-      c.set_window(window, cv::Size(32, 32));
-      for (int k = 0; k < h; ++k) (void)c.best(templates[static_cast<std::size_t>(k)]);
+    const double each = median_ms(frames, [&] {
+      for (int k = 0; k < h; ++k) (void)matcher.match(window, templates[static_cast<std::size_t>(k)]);
     });
-    std::printf("%-14d %11.3f ms %11.3f ms %11.3f ms %9.2fx\n", h, ms[0], ms[1], ours, ms[1] / ours);
+    const double shared = median_ms(frames, [&] {
+      matcher.set_window(window);
+      for (int k = 0; k < h; ++k) (void)matcher.match_in_window(templates[static_cast<std::size_t>(k)]);
+    });
+    std::printf("%-11d %10.3f ms %10.3f ms %10.3f ms %10.3f ms %8.2fx\n", h, ms[0], ms[1], each, shared, ms[1] / shared);
+    matcher.set_window(window);
     for (int k = 0; k < h; ++k) {
-      cv::Mat a, b;
-      c.surface(templates[static_cast<std::size_t>(k)], a);
-      cv::matchTemplate(window, templates[static_cast<std::size_t>(k)], b, cv::TM_CCOEFF_NORMED);
-      worst = std::max(worst, cv::norm(a, b, cv::NORM_INF));
+      (void)matcher.match_in_window(templates[static_cast<std::size_t>(k)]);
+      cv::matchTemplate(window, templates[static_cast<std::size_t>(k)], surface, cv::TM_CCOEFF_NORMED);
+      worst = std::max(worst, cv::norm(matcher.surface(), surface, cv::NORM_INF));
     }
   }
-  std::printf("largest |correlator - matchTemplate| over the surfaces: %.2g\n", worst);
+  std::printf("ratio: matchTemplate (2 threads) / shared window\n");
+  std::printf("largest |shared window - matchTemplate| over the surfaces: %.2g\n", worst);
   return 0;
 }
