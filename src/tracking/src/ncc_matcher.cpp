@@ -89,8 +89,7 @@ NccMatch NccMatcher::match(const cv::Mat& window, const cv::Mat& templ, const Nc
     return match_ncc(window, templ, surface_, options);
   if (window.cols < templ.cols + 2 || window.rows < templ.rows + 2) return {};
   prepare_window(window);
-  correlate_template(templ);
-  return peak_of_surface(options);
+  return match_in_window(templ, options);
 }
 
 }  // namespace palpation::tracking
