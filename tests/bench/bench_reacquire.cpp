@@ -146,10 +146,16 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
   // BENCH_JAW_END_TOL sets its tolerance (px).
   if (const char* e = std::getenv("BENCH_LP_SCALE")) topt.reacquire_log_polar_max_log_scale_change = std::atof(e);
   if (const char* e = std::getenv("BENCH_LP_ROT")) topt.reacquire_log_polar_max_rotation_change_deg = std::atof(e);
+  if (const char* e = std::getenv("BENCH_LP_SECOND")) topt.reacquire_log_polar_second_start = std::atoi(e) != 0;
+  if (const char* e = std::getenv("BENCH_LP_PLACES")) topt.reacquire_log_polar_places = std::atoi(e);
   if (const char* e = std::getenv("BENCH_JAW_END")) topt.reacquire_jaw_end_check = std::atoi(e) != 0;
   if (const char* e = std::getenv("BENCH_JAW_END_STEP")) topt.jaw_end_check_min_step_px = std::atof(e);
   if (const char* e = std::getenv("BENCH_JAW_END_TOL")) topt.reacquire_jaw_end_tolerance_px = std::atof(e);
   if (const char* e = std::getenv("BENCH_RIGHT_PEAKS")) topt.reacquire_right_peaks = std::atoi(e);  // right alignment starts
+  // The bank's grid: BENCH_SCALE_STEP (ratio), BENCH_SCALE_STEPS (k max), BENCH_ROT_STEP (deg).
+  if (const char* e = std::getenv("BENCH_SCALE_STEP")) topt.reacquire_scale_step = std::atof(e);
+  if (const char* e = std::getenv("BENCH_SCALE_STEPS")) topt.reacquire_scale_steps = std::atoi(e);
+  if (const char* e = std::getenv("BENCH_ROT_STEP")) topt.reacquire_rotation_step_deg = std::atof(e);
   tracking::ToolTipTracker tracker(topt);
   // Diagnostics: this frame to /tmp (whole, and a 5x crop around the truth's left point).
   const char* dump_frame = std::getenv("BENCH_DUMP_FRAME");

@@ -1,8 +1,8 @@
 // The tool-tip tracker on the simulated rig's tool exit (issue 10): the tool leaves the view
 // through the nearest border, stays out 1.5 s, and comes back turned by 25 deg and 1.1x nearer.
 // Whatever the tracker's reacquisition does, it must never report the tool while it is out of
-// view, nor lock on the wrong place when it comes back. The latency is printed, not checked
-// (tests/bench/bench_reacquire measures it over many runs).
+// view, nor lock on the wrong place when it comes back. Some runs check the issue's second
+// (30 pairs); tests/bench/bench_reacquire measures the latency over many runs.
 #include <hal/sim/sim_rig.h>
 #include <tracking/tool_tip_tracker.h>
 
@@ -57,12 +57,14 @@ void run_exit(int seed, double start_s, double tail_s, ExitRun& run) {
     }
     const bool good = s.status == TrackStatus::ok || s.status == TrackStatus::reacquired;
     // The diagnostics of the search (bench_reacquire --trace): filled on a frame searched
-    // while lost, at most the frame's hypotheses; empty on a tracked frame.
+    // while lost, at most the frame's hypotheses (the bank's and Fourier-Mellin's); empty on a
+    // tracked frame.
     const auto& probe = tracker.last_reacquisition();
     if (k > 0 && s.status == TrackStatus::ok) run.probe_on_tracked += !probe.tried.empty();
     if (!probe.tried.empty()) {
       ++run.searched_with_probe;
-      EXPECT_LE(static_cast<int>(probe.tried.size()), tracker.options().reacquire_hypotheses_per_frame);
+      EXPECT_LE(static_cast<int>(probe.tried.size()),
+                tracker.options().reacquire_hypotheses_per_frame + tracker.options().reacquire_log_polar_places);
       for (const auto& v : probe.verified) EXPECT_LT(v.first, probe.tried.size());
     }
     if (!tt.visible) {
@@ -94,7 +96,7 @@ TEST(TrackExitSim, NeverOkWhileOutOfViewAndNoWrongLockAfter) {
   EXPECT_GT(run.reappear, 0);
   EXPECT_EQ(run.false_ok, 0);
   EXPECT_EQ(run.wrong, 0);
-  // Back within the issue's second (30 pairs; 12 measured here, the confirmation included),
+  // Back within the issue's second (30 pairs; 6 measured here, the confirmation included),
   // although the tool came back turned by 25 deg and 1.1x nearer.
   EXPECT_GE(run.back, 0);
   EXPECT_LE(run.back - run.reappear, 30);
@@ -103,8 +105,10 @@ TEST(TrackExitSim, NeverOkWhileOutOfViewAndNoWrongLockAfter) {
 // bench_reacquire's exit run 9 (seed 2 at 4.45 s): the tool comes back fast; before the
 // jaw-end check it was reacquired a serration (4-10 px) along the jaw, or pulled there by the
 // confirming frames, and tracked there for the rest of the run (145 frames): the true place
-// and those along the jaw all align above 0.98. Not back within a second here (found while
-// still moving fast, the confirming frames refuse the lagging track until it slows down).
+// and those along the jaw all align above 0.98. Found while still moving fast; before session
+// 16 the confirming frames refused the lagging track until it slowed down (over a second).
+// Now back after 12 pairs; 39 without Fourier-Mellin's estimates (reacquire_log_polar_places
+// = 0, reacquire_log_polar_second_start = false), so the second pins them.
 TEST(TrackExitSim, NotLockedASerrationAlongTheJawWhenBackFast) {
   ExitRun run;
   run_exit(2, 4.45, 6.0, run);
@@ -112,6 +116,7 @@ TEST(TrackExitSim, NotLockedASerrationAlongTheJawWhenBackFast) {
   EXPECT_EQ(run.false_ok, 0);
   EXPECT_EQ(run.wrong, 0);
   EXPECT_GE(run.back, 0);
+  EXPECT_LE(run.back - run.reappear, 30);
   EXPECT_GE(run.good_after, 90);  // tracked for the rest of the run once back
 }
 

@@ -711,7 +711,10 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   const bool confirming = unconfirmed_frames_ > 0;
   const bool fast = left_.has_reference_end && options_.jaw_end_check_min_step_px > 0.0 &&
                     cv::norm(cl - last_left_) >= options_.jaw_end_check_min_step_px;
-  const int end = fast || confirming ? jaw_end_agreement(left, right, cl, cr, tl_sr, tr_sr, nullptr) : 0;
+  const ReferenceWarp end_wl = refined ? ReferenceWarp{left_.candidate_shape, left_.candidate_perspective} : warp_of(tl_sr);
+  const ReferenceWarp end_wr =
+      refined ? ReferenceWarp{right_.candidate_shape, right_.candidate_perspective} : warp_of(tr_sr);
+  const int end = fast || confirming ? jaw_end_agreement(left, right, cl, cr, end_wl, end_wr, nullptr) : 0;
   if (fast && end < 0) return lose(LossReason::implausible_jump);
   left_.previous = left_.transform;
   left_.transform = tl_sr;
@@ -769,8 +772,49 @@ void ToolTipTracker::build_hypothesis_bank() {
   bank_next_ = 0;
 }
 
-std::vector<ToolTipTracker::HalfResolutionCandidate> ToolTipTracker::best_half_resolution_hypotheses(std::size_t active,
-                                                                                                   int max) {
+void ToolTipTracker::add_log_polar_hypotheses(const cv::Mat& left, const cv::Rect& wl,
+                                              std::vector<HalfResolutionCandidate>& all) {
+  if (!options_.reacquire_log_polar || options_.reacquire_log_polar_places <= 0 || all.empty()) return;
+  std::vector<std::size_t> order(all.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return all[a].score > all[b].score; });
+  const double half = (options_.template_size - 1) / 2.0;
+  std::vector<cv::Point> places;
+  const std::size_t bank_count = all.size();
+  for (const std::size_t i : order) {
+    if (static_cast<int>(places.size()) >= options_.reacquire_log_polar_places) break;
+    const HalfResolutionCandidate c = all[i];
+    const bool same_place = std::any_of(places.begin(), places.end(), [&](const cv::Point& p) {
+      return std::abs(p.x - c.at.x) <= 2 && std::abs(p.y - c.at.y) <= 2;
+    });
+    if (same_place) continue;
+    places.push_back(c.at);
+    // Thesis eq. 2.1-2.4 at the place, from its hypothesis (two passes).
+    const cv::Rect tc = template_rect(cv::Point2d(wl.x + 2.0 * c.at.x + half, wl.y + 2.0 * c.at.y + half));
+    if ((tc & cv::Rect(0, 0, left.cols, left.rows)) != tc) continue;
+    ScaleRotation fm = left_.log_polar.estimate(left(tc), c.hypothesis, 2);
+    if (!(fm.scale >= options_.min_scale && fm.scale <= options_.max_scale &&
+          std::abs(fm.rotation_deg) <= options_.max_rotation_deg))
+      continue;
+    // Near a pose already tried this frame it adds nothing.
+    const bool tried = std::any_of(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(bank_count), [&](const auto& t) {
+      return std::abs(std::log(fm.scale / t.hypothesis.scale)) < 0.02 &&
+             std::abs(fm.rotation_deg - t.hypothesis.rotation_deg) < 2.0;
+    });
+    if (tried) continue;
+    half_template(left_, fm, half_template_);
+    const NccMatch peak = half_matcher_.match_in_window(half_template_);
+    HalfResolutionCandidate e;
+    e.score = peak.score;
+    e.at = peak.peak;
+    e.hypothesis = fm;
+    e.tried_index = all.size();
+    all.push_back(e);
+  }
+}
+
+std::vector<ToolTipTracker::HalfResolutionCandidate> ToolTipTracker::best_half_resolution_hypotheses(
+    const cv::Mat& left, const cv::Rect& wl, std::size_t active, int max) {
   std::vector<HalfResolutionCandidate> all;
   // Every frame tries the last estimate (the tool may come back looking as it did), then the
   // bank in turn.
@@ -778,7 +822,8 @@ std::vector<ToolTipTracker::HalfResolutionCandidate> ToolTipTracker::best_half_r
   for (int k = 0; k < per_frame; ++k) {
     const ScaleRotation& h = k == 0 ? bank_[0] : bank_[bank_next_++ % active];
     half_template(left_, h, half_template_);
-    if (half_window_.cols < half_template_.cols || half_window_.rows < half_template_.rows) break;
+    // NccMatcher's rule: the window at least 2 px larger than the template.
+    if (half_window_.cols < half_template_.cols + 2 || half_window_.rows < half_template_.rows + 2) break;
     // The window's transform once per frame, shared by all its hypotheses (NccMatcher); only
     // the integer peak is used here.
     if (k == 0) half_matcher_.set_window(half_window_);
@@ -790,6 +835,7 @@ std::vector<ToolTipTracker::HalfResolutionCandidate> ToolTipTracker::best_half_r
     c.tried_index = all.size();
     all.push_back(c);
   }
+  add_log_polar_hypotheses(left, wl, all);
   tried_ = all;
   // Best first (the earlier hypothesis on a tie, as the single-best search did); a place within
   // 2 half-resolution px of a better one is the same place.
@@ -805,18 +851,23 @@ std::vector<ToolTipTracker::HalfResolutionCandidate> ToolTipTracker::best_half_r
   return kept;
 }
 
-void ToolTipTracker::refine_hypothesis_by_log_polar(const cv::Mat& left, cv::Point2d centre, ScaleRotation& best) {
+std::optional<ScaleRotation> ToolTipTracker::refine_hypothesis_by_log_polar(const cv::Mat& left, cv::Point2d centre,
+                                                                            ScaleRotation& best) {
   // Scale and rotation at the candidate by Fourier-Mellin (thesis eq. 2.1-2.4) from the
   // hypothesis: the bank's steps (8 deg, 10 %) are coarser than the alignment's reach.
   const cv::Rect tc = template_rect(centre);
-  if (!options_.reacquire_log_polar || (tc & cv::Rect(0, 0, left.cols, left.rows)) != tc) return;
+  if (!options_.reacquire_log_polar || (tc & cv::Rect(0, 0, left.cols, left.rows)) != tc) return std::nullopt;
   const ScaleRotation fm = left_.log_polar.estimate(left(tc), best, 2);
   last_log_polar_ = fm;
-  if (fm.scale >= options_.min_scale && fm.scale <= options_.max_scale &&
-      std::abs(fm.rotation_deg) <= options_.max_rotation_deg &&
-      std::abs(std::log(fm.scale / best.scale)) < options_.reacquire_log_polar_max_log_scale_change &&
-      std::abs(fm.rotation_deg - best.rotation_deg) < options_.reacquire_log_polar_max_rotation_change_deg)
+  if (!(fm.scale >= options_.min_scale && fm.scale <= options_.max_scale &&
+        std::abs(fm.rotation_deg) <= options_.max_rotation_deg))
+    return std::nullopt;
+  if (std::abs(std::log(fm.scale / best.scale)) < options_.reacquire_log_polar_max_log_scale_change &&
+      std::abs(fm.rotation_deg - best.rotation_deg) < options_.reacquire_log_polar_max_rotation_change_deg) {
     best.scale = fm.scale, best.rotation_deg = fm.rotation_deg;
+    return std::nullopt;
+  }
+  return fm;
 }
 
 void ToolTipTracker::climb_rotation(ScaleRotation& best) {
@@ -845,18 +896,36 @@ void ToolTipTracker::climb_rotation(ScaleRotation& best) {
   }
 }
 
+ToolTipTracker::ReferenceWarp ToolTipTracker::warp_of(const ScaleRotation& t) {
+  ReferenceWarp w;
+  w.linear = linear_of(t.scale, t.rotation_deg);  // reference_warp_matrix's linear part
+  return w;
+}
+
 ToolTipTracker::JawEnd ToolTipTracker::jaw_end_check(Side& side, const cv::Mat& grey, cv::Point2d c,
-                                                     const ScaleRotation& t) {
+                                                     const ReferenceWarp& w) {
   JawEnd r;
   // The whole reference (2n), not the template: the end may lie outside the n px template.
   if (!side.has_reference_end) return r;
   const int n = side.mask_patch.cols;
-  // The reference's end mapped by the pose (warp_reference's similarity about the centre).
-  const cv::Matx23d m = reference_warp_matrix(t.scale, t.rotation_deg, n, n);
-  const cv::Point2d e0 = side.reference_end;
-  const cv::Point2d e(m(0, 0) * e0.x + m(0, 1) * e0.y + m(0, 2), m(1, 0) * e0.x + m(1, 1) * e0.y + m(1, 2));
+  // The reference's end mapped by the full warp: the end lies ~30 px from the centre, where a
+  // tilted jaw's foreshortening moves it by a few px from where the similarity puts it (at the
+  // true place 3.1-3.3 px on the rig, over the tolerance; bench_reacquire --trace).
+  const double c0 = (n - 1) / 2.0;
+  const cv::Vec2d u(side.reference_end.x - c0, side.reference_end.y - c0);
+  const double q = 1.0 + w.perspective.dot(u);
+  if (!(q > 0.5)) return r;
+  const cv::Vec2d lu = w.linear * u;
+  const cv::Point2d e(c0 + lu[0] / q, c0 + lu[1] / q);
   if (!(e.x >= kEndInsidePx && e.y >= kEndInsidePx && e.x <= n - 1 - kEndInsidePx && e.y <= n - 1 - kEndInsidePx))
     return r;  // turned or scaled out of the reference
+  // The warp's Jacobian at the end, for the end's appearance: (L - (L u) p^T / q) / q.
+  cv::Matx22d jac;
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 2; ++j) jac(i, j) = (w.linear(i, j) - lu[i] * w.perspective[j] / q) / q;
+  const cv::Point2d e0 = side.reference_end;
+  const cv::Matx23d m(jac(0, 0), jac(0, 1), e.x - jac(0, 0) * e0.x - jac(0, 1) * e0.y,  //
+                      jac(1, 0), jac(1, 1), e.y - jac(1, 0) * e0.x - jac(1, 1) * e0.y);
   const int radius = options_.jaw_end_radius_px, search = options_.jaw_end_search_px;
   const cv::Rect er = cv::Rect(cvRound(e.x) - radius, cvRound(e.y) - radius, 2 * radius + 1, 2 * radius + 1) &
                       cv::Rect(0, 0, n, n);
@@ -869,9 +938,9 @@ ToolTipTracker::JawEnd ToolTipTracker::jaw_end_check(Side& side, const cv::Mat& 
   const double half = (n - 1) / 2.0;  // the reference's centre sits on c
   const cv::Point2d origin_exact(c.x - half + er.x, c.y - half + er.y);
   const cv::Point origin(cvRound(origin_exact.x), cvRound(origin_exact.y));
-  const cv::Rect w(origin.x - search, origin.y - search, er.width + 2 * search, er.height + 2 * search);
-  if ((w & cv::Rect(0, 0, grey.cols, grey.rows)) != w) return r;
-  gradient_.compute(grey, w, end_window_);
+  const cv::Rect win(origin.x - search, origin.y - search, er.width + 2 * search, er.height + 2 * search);
+  if ((win & cv::Rect(0, 0, grey.cols, grey.rows)) != win) return r;
+  gradient_.compute(grey, win, end_window_);
   cv::matchTemplate(end_window_, end_gradient_, end_surface_, cv::TM_CCOEFF_NORMED);
   cv::Point at;
   cv::minMaxLoc(end_surface_, nullptr, &r.score, nullptr, &at);
@@ -883,9 +952,9 @@ ToolTipTracker::JawEnd ToolTipTracker::jaw_end_check(Side& side, const cv::Mat& 
 }
 
 int ToolTipTracker::jaw_end_agreement(const cv::Mat& left, const cv::Mat& right, cv::Point2d cl, cv::Point2d cr,
-                                      const ScaleRotation& sl, const ScaleRotation& sr, ReacquisitionProbe::Peak* probe) {
+                                      const ReferenceWarp& wl, const ReferenceWarp& wr, ReacquisitionProbe::Peak* probe) {
   if (!options_.reacquire_jaw_end_check) return 0;
-  const JawEnd el = jaw_end_check(left_, left, cl, sl), er = jaw_end_check(right_, right, cr, sr);
+  const JawEnd el = jaw_end_check(left_, left, cl, wl), er = jaw_end_check(right_, right, cr, wr);
   if (probe) {
     probe->end_score[0] = el.score, probe->end_offset[0] = el.offset;
     probe->end_score[1] = er.score, probe->end_offset[1] = er.offset;
@@ -1048,7 +1117,10 @@ std::vector<ToolTipTracker::ReacquisitionCandidate> ToolTipTracker::verified_pea
       continue;
     }
     probe_.peaks.back().stopped = "verified";
-    const int end = jaw_end_agreement(left, right, cl, cr, sl, sr, &probe_.peaks.back());
+    // The end where the alignment's warp puts it (with the refinement), else the pose's.
+    const ReferenceWarp end_wl = options_.refine_alignment ? ReferenceWarp{shape_l, persp_l} : warp_of(sl);
+    const ReferenceWarp end_wr = options_.refine_alignment ? ReferenceWarp{shape_r, persp_r} : warp_of(sr);
+    const int end = jaw_end_agreement(left, right, cl, cr, end_wl, end_wr, &probe_.peaks.back());
     candidates.push_back(ReacquisitionCandidate{z, std::min(score, mr.score), score, peak, cl, cr, sl, sr,
                                                 shape_l, shape_r, persp_l, persp_r, end});
   }
@@ -1137,7 +1209,7 @@ TrackSample ToolTipTracker::reacquire_by_hypotheses(const cv::Mat& left, const c
   gradient_.compute(left, wl, search_gradient_);
   cv::resize(search_gradient_, half_window_, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
   const auto candidates =
-      best_half_resolution_hypotheses(active, std::max(1, options_.reacquire_verify_candidates));
+      best_half_resolution_hypotheses(left, wl, active, std::max(1, options_.reacquire_verify_candidates));
   const double half = (options_.template_size - 1) / 2.0;
   for (const auto& t : tried_)
     probe_.tried.push_back({t.hypothesis, cv::Point2d(wl.x + 2.0 * t.at.x + half, wl.y + 2.0 * t.at.y + half), t.score});
@@ -1161,10 +1233,20 @@ TrackSample ToolTipTracker::verify_hypothesis(const cv::Mat& left, const cv::Mat
   const double half = (n - 1) / 2.0;
   const cv::Point2d coarse(wl.x + 2.0 * c.at.x + half, wl.y + 2.0 * c.at.y + half);
   const ScaleRotation before_log_polar = best;
-  refine_hypothesis_by_log_polar(left, coarse, best);
+  const std::optional<ScaleRotation> far_estimate = refine_hypothesis_by_log_polar(left, coarse, best);
   probe_.poses.push_back({before_log_polar, last_log_polar_, best, best});
-  // Full resolution: the best NCC peaks of that hypothesis around the candidate, each aligned
-  // in both views from the hypothesis (not from the shape accepted before the loss).
+  TrackSample s = verify_from_pose(left, right, coarse, best, reason);
+  if (reason == LossReason::none || reason == LossReason::left_image || !far_estimate ||
+      !options_.reacquire_log_polar_second_start)
+    return s;
+  probe_.poses.push_back({before_log_polar, *far_estimate, *far_estimate, *far_estimate});
+  return verify_from_pose(left, right, coarse, *far_estimate, reason);
+}
+
+TrackSample ToolTipTracker::verify_from_pose(const cv::Mat& left, const cv::Mat& right, cv::Point2d coarse,
+                                             ScaleRotation best, LossReason& reason) {
+  // Full resolution: the best NCC peaks of that pose around the candidate, each aligned in both
+  // views from the pose (not from the shape accepted before the loss).
   const int vm = std::max(2, options_.reacquire_verify_margin_px);
   const cv::Rect fl = window_around(coarse, vm, vm, left.size(), false);
   if (fl.empty()) {

@@ -29,7 +29,9 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <string>
+#include <optional>
 #include <vector>
 
 namespace palpation::tracking {
@@ -98,13 +100,26 @@ struct ToolTipTrackerOptions {
   double reacquire_rotation_span_deg = 16.0;
   double reacquire_rotation_rate_deg_per_s = 30.0;
   double reacquire_rotation_step_deg = 8.0;
-  double reacquire_scale_step = 1.05;          // scales last * step^k, |k| <= reacquire_scale_steps
-  int reacquire_scale_steps = 6;
+  // Scales last * step^k, |k| <= reacquire_scale_steps (0.75-1.33 of the last). 10 % steps:
+  // Fourier-Mellin at the candidate (below) reaches the pose from 5 % off, and the cycle is half
+  // as long as with 5 % steps (bench_reacquire: 1.05 x 6 before session 16).
+  double reacquire_scale_step = 1.1;
+  int reacquire_scale_steps = 3;
   // Re-estimate (s, theta) by Fourier-Mellin at the best hypothesis's place (kept when within
   // 10 % and 10 deg of it).
   bool reacquire_log_polar = true;
   double reacquire_log_polar_max_log_scale_change = 0.1;   // ... kept when |ln(s / s_hypothesis)| is below this
   double reacquire_log_polar_max_rotation_change_deg = 10.0;  // ... and the rotation changes less than this
+  // An estimate further from the hypothesis than that (but within the scale and rotation
+  // limits) is verified as a second start when the hypothesis's own fails: from a hypothesis
+  // two or three bank steps off, Fourier-Mellin often gives the true pose (bench_reacquire
+  // --trace), which the limits above would throw away.
+  bool reacquire_log_polar_second_start = true;
+  // Every searching frame, Fourier-Mellin at this many of the best half-resolution places of
+  // the bank's hypotheses (whatever their score), each estimate then tried as one more
+  // hypothesis: a direct (s, theta) estimate that does not wait for the bank's cycle to come
+  // round to the pose (bench_reacquire, docs/tracking.md "Session 16"). 0: the bank only.
+  int reacquire_log_polar_places = 1;
   // A reacquired candidate is tracked this many further frames, reported lost (unconfirmed),
   // before the first is reported reacquired: a look-alike elsewhere on the instrument seen
   // while the tracked point is still covered does not survive them.
@@ -421,13 +436,20 @@ class ToolTipTracker {
     double score = std::nan("");
     cv::Point2d offset;
   };
-  // Where the end of the jaw inside side's template (reference warped by t) is found in
-  // `grey`'s gradient around where the template centred on c puts it.
-  JawEnd jaw_end_check(Side& side, const cv::Mat& grey, cv::Point2d c, const ScaleRotation& t);
-  // Both views' checks: 1 both ends where the poses put them, -1 either further than the
+  // The reference's warp about its centre: x = c + linear u / (1 + perspective . u), u the
+  // offset from the reference's centre (the alignment's model; a similarity has no perspective).
+  struct ReferenceWarp {
+    cv::Matx22d linear = cv::Matx22d::eye();
+    cv::Vec2d perspective{0.0, 0.0};
+  };
+  static ReferenceWarp warp_of(const ScaleRotation& t);
+  // Where the end of the jaw inside side's reference, warped by w, is found in `grey`'s
+  // gradient around where the reference centred on c puts it.
+  JawEnd jaw_end_check(Side& side, const cv::Mat& grey, cv::Point2d c, const ReferenceWarp& w);
+  // Both views' checks: 1 both ends where the warps put them, -1 either further than the
   // tolerance, 0 not applicable (no end inside a reference, or its window off the image).
   int jaw_end_agreement(const cv::Mat& left, const cv::Mat& right, cv::Point2d cl, cv::Point2d cr,
-                        const ScaleRotation& sl, const ScaleRotation& sr, ReacquisitionProbe::Peak* probe);
+                        const ReferenceWarp& wl, const ReferenceWarp& wr, ReacquisitionProbe::Peak* probe);
   cv::Mat end_gradient_, end_window_, end_surface_;
   // The bank of (s, theta) hypotheses around the last estimate, nearest rotation first.
   void build_hypothesis_bank();
@@ -439,12 +461,23 @@ class ToolTipTracker {
     ScaleRotation hypothesis;
     std::size_t tried_index = 0;  // its place among the frame's hypotheses (tried_)
   };
-  // This frame's hypotheses at half resolution, the best first, one per place (count <= max).
-  std::vector<HalfResolutionCandidate> best_half_resolution_hypotheses(std::size_t active, int max);
+  // This frame's hypotheses at half resolution, the best first, one per place (count <= max);
+  // wl: the window's rectangle in `left`.
+  std::vector<HalfResolutionCandidate> best_half_resolution_hypotheses(const cv::Mat& left, const cv::Rect& wl,
+                                                                       std::size_t active, int max);
+  // Fourier-Mellin's (s, theta) at the best places of the bank's hypotheses, each tried as one
+  // more hypothesis on the same window (reacquire_log_polar_places).
+  void add_log_polar_hypotheses(const cv::Mat& left, const cv::Rect& wl, std::vector<HalfResolutionCandidate>& all);
   TrackSample verify_hypothesis(const cv::Mat& left, const cv::Mat& right, const cv::Rect& wl,
                                 const HalfResolutionCandidate& c, LossReason& reason);
   // Fourier-Mellin's (s, theta) at `centre` from `best`, when it stays near it.
-  void refine_hypothesis_by_log_polar(const cv::Mat& left, cv::Point2d centre, ScaleRotation& best);
+  // Returns the estimate when it is within the scale and rotation limits but was
+  // not kept (too far from the hypothesis), else nullopt.
+  std::optional<ScaleRotation> refine_hypothesis_by_log_polar(const cv::Mat& left, cv::Point2d centre,
+                                                              ScaleRotation& best);
+  // verify_hypothesis()'s full-resolution steps from one start pose.
+  TrackSample verify_from_pose(const cv::Mat& left, const cv::Mat& right, cv::Point2d coarse, ScaleRotation best,
+                               LossReason& reason);
   // Hill-climbs the rotation on the full-resolution NCC in left_.window_gradient.
   void climb_rotation(ScaleRotation& best);
   // The best peak left in `suppressed` (a copy of `surface`, an NCC surface over `window`),
