@@ -148,6 +148,7 @@ RunResult run(const std::string& scenario, std::uint64_t seed, double start_s, d
   if (const char* e = std::getenv("BENCH_LP_ROT")) topt.reacquire_log_polar_max_rotation_change_deg = std::atof(e);
   if (const char* e = std::getenv("BENCH_LP_SECOND")) topt.reacquire_log_polar_second_start = std::atoi(e) != 0;
   if (const char* e = std::getenv("BENCH_LP_PLACES")) topt.reacquire_log_polar_places = std::atoi(e);
+  if (const char* e = std::getenv("BENCH_CONFIRM_JUMP")) topt.confirm_max_jump_px = std::atof(e);
   if (const char* e = std::getenv("BENCH_JAW_END")) topt.reacquire_jaw_end_check = std::atoi(e) != 0;
   if (const char* e = std::getenv("BENCH_JAW_END_STEP")) topt.jaw_end_check_min_step_px = std::atof(e);
   if (const char* e = std::getenv("BENCH_JAW_END_TOL")) topt.reacquire_jaw_end_tolerance_px = std::atof(e);

@@ -666,9 +666,12 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   const NccMatch mr = match_in(right_, wr, cr);
   step_done(TrackTimings::ncc);
   const double ncc_score = std::min(ml.score, mr.score);
+  const bool confirming = unconfirmed_frames_ > 0;
+  const bool confirm_by_end = confirming && left_.has_reference_end && right_.has_reference_end &&
+                              options_.reacquire_jaw_end_check;
+  const double max_jump = confirm_by_end ? std::max(options_.max_jump_px, options_.confirm_max_jump_px) : options_.max_jump_px;
   auto jumped = [&](cv::Point2d a, cv::Point2d b) {
-    return std::hypot(a.x - pl.x, a.y - pl.y) > options_.max_jump_px ||
-           std::hypot(b.x - pr.x, b.y - pr.y) > options_.max_jump_px;
+    return std::hypot(a.x - pl.x, a.y - pl.y) > max_jump || std::hypot(b.x - pr.x, b.y - pr.y) > max_jump;
   };
   const bool ncc_ok = ml.found && mr.found && ncc_score >= options_.min_score && !jumped(cl, cr);
   ScaleRotation tl_sr = sl, tr_sr = sr;
@@ -708,7 +711,6 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   if (std::abs(d_observed - prior.disparity) > options_.max_disparity_jump_px) return lose(LossReason::implausible_jump);
   // The jaw's end: on a fast frame (jaw_end_check_min_step_px) and on the frames confirming a
   // reacquisition (below), computed once for both.
-  const bool confirming = unconfirmed_frames_ > 0;
   const bool fast = left_.has_reference_end && options_.jaw_end_check_min_step_px > 0.0 &&
                     cv::norm(cl - last_left_) >= options_.jaw_end_check_min_step_px;
   const ReferenceWarp end_wl = refined ? ReferenceWarp{left_.candidate_shape, left_.candidate_perspective} : warp_of(tl_sr);
@@ -731,7 +733,8 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
     // when found (re-entering the view) can pull the tracking step a serration along the jaw,
     // where it aligns at ~0.91 and stays.
     if (options_.refine_alignment && !(score >= options_.reacquire_hypothesis_min_aligned_score)) return lose(LossReason::low_score);
-    if (end < 0) return lose(LossReason::low_score);
+    if (end < 0 || (confirm_by_end && end == 0 && cv::norm(cl - pl) > options_.max_jump_px))
+      return lose(LossReason::low_score);
     // The first confirmed frame of a reacquisition is the one reported as reacquired.
     if (--unconfirmed_frames_ > 0) return on_probation();
     s.status = TrackStatus::reacquired;

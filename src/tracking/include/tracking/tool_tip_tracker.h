@@ -173,6 +173,12 @@ struct ToolTipTrackerOptions {
   // frame. 0: off.
   double reacquire_velocity_window_s = 0.1;
   double max_jump_px = 6.0;               // |match - prediction| beyond this is implausible
+  // On the frames confirming a reacquisition the Kalman filter has just been restarted at rest,
+  // and a tool found while it moves is 6-8 px from that prediction on the next frame
+  // (bench_reacquire --trace). Where the reference holds the jaw's end those frames must pass
+  // the jaw-end check (which tells a serration off from the true place) and may be this far
+  // from the prediction; elsewhere max_jump_px applies.
+  double confirm_max_jump_px = 10.0;
   // |observed disparity - predicted| beyond this is implausible: one view slipping by a period
   // of a serrated jaw (the other staying) changes the disparity by that period (~6-8 px) at
   // once, while real depth motion changes it by well under a pixel per frame.
