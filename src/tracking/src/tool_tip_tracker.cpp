@@ -775,6 +775,21 @@ void ToolTipTracker::build_hypothesis_bank() {
   bank_next_ = 0;
 }
 
+namespace {
+// Two half-resolution places within 2 px are the same place.
+bool same_half_place(cv::Point a, cv::Point b) { return std::abs(a.x - b.x) <= 2 && std::abs(a.y - b.y) <= 2; }
+}  // namespace
+
+void ToolTipTracker::push_candidate(std::vector<HalfResolutionCandidate>& all, const NccMatch& peak,
+                                    const ScaleRotation& h) {
+  HalfResolutionCandidate c;
+  c.score = peak.score;
+  c.at = peak.peak;
+  c.hypothesis = h;
+  c.tried_index = all.size();
+  all.push_back(c);
+}
+
 void ToolTipTracker::add_log_polar_hypotheses(const cv::Mat& left, const cv::Rect& wl,
                                               std::vector<HalfResolutionCandidate>& all) {
   if (!options_.reacquire_log_polar || options_.reacquire_log_polar_places <= 0 || all.empty()) return;
@@ -787,10 +802,7 @@ void ToolTipTracker::add_log_polar_hypotheses(const cv::Mat& left, const cv::Rec
   for (const std::size_t i : order) {
     if (static_cast<int>(places.size()) >= options_.reacquire_log_polar_places) break;
     const HalfResolutionCandidate c = all[i];
-    const bool same_place = std::any_of(places.begin(), places.end(), [&](const cv::Point& p) {
-      return std::abs(p.x - c.at.x) <= 2 && std::abs(p.y - c.at.y) <= 2;
-    });
-    if (same_place) continue;
+    if (std::any_of(places.begin(), places.end(), [&](cv::Point p) { return same_half_place(p, c.at); })) continue;
     places.push_back(c.at);
     // Thesis eq. 2.1-2.4 at the place, from its hypothesis (two passes).
     const cv::Rect tc = template_rect(cv::Point2d(wl.x + 2.0 * c.at.x + half, wl.y + 2.0 * c.at.y + half));
@@ -806,13 +818,7 @@ void ToolTipTracker::add_log_polar_hypotheses(const cv::Mat& left, const cv::Rec
     });
     if (tried) continue;
     half_template(left_, fm, half_template_);
-    const NccMatch peak = half_matcher_.match_in_window(half_template_);
-    HalfResolutionCandidate e;
-    e.score = peak.score;
-    e.at = peak.peak;
-    e.hypothesis = fm;
-    e.tried_index = all.size();
-    all.push_back(e);
+    push_candidate(all, half_matcher_.match_in_window(half_template_), fm);
   }
 }
 
@@ -830,13 +836,7 @@ std::vector<ToolTipTracker::HalfResolutionCandidate> ToolTipTracker::best_half_r
     // The window's transform once per frame, shared by all its hypotheses (NccMatcher); only
     // the integer peak is used here.
     if (k == 0) half_matcher_.set_window(half_window_);
-    const NccMatch peak = half_matcher_.match_in_window(half_template_);
-    HalfResolutionCandidate c;
-    c.score = peak.score;
-    c.at = peak.peak;
-    c.hypothesis = h;
-    c.tried_index = all.size();
-    all.push_back(c);
+    push_candidate(all, half_matcher_.match_in_window(half_template_), h);
   }
   add_log_polar_hypotheses(left, wl, all);
   tried_ = all;
@@ -846,9 +846,8 @@ std::vector<ToolTipTracker::HalfResolutionCandidate> ToolTipTracker::best_half_r
   std::vector<HalfResolutionCandidate> kept;
   for (const auto& c : all) {
     if (static_cast<int>(kept.size()) >= max) break;
-    const bool same_place = std::any_of(kept.begin(), kept.end(), [&](const auto& k) {
-      return std::abs(k.at.x - c.at.x) <= 2 && std::abs(k.at.y - c.at.y) <= 2;
-    });
+    const bool same_place =
+        std::any_of(kept.begin(), kept.end(), [&](const auto& k) { return same_half_place(k.at, c.at); });
     if (!same_place) kept.push_back(c);
   }
   return kept;

@@ -471,6 +471,8 @@ class ToolTipTracker {
   // wl: the window's rectangle in `left`.
   std::vector<HalfResolutionCandidate> best_half_resolution_hypotheses(const cv::Mat& left, const cv::Rect& wl,
                                                                        std::size_t active, int max);
+  // One hypothesis's half-resolution peak appended to the frame's list.
+  static void push_candidate(std::vector<HalfResolutionCandidate>& all, const NccMatch& peak, const ScaleRotation& h);
   // Fourier-Mellin's (s, theta) at the best places of the bank's hypotheses, each tried as one
   // more hypothesis on the same window (reacquire_log_polar_places).
   void add_log_polar_hypotheses(const cv::Mat& left, const cv::Rect& wl, std::vector<HalfResolutionCandidate>& all);
