@@ -733,8 +733,9 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
     // when found (re-entering the view) can pull the tracking step a serration along the jaw,
     // where it aligns at ~0.91 and stays.
     if (options_.refine_alignment && !(score >= options_.reacquire_hypothesis_min_aligned_score)) return lose(LossReason::low_score);
-    if (end < 0 || (confirm_by_end && end == 0 && cv::norm(cl - pl) > options_.max_jump_px))
-      return lose(LossReason::low_score);
+    // Beyond max_jump_px only where the end check could vouch for the place.
+    const bool beyond_jump = std::max(cv::norm(cl - pl), cv::norm(cr - pr)) > options_.max_jump_px;
+    if (end < 0 || (confirm_by_end && end == 0 && beyond_jump)) return lose(LossReason::low_score);
     // The first confirmed frame of a reacquisition is the one reported as reacquired.
     if (--unconfirmed_frames_ > 0) return on_probation();
     s.status = TrackStatus::reacquired;

@@ -31,7 +31,6 @@
 #include <limits>
 #include <optional>
 #include <string>
-#include <optional>
 #include <vector>
 
 namespace palpation::tracking {
