@@ -645,8 +645,7 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
                                                      options_.log_polar_passes_per_frame);
   step_done(TrackTimings::log_polar);
   for (const ScaleRotation* s : {&sl, &sr})
-    if (!(s->scale >= options_.min_scale && s->scale <= options_.max_scale &&
-          std::abs(s->rotation_deg) <= options_.max_rotation_deg))
+    if (!pose_in_range(*s))
       return lose(LossReason::bad_transform);
 
   // Updated templates: the references warped by (s, theta) (eq. 2.9-2.10), no chaining.
@@ -713,10 +712,14 @@ TrackSample ToolTipTracker::track(const cv::Mat& left, const cv::Mat& right, dou
   // reacquisition (below), computed once for both.
   const bool fast = left_.has_reference_end && options_.jaw_end_check_min_step_px > 0.0 &&
                     cv::norm(cl - last_left_) >= options_.jaw_end_check_min_step_px;
-  const ReferenceWarp end_wl = refined ? ReferenceWarp{left_.candidate_shape, left_.candidate_perspective} : warp_of(tl_sr);
-  const ReferenceWarp end_wr =
-      refined ? ReferenceWarp{right_.candidate_shape, right_.candidate_perspective} : warp_of(tr_sr);
-  const int end = fast || confirming ? jaw_end_agreement(left, right, cl, cr, end_wl, end_wr, nullptr) : 0;
+  int end = 0;
+  if (fast || confirming) {
+    // The end where this frame's alignment warp puts it (with the refinement), else the pose's.
+    const ReferenceWarp end_wl = refined ? ReferenceWarp{left_.candidate_shape, left_.candidate_perspective} : warp_of(tl_sr);
+    const ReferenceWarp end_wr =
+        refined ? ReferenceWarp{right_.candidate_shape, right_.candidate_perspective} : warp_of(tr_sr);
+    end = jaw_end_agreement(left, right, cl, cr, end_wl, end_wr, nullptr);
+  }
   if (fast && end < 0) return lose(LossReason::implausible_jump);
   left_.previous = left_.transform;
   left_.transform = tl_sr;
@@ -809,9 +812,7 @@ void ToolTipTracker::add_log_polar_hypotheses(const cv::Mat& left, const cv::Rec
     const cv::Rect tc = template_rect(cv::Point2d(wl.x + 2.0 * c.at.x + half, wl.y + 2.0 * c.at.y + half));
     if ((tc & cv::Rect(0, 0, left.cols, left.rows)) != tc) continue;
     ScaleRotation fm = left_.log_polar.estimate(left(tc), c.hypothesis, 2);
-    if (!(fm.scale >= options_.min_scale && fm.scale <= options_.max_scale &&
-          std::abs(fm.rotation_deg) <= options_.max_rotation_deg))
-      continue;
+    if (!pose_in_range(fm)) continue;
     // Near a pose already tried this frame it adds nothing.
     const bool tried = std::any_of(all.begin(), all.begin() + static_cast<std::ptrdiff_t>(bank_count), [&](const auto& t) {
       return std::abs(std::log(fm.scale / t.hypothesis.scale)) < 0.02 &&
@@ -862,9 +863,7 @@ std::optional<ScaleRotation> ToolTipTracker::refine_hypothesis_by_log_polar(cons
   if (!options_.reacquire_log_polar || (tc & cv::Rect(0, 0, left.cols, left.rows)) != tc) return std::nullopt;
   const ScaleRotation fm = left_.log_polar.estimate(left(tc), best, 2);
   last_log_polar_ = fm;
-  if (!(fm.scale >= options_.min_scale && fm.scale <= options_.max_scale &&
-        std::abs(fm.rotation_deg) <= options_.max_rotation_deg))
-    return std::nullopt;
+  if (!pose_in_range(fm)) return std::nullopt;
   if (std::abs(std::log(fm.scale / best.scale)) < options_.reacquire_log_polar_max_log_scale_change &&
       std::abs(fm.rotation_deg - best.rotation_deg) < options_.reacquire_log_polar_max_rotation_change_deg) {
     best.scale = fm.scale, best.rotation_deg = fm.rotation_deg;
@@ -897,6 +896,11 @@ void ToolTipTracker::climb_rotation(ScaleRotation& best) {
       }
     }
   }
+}
+
+bool ToolTipTracker::pose_in_range(const ScaleRotation& t) const {
+  return t.scale >= options_.min_scale && t.scale <= options_.max_scale &&
+         std::abs(t.rotation_deg) <= options_.max_rotation_deg;
 }
 
 ToolTipTracker::ReferenceWarp ToolTipTracker::warp_of(const ScaleRotation& t) {

@@ -448,6 +448,8 @@ class ToolTipTracker {
     cv::Vec2d perspective{0.0, 0.0};
   };
   static ReferenceWarp warp_of(const ScaleRotation& t);
+  // Scale within min_scale..max_scale and |rotation| within max_rotation_deg.
+  bool pose_in_range(const ScaleRotation& t) const;
   // Where the end of the jaw inside side's reference, warped by w, is found in `grey`'s
   // gradient around where the reference centred on c puts it.
   JawEnd jaw_end_check(Side& side, const cv::Mat& grey, cv::Point2d c, const ReferenceWarp& w);
