@@ -256,6 +256,7 @@ Case from_synthetic(syn::Shape shape, unsigned seed, int cols, int rows, double 
 
 struct ShapeStats {
   int sessions = 0, contrast = 0, with_stiff = 0, contrast_with_stiff = 0, lumps_right = 0, points = 0, correct = 0, unmatched = 0;
+  int rejected = 0;  // presses found but not grouped (weak, truncated, no feature)
   int resolved = 0, resolved_right = 0, lumps_right_one_field = 0, resolved_right_one_field = 0;
   std::vector<double> area_ratio, area_ratio_thin_plate, dice_thin_plate, dice, dice_rect, dice_area, dice_rect_area, dice_one_field, dice_nearest, ms;
   std::vector<double> dice_true_px;  // regions on the rig's true contact pixels (diagnostic: what the contact placement costs)
@@ -371,7 +372,7 @@ void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s, const c
   }
   // Match each detected press to the scripted one nearest in the image.
   for (const auto& p : a->points) {
-    if (!p.used()) continue;
+    if (!p.used()) { ++s.rejected; continue; }
     double bd = 0;
     const std::size_t best = nearest_press(c, p.press.contact_px, &bd);
     if (bd > 10.0) { ++s.unmatched; continue; }
@@ -569,6 +570,7 @@ void variable_operator_section(int seeds, bool shapes_only) {
           if (const char* e = std::getenv("BENCH_KERNEL_LENGTH")) opt.region.kernel_length_spacing = std::atof(e);
           if (const char* e = std::getenv("BENCH_GAUSSIAN_SMOOTHING")) opt.region.gaussian_smoothing = std::atof(e);
           if (const char* e = std::getenv("BENCH_HULL_MARGIN")) opt.region.hull_margin_spacing = std::atof(e);
+          if (const char* e = std::getenv("BENCH_RETOUCH_WINDOW")) opt.segmentation.retouch_window_s = std::atof(e);
           const unsigned seed_base = std::getenv("BENCH_SEED_BASE") ? static_cast<unsigned>(std::atoi(std::getenv("BENCH_SEED_BASE"))) : base + 4000;
           score(from_variable_rig(shape, seed_base + static_cast<unsigned>(seed), presses, v), opt, s, tag.c_str());
         }
@@ -576,8 +578,8 @@ void variable_operator_section(int seeds, bool shapes_only) {
         std::snprintf(src, sizeof src, "variable %d presses, ratio %.2f", presses, ratio);
         print_row(src, sim::to_string(shape), s);
         std::printf("%-30s %-9s        (Dice on the rig's true contact pixels: %5.3f; thin-plate field %5.3f; region area / lump area %5.3f, "
-                    "thin plate %5.3f)\n", "", "", median_or_nan(s.dice_true_px), median_or_nan(s.dice_thin_plate),
-                    median_or_nan(s.area_ratio), median_or_nan(s.area_ratio_thin_plate));
+                    "thin plate %5.3f; presses found but not grouped %d, the rig makes none)\n", "", "", median_or_nan(s.dice_true_px),
+                    median_or_nan(s.dice_thin_plate), median_or_nan(s.area_ratio), median_or_nan(s.area_ratio_thin_plate), s.rejected);
       }
   std::printf("\n");
 }

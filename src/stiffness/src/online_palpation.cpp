@@ -252,6 +252,10 @@ int OnlinePalpation::finalise_presses(bool end_of_stream) {
     BuiltPress built = build_press(log, c, {first, next_begin, segment_start_at_rest_}, stats_, so);
     // The release walk or the stored window ran into `open`: later samples may extend them.
     if (!end_of_stream && last && built.window_end >= open) { pending = true; break; }
+    if (!analysis_.segmentation.presses.empty() && is_retouch(built.event, analysis_.segmentation.presses.back(), so)) {
+      first = built.window_end;  // consumed: the next press's tare window starts after it
+      continue;
+    }
     built.event.index = static_cast<int>(analysis_.points.size()) + 1;
     PointAnalysis point = analyze_press(built.event, options_.analysis);
     // Where this press's segmentation started, so that finish() can derive it again.
@@ -265,9 +269,11 @@ int OnlinePalpation::finalise_presses(bool end_of_stream) {
     first = built.window_end;
     ++finalised;
   }
-  if (finalised > 0) {
+  if (first > 0) {  // presses finalised or re-touches consumed
     segment_start_ += first;
     segment_start_at_rest_ = true;
+  }
+  if (finalised > 0) {
     no_presses_note_.clear();  // finish() said there were none; a stream appended after it has some
     if (!end_of_stream) update_analysis();  // finish() does it once for all
   }

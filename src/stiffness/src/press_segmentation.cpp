@@ -266,6 +266,11 @@ BuiltPress build_press(const PalpationLog& log, const Contact& c, const PressLim
   return out;
 }
 
+bool is_retouch(const PressEvent& press, const PressEvent& previous, const SegmentationOptions& o) {
+  const double gap_s = press.t_contact_s - previous.t_release_s;
+  return gap_s >= 0 && gap_s < o.retouch_window_s && press.peak_force_n < o.retouch_peak_fraction * previous.peak_force_n;
+}
+
 Result<Segmentation> segment_presses(const PalpationLog& log, const ForceStatistics& stats, const SegmentationOptions& o) {
   if (auto ok = check_log(log); !ok) return Result<Segmentation>::failure(ok.error());
   const std::size_t n = log.size();
@@ -284,8 +289,9 @@ Result<Segmentation> segment_presses(const PalpationLog& log, const ForceStatist
   for (std::size_t ci = 0; ci < contacts.size(); ++ci) {
     const std::size_t next_begin = ci + 1 < contacts.size() ? contacts[ci + 1].begin : n;
     BuiltPress built = build_press(log, contacts[ci], {prev_end, next_begin, false}, stats, o);
-    built.event.index = static_cast<int>(ci) + 1;
     prev_end = built.window_end;
+    if (!seg.presses.empty() && is_retouch(built.event, seg.presses.back(), o)) continue;
+    built.event.index = static_cast<int>(seg.presses.size()) + 1;
     seg.presses.push_back(std::move(built.event));
   }
   return seg;

@@ -350,6 +350,32 @@ TEST(OnlinePalpation, WeakAndDoublePressesAreFlaggedAsOffline) {
   EXPECT_NE(online.analysis().warnings.front().find("press 1 at t="), std::string::npos);
 }
 
+TEST(OnlinePalpation, LeavesOutReTouchesAsOffline) {
+  const auto c = sessions()[0];
+  const auto s = syn::generate(c.o);
+  const auto clean = offline(s.log);
+  ASSERT_GE(clean.points.size(), 3u);
+  PalpationLog log = s.log;
+  for (std::size_t k = 0; k + 1 < clean.points.size(); k += 2)
+    log = syn::with_force_bump(log, clean.points[k].press.t_release_s + 0.25, 0.5, 0.12);
+  const auto off = offline(log);
+  ASSERT_EQ(off.points.size(), clean.points.size());
+  for (const auto& ch : chunkers(3)) {
+    OnlinePalpation online(kImage);
+    feed(online, log, ch);
+    EXPECT_GE(online.analysis().points.size() + 1, clean.points.size()) << "before finish()";  // the last may wait
+    for (const auto& p : online.analysis().points) EXPECT_TRUE(p.used()) << "before finish(): press " << p.press.index;
+    online.finish();
+    ASSERT_EQ(online.analysis().points.size(), clean.points.size());
+    for (std::size_t i = 0; i < clean.points.size(); ++i) {
+      EXPECT_EQ(online.analysis().points[i].press.index, static_cast<int>(i) + 1);
+      EXPECT_TRUE(online.analysis().points[i].used());
+      EXPECT_NEAR(online.analysis().points[i].press.t_contact_s, off.points[i].press.t_contact_s, 1e-9);
+    }
+    EXPECT_EQ(online.analysis().warnings, off.warnings);
+  }
+}
+
 TEST(OnlinePalpation, BridgesShortPositionGapsAndDropsLongOnesAsPrepareLog) {
   // Measured (printed; 2 sessions x 3 chunkings = 120 comparisons): live depth at target within
   // 0.0092 mm, d_max 0.0126 mm, release 0.010 s, fitted contact 0.0066 s, 9 comparisons beyond

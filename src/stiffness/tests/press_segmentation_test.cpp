@@ -80,6 +80,48 @@ TEST(Segmentation, FlagsWeakTooHardTooSoftAndDoublePresses) {
   EXPECT_EQ(press_flags_to_string(kPressTooSoft | kPressDouble), "double_press|too_soft");
 }
 
+// Fast unloading of viscous tissue: the force drops to zero before the tool is out, then comes
+// back for a moment (0.13-0.47 s after the release on the variable-operator bench, <= 0.2 N).
+// That is the press's tail, not a weak press of its own; a weak contact later still is one.
+TEST(Segmentation, AReTouchAfterTheReleaseIsNotAPress) {
+  syn::Options o;
+  o.cols = 3;
+  o.rows = 1;
+  const auto s = syn::generate(o);
+  const auto clean = segment_presses(s.log);
+  ASSERT_TRUE(clean.ok());
+  ASSERT_EQ(clean->presses.size(), 3u);
+  PalpationLog log = s.log;
+  for (int k = 0; k < 2; ++k) log = syn::with_force_bump(log, clean->presses[static_cast<std::size_t>(k)].t_release_s + 0.25, 0.5, 0.12);
+  const auto seg = segment_presses(log);
+  ASSERT_TRUE(seg.ok());
+  ASSERT_EQ(seg->presses.size(), 3u);
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(seg->presses[i].index, static_cast<int>(i) + 1);
+    EXPECT_EQ(seg->presses[i].flags, kPressOk) << i << " " << press_flags_to_string(seg->presses[i].flags);
+    EXPECT_NEAR(seg->presses[i].t_release_s, clean->presses[i].t_release_s, 0.01);
+  }
+  // Without the rule each bump is a weak press of its own.
+  SegmentationOptions no_rule;
+  no_rule.retouch_window_s = 0.0;
+  const auto plain = segment_presses(log, no_rule);
+  ASSERT_TRUE(plain.ok());
+  ASSERT_EQ(plain->presses.size(), 5u);
+  EXPECT_TRUE(plain->presses[1].flags & kPressWeak);
+  EXPECT_TRUE(plain->presses[3].flags & kPressWeak);
+  // A weak contact beyond the window is still reported, and so is a strong one inside it.
+  const PalpationLog late = syn::with_force_bump(s.log, clean->presses[0].t_release_s + 0.9, 0.5, 0.12);
+  const auto seg_late = segment_presses(late);
+  ASSERT_TRUE(seg_late.ok());
+  ASSERT_EQ(seg_late->presses.size(), 4u);
+  EXPECT_TRUE(seg_late->presses[1].flags & kPressWeak);
+  const PalpationLog strong = syn::with_force_bump(s.log, clean->presses[0].t_release_s + 0.25, 2.0, 0.3);
+  const auto seg_strong = segment_presses(strong);
+  ASSERT_TRUE(seg_strong.ok());
+  ASSERT_EQ(seg_strong->presses.size(), 4u);
+  EXPECT_TRUE(seg_strong->presses[1].flags & kPressWeak);
+}
+
 TEST(Segmentation, PressCutByTheEndOfTheLogIsTruncated) {
   syn::Options o;
   o.cols = 2;

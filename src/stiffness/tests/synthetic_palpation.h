@@ -217,4 +217,15 @@ inline Session generate(const Options& o) {
   return s;
 }
 
+// A re-touch: a half-sine force bump of `peak_n` over `duration_s` starting at `start_s`, as
+// when the viscous tissue catches up for a moment with a tool retracting fast (the position
+// is left as it is: the tool is about still at the end of the unloading).
+inline PalpationLog with_force_bump(PalpationLog log, double start_s, double peak_n, double duration_s) {
+  for (std::size_t i = 0; i < log.size(); ++i) {
+    const double f = (log.time_s[i] - start_s) / duration_s;
+    if (f > 0 && f < 1) log.force_n[i] += peak_n * std::sin(CV_PI * f);
+  }
+  return log;
+}
+
 }  // namespace palpation::stiffness::synthetic

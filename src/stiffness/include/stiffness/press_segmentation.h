@@ -26,6 +26,15 @@ struct SegmentationOptions {
   double release_hysteresis = 0.5;    // contact ends when the force falls below this * contact threshold
   double merge_gap_s = 0.15;          // contacts closer than this are one press (double if both peaks are prominent)
   double double_press_prominence = 0.25;  // a second force peak rising this * peak above the dip = double press
+  // A contact that begins within retouch_window_s of the previous press's release and peaks
+  // below retouch_peak_fraction * that press's peak is its re-touch, not a press: with fast
+  // unloading the tool outruns the viscous tissue (the force drops to zero) and, as the
+  // retraction slows, the elastic force comes back for a moment. It is left out of the
+  // presses (not listed as a weak one). Measured on the variable-operator bench (unloading
+  // 0.6-1 s, lambda 4-10 % of K): 707 such contacts in 720 sessions; in the 20-press ones
+  // 0.13-0.47 s after the release, peaks <= 0.19 N (docs/stiffness.md, "Presses", item 8).
+  double retouch_window_s = 0.6;
+  double retouch_peak_fraction = 0.1;
   double tare_window_s = 0.3;         // quiet window before the onset used for the local tare
   double pre_contact_s = 0.15;        // samples kept before the onset (the fit uses them to place the contact)
   double post_release_s = 0.05;       // samples kept after the release
@@ -65,6 +74,9 @@ struct PressEvent {
   std::vector<double> velocity_mm_s; // derivative of the smoothed depth
   std::vector<cv::Point2d> image_px; // tool tip in the image
 };
+
+// True when `press` is the re-touch of `previous` (SegmentationOptions::retouch_window_s).
+bool is_retouch(const PressEvent& press, const PressEvent& previous, const SegmentationOptions& options);
 
 // The press's scalars (times, indices, force, contact, direction, flags) without its
 // per-sample curves: what is kept of a press once its point holds the curves, or shown.
