@@ -33,6 +33,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <random>
+#include <utility>
 
 namespace st = palpation::stiffness;
 namespace syn = palpation::stiffness::synthetic;
@@ -442,6 +443,16 @@ void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s, const c
 
 double median_or_nan(const std::vector<double>& v) { return v.empty() ? std::nan("") : median(v); }
 
+// Distribution-free 95 % interval of the median: the order statistics of ranks
+// n/2 -/+ 1.96 sqrt(n) / 2 (normal approximation of the binomial; sensible from n ~ 20).
+std::pair<double, double> median_ci95(std::vector<double> v) {
+  if (v.size() < 2) return {std::nan(""), std::nan("")};
+  std::sort(v.begin(), v.end());
+  const double n = static_cast<double>(v.size()), h = 0.98 * std::sqrt(n);
+  const auto rank = [&](double r) { return v[static_cast<std::size_t>(std::clamp(r, 1.0, n)) - 1]; };
+  return {rank(std::floor(n / 2 - h)), rank(std::ceil(n / 2 + 1 + h))};
+}
+
 void print_row(const char* source, const char* shape, const ShapeStats& s) {
   std::printf("%-22s %-9s %4d  %6.1f%%  %5.1f%%  %5.3f / %5.3f   %5.3f / %5.3f   %5.1f%%  %2d %5.1f%%  %7.1f\n", source, shape,
               s.sessions, 100.0 * s.correct / std::max(s.points, 1), 100.0 * s.contrast / s.sessions, median_or_nan(s.dice),
@@ -577,9 +588,11 @@ void variable_operator_section(int seeds, bool shapes_only) {
         char src[64];
         std::snprintf(src, sizeof src, "variable %d presses, ratio %.2f", presses, ratio);
         print_row(src, sim::to_string(shape), s);
-        std::printf("%-30s %-9s        (Dice on the rig's true contact pixels: %5.3f; thin-plate field %5.3f; region area / lump area %5.3f, "
-                    "thin plate %5.3f; presses found but not grouped %d, the rig makes none)\n", "", "", median_or_nan(s.dice_true_px),
-                    median_or_nan(s.dice_thin_plate), median_or_nan(s.area_ratio), median_or_nan(s.area_ratio_thin_plate), s.rejected);
+        const auto ci = median_ci95(s.dice);
+        std::printf("%-30s %-9s        (Dice median 95 %% interval %5.3f-%5.3f; on the rig's true contact pixels: %5.3f; thin-plate field %5.3f; "
+                    "region area / lump area %5.3f, thin plate %5.3f; presses found but not grouped %d, the rig makes none)\n", "", "",
+                    ci.first, ci.second, median_or_nan(s.dice_true_px), median_or_nan(s.dice_thin_plate), median_or_nan(s.area_ratio),
+                    median_or_nan(s.area_ratio_thin_plate), s.rejected);
       }
   std::printf("\n");
 }

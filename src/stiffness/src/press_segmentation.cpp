@@ -168,7 +168,13 @@ std::vector<Contact> find_contacts(const std::vector<double>& time_s, const std:
                                    const ForceStatistics& s, const SegmentationOptions& o) {
   std::vector<double> tared(force_n.size());
   for (std::size_t i = 0; i < force_n.size(); ++i) tared[i] = force_n[i] - s.baseline_n;
-  return merge_close(hysteresis_contacts(tared, s.contact_threshold_n, s.release_level_n), time_s, o.merge_gap_s);
+  std::vector<Contact> contacts = merge_close(hysteresis_contacts(tared, s.contact_threshold_n, s.release_level_n), time_s, o.merge_gap_s);
+  // A spike of a sample or a few is noise (or a glitch of the interrogator), not a contact.
+  const std::size_t n = time_s.size();
+  contacts.erase(std::remove_if(contacts.begin(), contacts.end(),
+                                [&](const Contact& c) { return c.end < n && time_s[c.end - 1] - time_s[c.begin] < o.min_contact_s; }),
+                 contacts.end());
+  return contacts;
 }
 
 namespace {

@@ -122,6 +122,32 @@ TEST(Segmentation, AReTouchAfterTheReleaseIsNotAPress) {
   EXPECT_TRUE(seg_strong->presses[1].flags & kPressWeak);
 }
 
+// A single-sample excursion (noise far in the tail, an interrogator glitch) is not a contact.
+TEST(Segmentation, ASpikeOfOneSampleIsNotAPress) {
+  syn::Options o;
+  o.cols = 2;
+  o.rows = 1;
+  const auto s = syn::generate(o);
+  const auto clean = segment_presses(s.log);
+  ASSERT_TRUE(clean.ok());
+  ASSERT_EQ(clean->presses.size(), 2u);
+  PalpationLog log = s.log;
+  const double t_spike = s.log.time_s.back() - 0.2;  // in the rest after the last press
+  std::size_t i = 0;
+  while (log.time_s[i] < t_spike) ++i;
+  log.force_n[i] += 1.0;
+  const auto seg = segment_presses(log);
+  ASSERT_TRUE(seg.ok());
+  ASSERT_EQ(seg->presses.size(), 2u);
+  EXPECT_EQ(seg->presses[1].flags, kPressOk);
+  SegmentationOptions no_rule;
+  no_rule.min_contact_s = 0.0;
+  const auto plain = segment_presses(log, no_rule);
+  ASSERT_TRUE(plain.ok());
+  ASSERT_EQ(plain->presses.size(), 3u);
+  EXPECT_TRUE(plain->presses[2].flags & kPressWeak);
+}
+
 TEST(Segmentation, PressCutByTheEndOfTheLogIsTruncated) {
   syn::Options o;
   o.cols = 2;

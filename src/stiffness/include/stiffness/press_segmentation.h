@@ -25,6 +25,7 @@ struct SegmentationOptions {
   double onset_sigma = 2.0;           // onset/release refined to where the force is within this * sigma of the tare
   double release_hysteresis = 0.5;    // contact ends when the force falls below this * contact threshold
   double merge_gap_s = 0.15;          // contacts closer than this are one press (double if both peaks are prominent)
+  double min_contact_s = 0.02;        // a contact shorter than this is a noise spike (or an interrogator glitch): dropped
   double double_press_prominence = 0.25;  // a second force peak rising this * peak above the dip = double press
   // A contact that begins within retouch_window_s of the previous press's release and peaks
   // below retouch_peak_fraction * that press's peak is its re-touch, not a press: with fast
@@ -105,7 +106,8 @@ ForceStatistics force_statistics(const std::vector<double>& force_n, const Segme
 
 // One contact of the hysteresis threshold: [begin, end) are the samples from where the tared
 // force left the release level to where it fell below it again (end = log size when the log
-// ends inside it). Contacts closer than merge_gap_s are merged into one.
+// ends inside it). Contacts closer than merge_gap_s are merged into one; then ones shorter than
+// min_contact_s (that have ended) are dropped.
 struct Contact {
   std::size_t begin = 0, end = 0;
 };
