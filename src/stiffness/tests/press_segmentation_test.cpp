@@ -80,14 +80,19 @@ TEST(Segmentation, FlagsWeakTooHardTooSoftAndDoublePresses) {
   EXPECT_EQ(press_flags_to_string(kPressTooSoft | kPressDouble), "double_press|too_soft");
 }
 
+// Synthetic presses in one row of `cols`.
+syn::Options one_row(int cols) {
+  syn::Options o;
+  o.cols = cols;
+  o.rows = 1;
+  return o;
+}
+
 // Fast unloading of viscous tissue: the force drops to zero before the tool is out, then comes
 // back for a moment (0.13-0.47 s after the release on the variable-operator bench, <= 0.2 N).
 // That is the press's tail, not a weak press of its own; a weak contact later still is one.
 TEST(Segmentation, AReTouchAfterTheReleaseIsNotAPress) {
-  syn::Options o;
-  o.cols = 3;
-  o.rows = 1;
-  const auto s = syn::generate(o);
+  const auto s = syn::generate(one_row(3));
   const auto clean = segment_presses(s.log);
   ASSERT_TRUE(clean.ok());
   ASSERT_EQ(clean->presses.size(), 3u);
@@ -124,10 +129,7 @@ TEST(Segmentation, AReTouchAfterTheReleaseIsNotAPress) {
 
 // A single-sample excursion (noise far in the tail, an interrogator glitch) is not a contact.
 TEST(Segmentation, ASpikeOfOneSampleIsNotAPress) {
-  syn::Options o;
-  o.cols = 2;
-  o.rows = 1;
-  const auto s = syn::generate(o);
+  const auto s = syn::generate(one_row(2));
   const auto clean = segment_presses(s.log);
   ASSERT_TRUE(clean.ok());
   ASSERT_EQ(clean->presses.size(), 2u);
