@@ -382,6 +382,8 @@ void score(const Case& c, const st::AnalysisOptions& opt, ShapeStats& s, const c
   }
   if (cv::countNonZero(c.mask) > 0) {
     s.dice.push_back(st::dice(a->regions.stiff_mask, c.mask));
+    // BENCH_SESSION_DICE=1: each session's Dice on stderr, to pool seed sets ("dice TAG VALUE").
+    if (std::getenv("BENCH_SESSION_DICE")) std::fprintf(stderr, "dice %s %.5f\n", tag, s.dice.back());
     s.area_ratio.push_back(double(cv::countNonZero(a->regions.stiff_mask)) / cv::countNonZero(c.mask));
     const cv::Mat box = thesis_box_mask(*a, c.image);
     s.dice_rect.push_back(st::dice(box, c.mask));
@@ -572,7 +574,9 @@ void variable_operator_section(int seeds, bool shapes_only) {
         v.stiff_depth_mm = v.soft_depth_mm / ratio;
         ShapeStats s;
         for (int seed = 1; seed <= seeds; ++seed) {
-          const std::string tag = "var" + std::to_string(presses) + "_" + sim::to_string(shape) + "_s" + std::to_string(seed);
+          char ratio_tag[16];
+          std::snprintf(ratio_tag, sizeof ratio_tag, "_r%.2f", ratio);
+          const std::string tag = "var" + std::to_string(presses) + "_" + sim::to_string(shape) + ratio_tag + "_s" + std::to_string(seed);
           st::AnalysisOptions opt;
           if (const char* e = std::getenv("BENCH_TPS_SMOOTHING")) opt.region.tps_smoothing = std::atof(e);
           if (const char* e = std::getenv("BENCH_SEPARATING")) opt.region.separating_index_max = std::atof(e);
