@@ -88,73 +88,69 @@ syn::Options one_row(int cols) {
   return o;
 }
 
+// The presses of a log (none, and a failure, when it cannot be segmented).
+std::vector<PressEvent> presses_of(const PalpationLog& log, const SegmentationOptions& o = {}) {
+  auto seg = segment_presses(log, o);
+  EXPECT_TRUE(seg.ok()) << (seg.ok() ? "" : seg.error());
+  return seg.ok() ? seg->presses : std::vector<PressEvent>{};
+}
+
 // Fast unloading of viscous tissue: the force drops to zero before the tool is out, then comes
 // back for a moment (0.13-0.47 s after the release on the variable-operator bench, <= 0.2 N).
 // That is the press's tail, not a weak press of its own; a weak contact later still is one.
 TEST(Segmentation, AReTouchAfterTheReleaseIsNotAPress) {
   const auto s = syn::generate(one_row(3));
-  const auto clean = segment_presses(s.log);
-  ASSERT_TRUE(clean.ok());
-  ASSERT_EQ(clean->presses.size(), 3u);
+  const auto clean = presses_of(s.log);
+  ASSERT_EQ(clean.size(), 3u);
   PalpationLog log = s.log;
-  for (int k = 0; k < 2; ++k) log = syn::with_force_bump(log, clean->presses[static_cast<std::size_t>(k)].t_release_s + 0.25, 0.5, 0.12);
-  const auto seg = segment_presses(log);
-  ASSERT_TRUE(seg.ok());
-  ASSERT_EQ(seg->presses.size(), 3u);
+  for (int k = 0; k < 2; ++k) log = syn::with_force_bump(log, clean[static_cast<std::size_t>(k)].t_release_s + 0.25, 0.5, 0.12);
+  const auto seg = presses_of(log);
+  ASSERT_EQ(seg.size(), 3u);
   for (std::size_t i = 0; i < 3; ++i) {
-    EXPECT_EQ(seg->presses[i].index, static_cast<int>(i) + 1);
-    EXPECT_EQ(seg->presses[i].flags, kPressOk) << i << " " << press_flags_to_string(seg->presses[i].flags);
-    EXPECT_NEAR(seg->presses[i].t_release_s, clean->presses[i].t_release_s, 0.01);
+    EXPECT_EQ(seg[i].index, static_cast<int>(i) + 1);
+    EXPECT_EQ(seg[i].flags, kPressOk) << i << " " << press_flags_to_string(seg[i].flags);
+    EXPECT_NEAR(seg[i].t_release_s, clean[i].t_release_s, 0.01);
   }
   // Without the rule each bump is a weak press of its own.
   SegmentationOptions no_rule;
   no_rule.retouch_window_s = 0.0;
-  const auto plain = segment_presses(log, no_rule);
-  ASSERT_TRUE(plain.ok());
-  ASSERT_EQ(plain->presses.size(), 5u);
-  EXPECT_TRUE(plain->presses[1].flags & kPressWeak);
-  EXPECT_TRUE(plain->presses[3].flags & kPressWeak);
+  const auto plain = presses_of(log, no_rule);
+  ASSERT_EQ(plain.size(), 5u);
+  EXPECT_TRUE(plain[1].flags & kPressWeak);
+  EXPECT_TRUE(plain[3].flags & kPressWeak);
   // A weak contact beyond the window is still reported, and so is a strong one inside it.
-  const PalpationLog late = syn::with_force_bump(s.log, clean->presses[0].t_release_s + 0.9, 0.5, 0.12);
-  const auto seg_late = segment_presses(late);
-  ASSERT_TRUE(seg_late.ok());
-  ASSERT_EQ(seg_late->presses.size(), 4u);
-  EXPECT_TRUE(seg_late->presses[1].flags & kPressWeak);
-  const PalpationLog strong = syn::with_force_bump(s.log, clean->presses[0].t_release_s + 0.25, 2.0, 0.3);
-  const auto seg_strong = segment_presses(strong);
-  ASSERT_TRUE(seg_strong.ok());
-  ASSERT_EQ(seg_strong->presses.size(), 4u);
-  EXPECT_TRUE(seg_strong->presses[1].flags & kPressWeak);
+  const PalpationLog late = syn::with_force_bump(s.log, clean[0].t_release_s + 0.9, 0.5, 0.12);
+  const auto seg_late = presses_of(late);
+  ASSERT_EQ(seg_late.size(), 4u);
+  EXPECT_TRUE(seg_late[1].flags & kPressWeak);
+  const PalpationLog strong = syn::with_force_bump(s.log, clean[0].t_release_s + 0.25, 2.0, 0.3);
+  const auto seg_strong = presses_of(strong);
+  ASSERT_EQ(seg_strong.size(), 4u);
+  EXPECT_TRUE(seg_strong[1].flags & kPressWeak);
 }
 
 // A single-sample excursion (noise far in the tail, an interrogator glitch) is not a contact.
 TEST(Segmentation, ASpikeOfOneSampleIsNotAPress) {
   const auto s = syn::generate(one_row(2));
-  const auto clean = segment_presses(s.log);
-  ASSERT_TRUE(clean.ok());
-  ASSERT_EQ(clean->presses.size(), 2u);
+  const auto clean = presses_of(s.log);
+  ASSERT_EQ(clean.size(), 2u);
   PalpationLog log = s.log;
   const double t_spike = s.log.time_s.back() - 0.2;  // in the rest after the last press
   std::size_t i = 0;
   while (log.time_s[i] < t_spike) ++i;
   log.force_n[i] += 1.0;
-  const auto seg = segment_presses(log);
-  ASSERT_TRUE(seg.ok());
-  ASSERT_EQ(seg->presses.size(), 2u);
-  EXPECT_EQ(seg->presses[1].flags, kPressOk);
+  const auto seg = presses_of(log);
+  ASSERT_EQ(seg.size(), 2u);
+  EXPECT_EQ(seg[1].flags, kPressOk);
   SegmentationOptions no_rule;
   no_rule.min_contact_s = 0.0;
-  const auto plain = segment_presses(log, no_rule);
-  ASSERT_TRUE(plain.ok());
-  ASSERT_EQ(plain->presses.size(), 3u);
-  EXPECT_TRUE(plain->presses[2].flags & kPressWeak);
+  const auto plain = presses_of(log, no_rule);
+  ASSERT_EQ(plain.size(), 3u);
+  EXPECT_TRUE(plain[2].flags & kPressWeak);
 }
 
 TEST(Segmentation, PressCutByTheEndOfTheLogIsTruncated) {
-  syn::Options o;
-  o.cols = 2;
-  o.rows = 1;
-  auto s = syn::generate(o);
+  auto s = syn::generate(one_row(2));
   // cut the log in the middle of the second press's loading
   const double cut = s.presses[1].t_contact_s + 0.5;
   PalpationLog l;
